@@ -1,0 +1,140 @@
+"""The estimator contract: what goes in (:class:`Measurements`), what comes out
+(:class:`SlamEstimate`) and the :class:`Estimator` protocol between them.
+
+A user's estimator needs no base class: any object with ``reset``, ``predict``, ``update`` and
+``estimate`` as below is an estimator. This module depends on numpy only, so that estimators can
+be used without the simulator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from estimators.errors import MeasurementError
+
+
+def _as_float_vector(value: Any, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.ndim != 1:
+        raise MeasurementError(f"{name}: expected a 1-D array, got shape {array.shape}")
+    return array
+
+
+@dataclass(frozen=True, slots=True)
+class Measurements:
+    """The landmark detections of one step, in the robot frame at the end of the step.
+
+    Attributes:
+        ranges: (k,) distances to the landmarks [m], finite and >= 0.
+        bearings: (k,) angles to the landmarks [rad] in the robot frame, counter-clockwise from
+            the robot's heading, finite (not necessarily wrapped).
+        signatures: (k,) int64 identities as reported by the sensor; -1 = unidentified.
+
+    ``k`` may be 0. Construction validates shapes and values and raises
+    :class:`~estimators.errors.MeasurementError` naming the offending field.
+    """
+
+    ranges: np.ndarray
+    bearings: np.ndarray
+    signatures: np.ndarray
+
+    def __post_init__(self) -> None:
+        ranges = _as_float_vector(self.ranges, "ranges")
+        bearings = _as_float_vector(self.bearings, "bearings")
+        signatures = np.asarray(self.signatures)
+        if signatures.ndim != 1:
+            raise MeasurementError(
+                f"signatures: expected a 1-D array, got shape {signatures.shape}"
+            )
+        if signatures.size and not np.issubdtype(signatures.dtype, np.integer):
+            if not np.all(np.isfinite(signatures)) or np.any(signatures != np.round(signatures)):
+                raise MeasurementError("signatures: expected integers (-1 = unidentified)")
+        signatures = signatures.astype(np.int64)
+        if not ranges.shape == bearings.shape == signatures.shape:
+            raise MeasurementError(
+                "ranges, bearings and signatures must have the same length, got "
+                f"{ranges.shape[0]}, {bearings.shape[0]} and {signatures.shape[0]}"
+            )
+        if not np.all(np.isfinite(ranges)) or np.any(ranges < 0):
+            raise MeasurementError(f"ranges: expected finite values >= 0, got {ranges}")
+        if not np.all(np.isfinite(bearings)):
+            raise MeasurementError(f"bearings: expected finite values, got {bearings}")
+        if np.any(signatures < -1):
+            raise MeasurementError(f"signatures: expected values >= -1, got {signatures}")
+        object.__setattr__(self, "ranges", ranges)
+        object.__setattr__(self, "bearings", bearings)
+        object.__setattr__(self, "signatures", signatures)
+
+    def __len__(self) -> int:
+        return int(self.ranges.shape[0])
+
+    @classmethod
+    def empty(cls) -> Measurements:
+        return cls(np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))
+
+    @classmethod
+    def from_observation(cls, observation: Mapping[str, Any]) -> Measurements:
+        """The valid detections of one env observation (the Dict of ``slam_env``'s contract:
+        keys ``range``, ``bearing``, ``signature``, ``valid``, each of shape (K,))."""
+        keys = ("range", "bearing", "signature", "valid")
+        missing = [key for key in keys if key not in observation]
+        if missing:
+            raise MeasurementError(f"observation: missing keys {missing}")
+        valid = np.asarray(observation["valid"]).astype(bool)
+        if valid.ndim != 1:
+            raise MeasurementError(f"valid: expected shape (K,), got {valid.shape}")
+        arrays = {}
+        for key in ("range", "bearing", "signature"):
+            array = np.asarray(observation[key])
+            if array.shape != valid.shape:
+                raise MeasurementError(
+                    f"{key}: expected shape {valid.shape} like 'valid', got {array.shape}"
+                )
+            arrays[key] = array[valid]
+        return cls(arrays["range"], arrays["bearing"], arrays["signature"])
+
+
+@dataclass(frozen=True, slots=True)
+class SlamEstimate:
+    """An estimator's belief after a step, in its own map frame (the robot's first pose).
+
+    Attributes:
+        pose: (3,) robot pose (x [m], y [m], theta [rad]).
+        pose_cov: (3, 3) covariance of ``pose``.
+        landmark_ids: (n,) int64 identities: the poles' signatures under ``known`` and ``gated``
+            association, the estimator's own labels under ``unknown``.
+        landmarks: (n, 2) landmark positions [m].
+        landmark_covs: (n, 2, 2) landmark position covariances.
+        particles: (M, 3) particle poses, or None for a non-particle estimator.
+        weights: (M,) normalised particle weights, or None.
+    """
+
+    pose: np.ndarray
+    pose_cov: np.ndarray
+    landmark_ids: np.ndarray
+    landmarks: np.ndarray
+    landmark_covs: np.ndarray
+    particles: np.ndarray | None = None
+    weights: np.ndarray | None = None
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    """What every estimator provides; see the module docstring."""
+
+    def reset(self, *, seed: int | None = None) -> None:
+        """Start over at the origin of the map frame with an empty map."""
+
+    def predict(self, odometry: np.ndarray) -> None:
+        """Motion step. ``odometry``: (3,) measured (dx, dy, dtheta) [m, m, rad] in the frame
+        of the previous pose."""
+
+    def update(self, measurements: Measurements) -> None:
+        """Measurement step with the detections of the current step (possibly none)."""
+
+    def estimate(self) -> SlamEstimate:
+        """The current belief."""

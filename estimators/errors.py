@@ -1,0 +1,21 @@
+"""The exception hierarchy of ``estimators``: everything it raises derives from
+:class:`EstimatorError`."""
+
+
+class EstimatorError(Exception):
+    """Root of every error raised by ``estimators``."""
+
+
+class MeasurementError(EstimatorError, ValueError):
+    """Malformed measurements or odometry: wrong shape, NaN, negative range."""
+
+
+class UnknownEstimatorError(EstimatorError, KeyError):
+    """``estimators.make`` was asked for a name that no estimator is registered under."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class ParameterError(EstimatorError, ValueError):
+    """An estimator parameter that does not exist or has an impossible value."""

@@ -1,0 +1,40 @@
+"""The ``slam-env`` command line. Each verb lives in a module of this package that exposes
+``register(subparsers)``; errors of the project's hierarchies become one-line messages."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+import estimators
+import scenarios
+from slam_env.errors import SlamEnvError
+
+VERB_MODULES = ("slam_env.cli.bench",)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="slam-env",
+        description="Simulate an AIBO on a RoboCup field, run SLAM estimators, compare them.",
+    )
+    subparsers = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
+    for module_name in VERB_MODULES:
+        importlib.import_module(module_name).register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (SlamEnvError, estimators.EstimatorError, scenarios.ScenarioError) as error:
+        print(f"slam-env {args.verb}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
