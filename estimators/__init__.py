@@ -1,7 +1,14 @@
 """Landmark SLAM estimators (EKF-SLAM, FastSLAM 1.0 and 2.0, dead reckoning) behind one
-small protocol. Depends on numpy (and numba for the hot kernels), never on ``slam_env``."""
+small protocol. Depends on numpy, scipy and numba (for the hot kernels), never on ``slam_env``.
 
-from estimators.base import Estimator, Measurements, SlamEstimate
+``estimators.make(name, **params)`` builds a registered estimator; importing the package
+registers the built-ins ``ekf``, ``fastslam1``, ``fastslam2`` and ``dead_reckoning``, and
+third-party packages add theirs under the entry-point group ``slam_env.estimators``.
+"""
+
+# the built-ins register themselves on import
+from estimators import dead_reckoning, ekf_slam, fastslam
+from estimators.base import Estimator, Measurements, SlamEstimate, UpdateDiagnostics
 from estimators.errors import (
     EstimatorError,
     MeasurementError,
@@ -18,6 +25,10 @@ __all__ = [
     "ParameterError",
     "SlamEstimate",
     "UnknownEstimatorError",
+    "UpdateDiagnostics",
+    "dead_reckoning",
+    "ekf_slam",
+    "fastslam",
     "make",
     "names",
     "parameters",

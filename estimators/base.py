@@ -2,7 +2,9 @@
 (:class:`SlamEstimate`) and the :class:`Estimator` protocol between them.
 
 A user's estimator needs no base class: any object with ``reset``, ``predict``, ``update`` and
-``estimate`` as below is an estimator. This module depends on numpy only, so that estimators can
+``estimate`` as below is an estimator. An estimator may also offer ``diagnostics()`` returning
+:class:`UpdateDiagnostics` about its last update (the built-ins do); evaluation (NIS) and the
+viewer (events) use it where present. This module depends on numpy only, so that estimators can
 be used without the simulator.
 """
 
@@ -18,7 +20,8 @@ from estimators.errors import MeasurementError
 
 
 def _as_float_vector(value: Any, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=np.float64)
+    # a private, writable copy: the compiled kernels see one array type whatever comes in
+    array = np.array(value, dtype=np.float64)
     if array.ndim != 1:
         raise MeasurementError(f"{name}: expected a 1-D array, got shape {array.shape}")
     return array
@@ -59,12 +62,14 @@ class Measurements:
                 "ranges, bearings and signatures must have the same length, got "
                 f"{ranges.shape[0]}, {bearings.shape[0]} and {signatures.shape[0]}"
             )
-        if not np.all(np.isfinite(ranges)) or np.any(ranges < 0):
-            raise MeasurementError(f"ranges: expected finite values >= 0, got {ranges}")
-        if not np.all(np.isfinite(bearings)):
-            raise MeasurementError(f"bearings: expected finite values, got {bearings}")
-        if np.any(signatures < -1):
-            raise MeasurementError(f"signatures: expected values >= -1, got {signatures}")
+        if ranges.size:
+            # min/max propagate NaN, which fails every comparison
+            if not (ranges.min() >= 0.0 and ranges.max() < np.inf):
+                raise MeasurementError(f"ranges: expected finite values >= 0, got {ranges}")
+            if not np.abs(bearings).max() < np.inf:
+                raise MeasurementError(f"bearings: expected finite values, got {bearings}")
+            if signatures.min() < -1:
+                raise MeasurementError(f"signatures: expected values >= -1, got {signatures}")
         object.__setattr__(self, "ranges", ranges)
         object.__setattr__(self, "bearings", bearings)
         object.__setattr__(self, "signatures", signatures)
@@ -122,9 +127,44 @@ class SlamEstimate:
     weights: np.ndarray | None = None
 
 
+@dataclass(frozen=True, slots=True)
+class UpdateDiagnostics:
+    """What the last ``update`` did with each of its ``k`` measurements (optional protocol part).
+
+    Attributes:
+        nis: (k,) normalised innovation squared nu^T S^-1 nu of each measurement that updated an
+            existing landmark (chi-square with 2 degrees of freedom for a consistent filter);
+            NaN where the measurement started a landmark, was rejected or was not used. Particle
+            filters report the weight-averaged NIS over their particles.
+        rejected: (k,) bool, True where the validation gate rejected the measurement (in the
+            particles holding most of the weight, for particle filters).
+        new_landmark: (k,) bool, True where the measurement started a new landmark.
+        resampled: whether the particle set was resampled in this update (False for filters
+            without particles).
+        n_eff: the effective number of particles N_eff (thesis 5.5) before any resampling, or
+            None for filters without particles.
+    """
+
+    nis: np.ndarray
+    rejected: np.ndarray
+    new_landmark: np.ndarray
+    resampled: bool = False
+    n_eff: float | None = None
+
+    @classmethod
+    def empty(cls, k: int = 0) -> UpdateDiagnostics:
+        """Diagnostics of an update that used none of its ``k`` measurements."""
+        return cls(np.full(k, np.nan), np.zeros(k, dtype=bool), np.zeros(k, dtype=bool))
+
+
 @runtime_checkable
 class Estimator(Protocol):
-    """What every estimator provides; see the module docstring."""
+    """What every estimator provides; see the module docstring.
+
+    Optional: ``diagnostics() -> UpdateDiagnostics`` describing the last ``update``. It is not
+    part of this protocol, so that ``isinstance(obj, Estimator)`` does not demand it; callers
+    use ``getattr(estimator, "diagnostics", None)``. All built-in estimators provide it.
+    """
 
     def reset(self, *, seed: int | None = None) -> None:
         """Start over at the origin of the map frame with an empty map."""

@@ -1,9 +1,47 @@
 """Declarative scenario files (TOML) and their validated loader.
 
-The simulator issue fills this package in; see ``scenarios.load`` and ``scenarios.names``.
+``scenarios.load("gutmann")`` (a shipped name or a path to a TOML file) returns a frozen, typed
+:class:`Scenario`; ``scenarios.loads(text)`` does the same for TOML text (datasets embed a
+scenario's ``text`` and rebuild it from that); ``scenarios.names()`` lists the shipped names.
+Every key is documented in ``docs/scenarios.md``. Invalid input raises :class:`ScenarioError`
+naming the file, the dotted key and what was expected.
 """
 
+from scenarios.errors import ScenarioError
+from scenarios.loader import dumps, load, loads, names
+from scenarios.schema import (
+    Field,
+    Gait,
+    Head,
+    LoopRoute,
+    Occluder,
+    Odometry,
+    Physics,
+    Pilot,
+    Pole,
+    Robot,
+    Scenario,
+    Sensor,
+    WaypointRoute,
+)
 
-class ScenarioError(ValueError):
-    """Root of every error raised by ``scenarios``: the message names the file, the key and
-    what was expected."""
+__all__ = [
+    "Field",
+    "Gait",
+    "Head",
+    "LoopRoute",
+    "Occluder",
+    "Odometry",
+    "Physics",
+    "Pilot",
+    "Pole",
+    "Robot",
+    "Scenario",
+    "ScenarioError",
+    "Sensor",
+    "WaypointRoute",
+    "dumps",
+    "load",
+    "loads",
+    "names",
+]

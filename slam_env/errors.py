@@ -16,9 +16,55 @@ class InvalidActionError(SlamEnvError, ValueError):
     """An action of the wrong shape, dtype, NaN or outside the gait limits."""
 
 
+class EnvArgumentError(SlamEnvError, ValueError):
+    """An environment argument, reset option or call order the environment cannot use."""
+
+
 class DatasetError(SlamEnvError):
     """A dataset file that cannot be read, written or interpreted; the message names the file."""
 
 
+class DatasetFormatError(DatasetError):
+    """A file that is not a slam-env dataset, or one that is truncated, corrupted or holds
+    arrays of the wrong name, dtype or shape; the message names the file and the problem."""
+
+
+class DatasetVersionError(DatasetFormatError):
+    """A slam-env dataset written in a format version this version of slam-env cannot read."""
+
+
+class LogParseError(DatasetError):
+    """A malformed line in a recorded log that an importer reads.
+
+    Attributes:
+        path: the log file.
+        line: the 1-based line number of the offending line (None for a whole-file problem).
+    """
+
+    def __init__(self, path: object, line: int | None, problem: str) -> None:
+        self.path = str(path)
+        self.line = line
+        self.problem = problem
+        where = self.path if line is None else f"{self.path}, line {line}"
+        super().__init__(f"{where}: {problem}")
+
+    def __reduce__(self) -> tuple[type, tuple[str, int | None, str]]:
+        return type(self), (self.path, self.line, self.problem)
+
+
 class ExperimentError(SlamEnvError, ValueError):
     """An experiment asked for something that cannot be run (unknown parameter, bad value)."""
+
+
+class EvaluationError(ExperimentError):
+    """Estimates and ground truth that cannot be compared (lengths differ, too little truth to
+    align, a bad evaluation option)."""
+
+
+class UnknownParameterError(ExperimentError):
+    """An estimator parameter that the estimator does not take; raised before any work starts."""
+
+
+class VizError(SlamEnvError, ValueError):
+    """Something that cannot be logged to Rerun as asked (a history that does not fit its
+    dataset, a bad estimator name, an unknown pole colour)."""

@@ -10,6 +10,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iterator[Path]:
@@ -28,6 +31,8 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
     )
     os.close(descriptor)
     temporary_path = Path(temporary)
+    # mkstemp creates the file private (0600); a finished file gets the usual umask mode.
+    temporary_path.chmod(0o666 & ~_UMASK)
     try:
         yield temporary_path
         os.replace(temporary_path, target)

@@ -10,7 +10,12 @@ import importlib
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 
-BENCHMARKS = {}
+BENCHMARKS = {
+    "sim": "slam_env.bench.sim",
+    "estimators": "slam_env.bench.estimators",
+    "runner": "slam_env.bench.runner",
+    "rerun": "slam_env.bench.rerun",
+}
 
 
 @dataclass(frozen=True)

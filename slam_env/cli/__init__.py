@@ -12,7 +12,12 @@ import estimators
 import scenarios
 from slam_env.errors import SlamEnvError
 
-VERB_MODULES = ("slam_env.cli.bench",)
+VERB_MODULES = (
+    "slam_env.cli.bench",
+    "slam_env.cli.sim",
+    "slam_env.cli.data",
+    "slam_env.cli.experiments",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,315 @@
+"""Compiled EKF-SLAM steps (thesis 3.1) on the joint state y = (x, m_1, ..., m_N).
+
+The state lives in preallocated buffers: mu (capacity,) and Sigma (capacity, capacity), of which
+the leading ``dim = 3 + 2 N`` entries are in use; landmark i occupies indices 3 + 2 i, 4 + 2 i.
+Every step keeps the O(dim^2) structure of EKF-SLAM: the prediction only touches the robot's
+rows and columns, a measurement's Jacobian H has five non-zero columns.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from estimators.association import (
+    GATED,
+    NEW_LANDMARK,
+    REJECTED,
+    REPLACED,
+    UNKNOWN,
+    UPDATE,
+    gaussian_log_likelihood,
+)
+from estimators.models import (
+    inverse_range_bearing_kernel,
+    landmark_jacobian_kernel,
+    measurement_variances_kernel,
+    move_forward_kernel,
+    odometry_motion_kernel,
+    odometry_variances_kernel,
+    range_bearing_kernel,
+    wrap_angle_kernel,
+)
+
+# a landmark closer than this to the predicted robot position carries no usable bearing
+MIN_PREDICTED_RANGE = 1e-6
+
+
+@njit(cache=True)
+def _propagate(Sigma, dim, g02, g12, R00, R01, R11, R22):
+    """Sigma <- G Sigma G^T + R (3.16) for G = I + g02 e_0 e_2^T + g12 e_1 e_2^T (robot block
+    of the motion Jacobian; identity on the map), R the (3, 3) pose noise, in O(dim)."""
+    for j in range(dim):
+        Sigma[0, j] += g02 * Sigma[2, j]
+        Sigma[1, j] += g12 * Sigma[2, j]
+    for i in range(dim):
+        Sigma[i, 0] += g02 * Sigma[i, 2]
+        Sigma[i, 1] += g12 * Sigma[i, 2]
+    Sigma[0, 0] += R00
+    Sigma[0, 1] += R01
+    Sigma[1, 0] += R01
+    Sigma[1, 1] += R11
+    Sigma[2, 2] += R22
+
+
+@njit(cache=True)
+def predict_odometry(mu, Sigma, dim, u, coefficients):
+    """EKF prediction (3.15, 3.16) with the odometry model; u (3,), coefficients (6,) of M.
+
+    R = V M V^T with V = dg/du the rotation into the map frame."""
+    x, y, theta, c, s = odometry_motion_kernel(mu[0], mu[1], mu[2], u[0], u[1], u[2])
+    var_x, var_y, var_theta = odometry_variances_kernel(u[0], u[1], u[2], coefficients)
+    mu[0], mu[1], mu[2] = x, y, theta
+    g02 = -s * u[0] - c * u[1]
+    g12 = c * u[0] - s * u[1]
+    R00 = c * c * var_x + s * s * var_y
+    R01 = c * s * (var_x - var_y)
+    R11 = s * s * var_x + c * c * var_y
+    _propagate(Sigma, dim, g02, g12, R00, R01, R11, var_theta)
+
+
+@njit(cache=True)
+def predict_move_forward(mu, Sigma, dim, d, variances):
+    """EKF prediction (3.15, 3.16) with the move-forward model (4.2, 4.3 corrected); R (5.2) is
+    diag(variances (3,))."""
+    x, y, theta, c, s = move_forward_kernel(mu[0], mu[1], mu[2], d)
+    mu[0], mu[1], mu[2] = x, y, theta
+    _propagate(Sigma, dim, -d * s, d * c, variances[0], 0.0, variances[1], variances[2])
+
+
+@njit(cache=True)
+def _times_H_transpose(A, dim, offset, h11, h12, h21, h22, out):
+    """out[:dim] = A H^T for the five-column H = [H_x, 0, H_m, 0] of the landmark at indices
+    (offset, offset + 1): H = [[-h11, -h12, 0, .., h11, h12, ..], [-h21, -h22, -1, .., h21,
+    h22, ..]] (4.7, 4.8)."""
+    for i in range(dim):
+        a = A[i, offset] - A[i, 0]
+        b = A[i, offset + 1] - A[i, 1]
+        out[i, 0] = h11 * a + h12 * b
+        out[i, 1] = h21 * a + h22 * b - A[i, 2]
+
+
+@njit(cache=True)
+def _mahalanobis(nu_r, nu_phi, S00, S01, S11):
+    """(d^2 = nu^T S^-1 nu, log |S|) with the closed-form 2x2 inverse."""
+    det = S00 * S11 - S01 * S01
+    d2 = (S11 * nu_r * nu_r - 2.0 * S01 * nu_r * nu_phi + S00 * nu_phi * nu_phi) / det
+    return d2, np.log(det)
+
+
+@njit(cache=True)
+def _innovation(mu, Sigma, landmark, r, phi, coefficients):
+    """Innovation of z = (r, phi) against landmark ``landmark``, from the 5x5 block of Sigma:
+    (nu_r, nu_phi, S00, S01, S11, h11, h12, h21, h22, var_r, var_phi, valid) with
+    S = H Sigma H^T + Q (3.17), Q at the predicted range, and H_m = [[h11, h12], [h21, h22]].
+    ``valid`` is False for a landmark on the robot."""
+    offset = 3 + 2 * landmark
+    r_hat, phi_hat, delta_x, delta_y, q = range_bearing_kernel(
+        mu[0], mu[1], mu[2], mu[offset], mu[offset + 1]
+    )
+    if r_hat < MIN_PREDICTED_RANGE:
+        return 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, False
+    var_r, var_phi = measurement_variances_kernel(r_hat, coefficients)
+    h11, h12, h21, h22 = landmark_jacobian_kernel(delta_x, delta_y, r_hat, q)
+    index = (0, 1, 2, offset, offset + 1)
+    rows = ((-h11, -h12, 0.0, h11, h12), (-h21, -h22, -1.0, h21, h22))
+    S00 = S01 = S11 = 0.0
+    for i in range(5):
+        for j in range(5):
+            sigma = Sigma[index[i], index[j]]
+            S00 += rows[0][i] * sigma * rows[0][j]
+            S01 += rows[0][i] * sigma * rows[1][j]
+            S11 += rows[1][i] * sigma * rows[1][j]
+    return (
+        r - r_hat,
+        wrap_angle_kernel(phi - phi_hat),
+        S00 + var_r,
+        S01,
+        S11 + var_phi,
+        h11,
+        h12,
+        h21,
+        h22,
+        var_r,
+        var_phi,
+        True,
+    )
+
+
+@njit(cache=True)
+def _update_landmark(mu, Sigma, dim, landmark, r, phi, coefficients, P, K):
+    """One EKF measurement update of landmark ``landmark`` with z = (r, phi): K = P S^-1 with
+    P = Sigma H^T (3.17), mu <- mu + K nu (3.18) and, in place of (3.19), the Joseph form
+    Sigma <- (I - K H) Sigma (I - K H)^T + K Q K^T, computed in O(dim^2) as
+    B = Sigma - K P^T, Sigma <- B - (B H^T) K^T + K Q K^T, then symmetrised.
+    P, K: (capacity, 2) scratch. Returns the NIS d^2, NaN if the landmark is on the robot."""
+    offset = 3 + 2 * landmark
+    nu_r, nu_phi, S00, S01, S11, h11, h12, h21, h22, var_r, var_phi, valid = _innovation(
+        mu, Sigma, landmark, r, phi, coefficients
+    )
+    if not valid:
+        return np.nan
+    d2, _ = _mahalanobis(nu_r, nu_phi, S00, S01, S11)
+    det = S00 * S11 - S01 * S01
+    i00, i01, i11 = S11 / det, -S01 / det, S00 / det
+    _times_H_transpose(Sigma, dim, offset, h11, h12, h21, h22, P)
+    for i in range(dim):
+        K[i, 0] = P[i, 0] * i00 + P[i, 1] * i01
+        K[i, 1] = P[i, 0] * i01 + P[i, 1] * i11
+        mu[i] += K[i, 0] * nu_r + K[i, 1] * nu_phi
+    mu[2] = wrap_angle_kernel(mu[2])
+    for i in range(dim):
+        for j in range(dim):
+            Sigma[i, j] -= K[i, 0] * P[j, 0] + K[i, 1] * P[j, 1]
+    _times_H_transpose(Sigma, dim, offset, h11, h12, h21, h22, P)  # P <- B H^T
+    for i in range(dim):
+        for j in range(dim):
+            Sigma[i, j] += (
+                K[i, 0] * var_r * K[j, 0]
+                + K[i, 1] * var_phi * K[j, 1]
+                - P[i, 0] * K[j, 0]
+                - P[i, 1] * K[j, 1]
+            )
+    for i in range(dim):
+        for j in range(i + 1, dim):
+            mean = 0.5 * (Sigma[i, j] + Sigma[j, i])
+            Sigma[i, j] = mean
+            Sigma[j, i] = mean
+    return d2
+
+
+@njit(cache=True)
+def _initialise_landmark(mu, Sigma, dim, offset, r, phi, var_r, var_phi):
+    """(Re)initialise the landmark at indices offset, offset + 1 of a state of length ``dim`` from
+    z = (r, phi) with the inverse measurement model: m = g^-1(x, z),
+    Sigma_mm = J_x Sigma_xx J_x^T + J_z Q J_z^T, Sigma_my = J_x Sigma_xy for every other state y.
+    Whatever the slot held before is discarded (marginalised out)."""
+    m_x, m_y, c, s = inverse_range_bearing_kernel(mu[0], mu[1], mu[2], r, phi)
+    mu[offset] = m_x
+    mu[offset + 1] = m_y
+    j02 = -r * s  # J_x = [[1, 0, j02], [0, 1, j12]]
+    j12 = r * c
+    for j in range(dim):
+        if j == offset or j == offset + 1:
+            continue
+        Sigma[offset, j] = Sigma[0, j] + j02 * Sigma[2, j]
+        Sigma[offset + 1, j] = Sigma[1, j] + j12 * Sigma[2, j]
+        Sigma[j, offset] = Sigma[offset, j]
+        Sigma[j, offset + 1] = Sigma[offset + 1, j]
+    # J_x Sigma_xx J_x^T from the rows just written, plus J_z Q J_z^T
+    a00 = Sigma[offset, 0] + j02 * Sigma[offset, 2]
+    a01 = Sigma[offset, 1] + j12 * Sigma[offset, 2]
+    a11 = Sigma[offset + 1, 1] + j12 * Sigma[offset + 1, 2]
+    rs2 = r * r * var_phi
+    Sigma[offset, offset] = a00 + c * c * var_r + s * s * rs2
+    Sigma[offset, offset + 1] = a01 + c * s * (var_r - rs2)
+    Sigma[offset + 1, offset] = Sigma[offset, offset + 1]
+    Sigma[offset + 1, offset + 1] = a11 + s * s * var_r + c * c * rs2
+
+
+@njit(cache=True)
+def update(
+    mu,
+    Sigma,
+    n_landmarks,
+    tally,
+    ranges,
+    bearings,
+    targets,
+    mode,
+    gate,
+    new_threshold,
+    replace_after,
+    coefficients,
+    action,
+    nis,
+    associated,
+):
+    """Process the k measurements in turn (sequential EKF updates, relinearised each time).
+
+    Args:
+        mu, Sigma: the state buffers (capacity,), (capacity, capacity); capacity must hold
+            n_landmarks + k landmarks.
+        n_landmarks: landmarks in the state before the update.
+        tally: (capacity landmarks, 3) int64 per landmark: measurements accepted, rejected by the
+            gate, and rejected since the last acceptance (updated in place).
+        ranges, bearings: (k,) the measurements z.
+        targets: (k,) int64 landmark index per measurement from its signature (-1: unidentified
+            or ``unknown`` association); an index >= the current count starts that landmark.
+        mode: association code (``association.KNOWN``, ``GATED``, ``UNKNOWN``).
+        gate, new_threshold: chi-square thresholds on d^2.
+        replace_after: ``gated``: a landmark whose last ``replace_after`` measurements all failed
+            the gate, and which has failed more often than passed, was started from a
+            misidentified detection: it is re-initialised from the current measurement
+            (0: never).
+        coefficients: (4,) of Q (``models.measurement_coefficients``).
+        action, nis, associated: (k,) outputs: UPDATE / NEW_LANDMARK / REJECTED / REPLACED, the
+            NIS of updates (NaN otherwise), the landmark index used (-1 if rejected).
+
+    Returns the number of landmarks after the update.
+    """
+    capacity = mu.shape[0]
+    P = np.empty((capacity, 2))
+    K = np.empty((capacity, 2))
+    n = n_landmarks
+    for j in range(ranges.shape[0]):
+        r = ranges[j]
+        phi = bearings[j]
+        var_r, var_phi = measurement_variances_kernel(r, coefficients)
+        target = targets[j]
+        nis[j] = np.nan
+        associated[j] = -1
+        action[j] = REJECTED
+        if target < 0:
+            # maximum likelihood among the landmarks inside the gate
+            best = -1
+            best_log_likelihood = -np.inf
+            nearest = np.inf
+            for i in range(n):
+                nu_r, nu_phi, S00, S01, S11, _, _, _, _, _, _, valid = _innovation(
+                    mu, Sigma, i, r, phi, coefficients
+                )
+                if not valid:
+                    continue
+                d2, log_det = _mahalanobis(nu_r, nu_phi, S00, S01, S11)
+                nearest = min(nearest, d2)
+                log_likelihood = gaussian_log_likelihood(d2, log_det)
+                if d2 <= gate and log_likelihood > best_log_likelihood:
+                    best = i
+                    best_log_likelihood = log_likelihood
+            if best >= 0:
+                target = best
+            elif mode == UNKNOWN and nearest > new_threshold:
+                target = n
+            else:
+                continue
+        if target >= n:
+            _initialise_landmark(mu, Sigma, 5 + 2 * n, 3 + 2 * n, r, phi, var_r, var_phi)
+            tally[n, 0], tally[n, 1], tally[n, 2] = 1, 0, 0
+            associated[j] = n
+            action[j] = NEW_LANDMARK
+            n += 1
+            continue
+        if mode == GATED and targets[j] >= 0:
+            nu_r, nu_phi, S00, S01, S11, _, _, _, _, _, _, valid = _innovation(
+                mu, Sigma, target, r, phi, coefficients
+            )
+            if not valid or not _mahalanobis(nu_r, nu_phi, S00, S01, S11)[0] <= gate:
+                tally[target, 1] += 1
+                tally[target, 2] += 1
+                if 0 < replace_after <= tally[target, 2] and tally[target, 1] > tally[target, 0]:
+                    _initialise_landmark(
+                        mu, Sigma, 3 + 2 * n, 3 + 2 * target, r, phi, var_r, var_phi
+                    )
+                    tally[target, 0], tally[target, 1], tally[target, 2] = 1, 0, 0
+                    associated[j] = target
+                    action[j] = REPLACED
+                continue
+        d2 = _update_landmark(mu, Sigma, 3 + 2 * n, target, r, phi, coefficients, P, K)
+        if np.isfinite(d2):
+            tally[target, 0] += 1
+            tally[target, 2] = 0
+            nis[j] = d2
+            associated[j] = target
+            action[j] = UPDATE
+    return n

@@ -1,0 +1,71 @@
+"""Data association: which mapped landmark a measurement comes from.
+
+Three modes, shared by all estimators:
+
+``known``
+    Trust the signature: a measurement with signature s updates landmark s, or starts it on
+    first sight.
+``gated``
+    Trust the signature, but reject a measurement whose Mahalanobis distance to landmark s fails
+    the chi-square validation gate (thesis 6: the vision system sometimes reports the
+    mirror-twin pole, a measurement whose innovation is then about a field width).
+``unknown``
+    Ignore signatures: maximum likelihood among the mapped landmarks whose Mahalanobis distance
+    passes the gate; a measurement farther than the new-landmark threshold from every landmark
+    starts a new one (labelled 0, 1, ... in order of creation), one in between is rejected as
+    ambiguous.
+
+A landmark started from a misidentified detection sits at the wrong pole, and the gate then
+rejects the landmark's true detections. Under ``gated``, a landmark whose last
+``replace_after`` measurements all failed the gate and which failed more often than it passed
+is therefore re-initialised from the current measurement (an established landmark, whose
+accepted measurements far outnumber the occasional misidentification, is never replaced).
+
+Under ``known`` and ``gated`` an unidentified measurement (signature -1) is associated by
+maximum likelihood within the gate, like under ``unknown``, but never starts a landmark.
+
+The Mahalanobis distance of a measurement z to landmark i is d^2 = nu^T S^-1 nu with
+nu = z - h(x, m_i) (bearing wrapped) and S its innovation covariance (L in thesis 3.31, 3.40);
+for a consistent filter it is chi-square distributed with 2 degrees of freedom.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+from scipy.stats import chi2
+
+ASSOCIATIONS = ("known", "gated", "unknown")
+
+# integer codes of the modes inside the compiled kernels
+KNOWN, GATED, UNKNOWN = 0, 1, 2
+MODE_CODES = {"known": KNOWN, "gated": GATED, "unknown": UNKNOWN}
+
+# what the kernels decide for one measurement: update a landmark, start one, reject the
+# measurement, or re-initialise a landmark that was started from a misidentified detection
+UPDATE, NEW_LANDMARK, REJECTED, REPLACED = 0, 1, 2, 3
+
+
+def chi_square_threshold(probability: float, dof: int = 2) -> float:
+    """The chi-square quantile with ``dof`` degrees of freedom: a d^2 above it falls outside the
+    ``probability`` mass of a consistent innovation (9.21 for probability 0.99, dof 2)."""
+    return float(chi2.ppf(probability, dof))
+
+
+LOG_2PI = math.log(2.0 * math.pi)
+
+
+@njit(cache=True)
+def gaussian_log_likelihood(d2, log_det_S):
+    """log N(nu; 0, S) of a 2-D innovation with Mahalanobis distance ``d2``: the corrected
+    normaliser (2 pi)^(-k/2) |S|^(-1/2) of (2.2) with k = 2."""
+    return -0.5 * d2 - LOG_2PI - 0.5 * log_det_S
+
+
+@njit(cache=True)
+def outlier_log_likelihood(d2, threshold, log_det_S):
+    """log-likelihood of a measurement treated as an outlier: the Gaussian density at the gate
+    boundary, so that a particle's weight is continuous in d^2 and a gross outlier costs all
+    particles alike instead of underflowing their weights."""
+    return gaussian_log_likelihood(min(d2, threshold), log_det_S)

@@ -1,0 +1,293 @@
+"""Motion and measurement models with analytic Jacobians (thesis 4.3, 4.4, with the errata of
+DESIGN.md corrected), and the noise models that turn the thesis' parameters into covariances.
+
+Each model exists twice, sharing one implementation:
+
+* scalar kernels (``*_kernel``), numba-compiled functions of floats returning tuples of floats,
+  which the filters' compiled update loops call without allocating;
+* array functions (``measurement``, ``measurement_jacobians``, ...) on numpy arrays, the public
+  API for users and tests, built on the kernels.
+
+Conventions: a pose is (x [m], y [m], theta [rad]) in the map frame, theta counter-clockwise from
+the x axis; a measurement z = (r [m], phi [rad]) with phi in the robot frame; angles are wrapped
+to (-pi, pi].
+
+Noise readings. The thesis tabulates sigma^2 (variances) but states "15% of r" and bearing
+noise "0.1 to 0.3 radians", which only make sense as standard deviations. Every noise parameter
+is therefore read according to ``noise_reading``:
+
+* ``"std"`` (default): the value is a standard deviation, sigma = value (absolute parameters)
+  or sigma = value * x (relative parameters, x the range or the distance moved);
+* ``"variance"``: the value is a variance in SI units, sigma^2 = value or sigma^2 = value * x.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+NOISE_READINGS = ("std", "variance")
+
+
+# ---------------------------------------------------------------------------------------------
+# scalar kernels
+
+
+@njit(cache=True)
+def wrap_angle_kernel(angle):
+    """``angle`` wrapped to (-pi, pi]; a branch for the common one-turn case, the (slower)
+    modulo otherwise."""
+    if -math.pi < angle <= math.pi:
+        return angle
+    if math.pi < angle <= 3.0 * math.pi:
+        return angle - 2.0 * math.pi
+    if -3.0 * math.pi < angle <= -math.pi:
+        return angle + 2.0 * math.pi
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+@njit(cache=True)
+def range_bearing_kernel(x, y, theta, m_x, m_y):
+    """h(x, m_i) of (4.4)-(4.6), corrected: r = |delta|, phi = atan2(delta_y, delta_x) - theta.
+
+    Returns (r, phi, delta_x, delta_y, q) with q = r^2, the pieces the Jacobians need too.
+    """
+    delta_x = m_x - x
+    delta_y = m_y - y
+    q = delta_x * delta_x + delta_y * delta_y
+    r = math.sqrt(q)
+    phi = wrap_angle_kernel(math.atan2(delta_y, delta_x) - theta)
+    return r, phi, delta_x, delta_y, q
+
+
+@njit(cache=True)
+def landmark_jacobian_kernel(delta_x, delta_y, r, q):
+    """H_m of (4.7), corrected: [[dx/r, dy/r], [-dy/q, dx/q]], returned row-major as 4 floats.
+
+    The pose Jacobian (4.8), corrected, follows from it: H_x = [-H_m | (0, -1)^T].
+    """
+    inverse_q = 1.0 / q
+    inverse_r = r * inverse_q
+    return delta_x * inverse_r, delta_y * inverse_r, -delta_y * inverse_q, delta_x * inverse_q
+
+
+@njit(cache=True)
+def inverse_range_bearing_kernel(x, y, theta, r, phi):
+    """The inverse measurement model m = g^-1(x, z): the landmark seen at (r, phi) from pose x.
+
+    Returns (m_x, m_y, c, s) with (c, s) = (cos, sin)(theta + phi) for the Jacobians:
+    J_x = dm/dx = [[1, 0, -r s], [0, 1, r c]], J_z = dm/dz = [[c, -r s], [s, r c]].
+    """
+    c = math.cos(theta + phi)
+    s = math.sin(theta + phi)
+    return x + r * c, y + r * s, c, s
+
+
+@njit(cache=True)
+def odometry_motion_kernel(x, y, theta, u_x, u_y, u_theta):
+    """g(u, x) of the odometry model: the motion u = (dx, dy, dtheta), measured in the frame of
+    the previous pose, composed onto the pose x.
+
+    Returns (x', y', theta', c, s) with (c, s) = (cos, sin)(theta) for the Jacobians:
+    G = dg/dx = [[1, 0, -s dx - c dy], [0, 1, c dx - s dy], [0, 0, 1]],
+    V = dg/du = [[c, -s, 0], [s, c, 0], [0, 0, 1]].
+    """
+    c = math.cos(theta)
+    s = math.sin(theta)
+    return (
+        x + c * u_x - s * u_y,
+        y + s * u_x + c * u_y,
+        wrap_angle_kernel(theta + u_theta),
+        c,
+        s,
+    )
+
+
+@njit(cache=True)
+def move_forward_kernel(x, y, theta, d):
+    """g(x) of the move-forward model (4.2), corrected: x' = x + (d cos theta, +d sin theta, 0).
+
+    Returns (x', y', theta', c, s); G (4.3), corrected, is [[1, 0, -d s], [0, 1, +d c], [0, 0, 1]].
+    """
+    c = math.cos(theta)
+    s = math.sin(theta)
+    return x + d * c, y + d * s, theta, c, s
+
+
+@njit(cache=True)
+def measurement_variances_kernel(r, coefficients):
+    """Diagonal of Q (5.4) for a measurement at measured range ``r``.
+
+    ``coefficients`` (4,) = (a, b, c, var_phi) from :func:`measurement_coefficients`:
+    sigma_r^2 = a r^2 + b r + c, sigma_phi^2 = var_phi.
+    """
+    var_r = coefficients[0] * r * r + coefficients[1] * r + coefficients[2]
+    return var_r, coefficients[3]
+
+
+@njit(cache=True)
+def odometry_variances_kernel(u_x, u_y, u_theta, coefficients):
+    """Diagonal of the odometry noise covariance M (in the previous pose frame) for the motion u.
+
+    ``coefficients`` (6,) from :func:`odometry_coefficients`, with D = |(dx, dy)| and
+    T = |dtheta|: sigma_dx^2 = sigma_dy^2 = c0 D^2 + c1 D and
+    sigma_dtheta^2 = (c2 T + c3 D)^2 + c4 T + c5 D.
+    """
+    distance_sq = u_x * u_x + u_y * u_y
+    distance = math.sqrt(distance_sq)
+    turn = abs(u_theta)
+    var_xy = coefficients[0] * distance_sq + coefficients[1] * distance
+    std_theta = coefficients[2] * turn + coefficients[3] * distance
+    var_theta = std_theta * std_theta + coefficients[4] * turn + coefficients[5] * distance
+    return var_xy, var_xy, var_theta
+
+
+# ---------------------------------------------------------------------------------------------
+# noise parameters -> kernel coefficients
+
+
+def measurement_coefficients(
+    range_noise: float, bearing_noise: float, min_range_noise: float, noise_reading: str
+) -> np.ndarray:
+    """Coefficients (4,) of Q for :func:`measurement_variances_kernel`.
+
+    ``"std"``: sigma_r = range_noise * r (plus ``min_range_noise`` [m] in quadrature),
+    sigma_phi = bearing_noise [rad]. ``"variance"``: sigma_r^2 = range_noise * r [m^2] (plus
+    ``min_range_noise``^2), sigma_phi^2 = bearing_noise [rad^2].
+    """
+    floor = min_range_noise**2
+    if noise_reading == "std":
+        return np.array([range_noise**2, 0.0, floor, bearing_noise**2])
+    return np.array([0.0, range_noise, floor, bearing_noise])
+
+
+def odometry_coefficients(
+    motion_noise: float, turn_noise: float, drift_noise: float, noise_reading: str
+) -> np.ndarray:
+    """Coefficients (6,) of the odometry noise M for :func:`odometry_variances_kernel`.
+
+    With D the distance moved [m] and T the angle turned [rad] in the step, the odometry error
+    is zero-mean Gaussian, independent per component, in the frame of the previous pose:
+
+    * ``"std"``: sigma_dx = sigma_dy = motion_noise * D and
+      sigma_dtheta = turn_noise * T + drift_noise * D: standard deviations proportional to the
+      motion, as in the odometry model of Probabilistic Robotics (Thrun et al. 2005, 5.4: rotation
+      noise from rotation and from translation, translation noise from translation), written for
+      a robot that also steps sideways; the simulator's slip noise has exactly this form;
+    * ``"variance"``: sigma_dx^2 = sigma_dy^2 = motion_noise * D and
+      sigma_dtheta^2 = turn_noise * T + drift_noise * D: variances growing linearly with the
+      motion, a random walk per metre and per radian.
+    """
+    if noise_reading == "std":
+        return np.array([motion_noise**2, 0.0, turn_noise, drift_noise, 0.0, 0.0])
+    return np.array([0.0, motion_noise, 0.0, 0.0, turn_noise, drift_noise])
+
+
+def move_forward_coefficients(
+    motion_noise: float, heading_noise: float, noise_reading: str
+) -> np.ndarray:
+    """Diagonal (3,) of R (5.2) of the move-forward model: (sigma_x^2, sigma_y^2,
+    sigma_theta^2), absolute per step; ``motion_noise`` [m] and ``heading_noise`` [rad] are
+    standard deviations (``"std"``) or variances (``"variance"``)."""
+    if noise_reading == "std":
+        return np.array([motion_noise**2, motion_noise**2, heading_noise**2])
+    return np.array([motion_noise, motion_noise, heading_noise])
+
+
+# ---------------------------------------------------------------------------------------------
+# array API
+
+
+def _vector(value, size: int, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != (size,):
+        raise ValueError(f"{name}: expected shape ({size},), got {array.shape}")
+    return array
+
+
+def wrap_angle(angle):
+    """``angle`` (scalar or array) wrapped to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), 2.0 * np.pi)
+
+
+def measurement(pose, landmark) -> np.ndarray:
+    """z = h(x, m_i) (4.4)-(4.6), corrected. pose (3,), landmark (2,) -> z (2,) = (r, phi)."""
+    x, y, theta = _vector(pose, 3, "pose")
+    m_x, m_y = _vector(landmark, 2, "landmark")
+    r, phi, _, _, _ = range_bearing_kernel(x, y, theta, m_x, m_y)
+    return np.array([r, phi])
+
+
+def measurement_jacobians(pose, landmark) -> tuple[np.ndarray, np.ndarray]:
+    """(H_x (2, 3), H_m (2, 2)) of h at (pose (3,), landmark (2,)): (4.8) and (4.7), corrected."""
+    x, y, theta = _vector(pose, 3, "pose")
+    m_x, m_y = _vector(landmark, 2, "landmark")
+    r, _, delta_x, delta_y, q = range_bearing_kernel(x, y, theta, m_x, m_y)
+    h11, h12, h21, h22 = landmark_jacobian_kernel(delta_x, delta_y, r, q)
+    H_m = np.array([[h11, h12], [h21, h22]])
+    H_x = np.array([[-h11, -h12, 0.0], [-h21, -h22, -1.0]])
+    return H_x, H_m
+
+
+def inverse_measurement(pose, z) -> np.ndarray:
+    """m = g^-1(x, z): the landmark (2,) seen at z (2,) = (r, phi) from pose (3,)."""
+    x, y, theta = _vector(pose, 3, "pose")
+    r, phi = _vector(z, 2, "z")
+    m_x, m_y, _, _ = inverse_range_bearing_kernel(x, y, theta, r, phi)
+    return np.array([m_x, m_y])
+
+
+def inverse_measurement_jacobians(pose, z) -> tuple[np.ndarray, np.ndarray]:
+    """(J_x (2, 3), J_z (2, 2)) of the inverse model at (pose (3,), z (2,))."""
+    x, y, theta = _vector(pose, 3, "pose")
+    r, phi = _vector(z, 2, "z")
+    _, _, c, s = inverse_range_bearing_kernel(x, y, theta, r, phi)
+    return np.array([[1.0, 0.0, -r * s], [0.0, 1.0, r * c]]), np.array([[c, -r * s], [s, r * c]])
+
+
+def odometry_motion(pose, u) -> np.ndarray:
+    """x' = g(u, x) of the odometry model: pose (3,), u (3,) = (dx, dy, dtheta) -> pose (3,)."""
+    x, y, theta = _vector(pose, 3, "pose")
+    u_x, u_y, u_theta = _vector(u, 3, "u")
+    return np.array(odometry_motion_kernel(x, y, theta, u_x, u_y, u_theta)[:3])
+
+
+def odometry_jacobians(pose, u) -> tuple[np.ndarray, np.ndarray]:
+    """(G (3, 3) = dg/dx, V (3, 3) = dg/du) of the odometry model at (pose (3,), u (3,))."""
+    _, _, theta = _vector(pose, 3, "pose")
+    u_x, u_y, _ = _vector(u, 3, "u")
+    c, s = math.cos(theta), math.sin(theta)
+    G = np.array([[1.0, 0.0, -s * u_x - c * u_y], [0.0, 1.0, c * u_x - s * u_y], [0.0, 0.0, 1.0]])
+    V = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return G, V
+
+
+def move_forward_motion(pose, d: float) -> np.ndarray:
+    """x' = g(x) of the move-forward model (4.2), corrected: pose (3,), step d [m] -> pose (3,)."""
+    x, y, theta = _vector(pose, 3, "pose")
+    return np.array(move_forward_kernel(x, y, theta, float(d))[:3])
+
+
+def move_forward_jacobian(pose, d: float) -> np.ndarray:
+    """G (3, 3) of the move-forward model (4.3), corrected (+d cos theta in row 2)."""
+    _, _, theta = _vector(pose, 3, "pose")
+    return np.array(
+        [[1.0, 0.0, -d * math.sin(theta)], [0.0, 1.0, d * math.cos(theta)], [0.0, 0.0, 1.0]]
+    )
+
+
+def measurement_noise(r: float, coefficients: np.ndarray) -> np.ndarray:
+    """Q (2, 2) (5.4) for a measurement at range r, from :func:`measurement_coefficients`."""
+    var_r, var_phi = measurement_variances_kernel(float(r), np.asarray(coefficients, np.float64))
+    return np.diag([var_r, var_phi])
+
+
+def odometry_noise(u, coefficients: np.ndarray) -> np.ndarray:
+    """M (3, 3), the covariance of the odometry u (3,) in the previous pose frame, from
+    :func:`odometry_coefficients`; the pose-space motion noise is R = V M V^T."""
+    u_x, u_y, u_theta = _vector(u, 3, "u")
+    return np.diag(
+        odometry_variances_kernel(u_x, u_y, u_theta, np.asarray(coefficients, np.float64))
+    )

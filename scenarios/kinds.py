@@ -1,0 +1,400 @@
+"""Value kinds of the scenario schema: each kind parses one TOML value (raising a
+:class:`~scenarios.errors.ScenarioError` that names the source, the dotted key and the
+expectation), describes itself for error messages and dumps a value back to plain TOML data.
+
+A schema field is declared with :func:`option`, which stores its kind and documentation in the
+dataclass field's metadata.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Iterator, Mapping
+from typing import Any
+
+from scenarios.errors import ScenarioError
+
+REQUIRED = dataclasses.MISSING
+
+
+def show(value: Any) -> str:
+    """A value as it would look in TOML, for error messages."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(show(item) for item in value) + "]"
+    return repr(value)
+
+
+class Context:
+    """Where the values being parsed come from (a file path, ``<string>``, an override)."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, expected: str, got: Any = REQUIRED) -> ScenarioError:
+        """The error to raise for ``key``; ``got`` omitted means the key is missing."""
+        if got is REQUIRED:
+            return ScenarioError(f"{self.source}: {key}: missing; expected {expected}")
+        return ScenarioError(f"{self.source}: {key}: expected {expected}, got {show(got)}")
+
+    def invalid(self, key: str, message: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: {key}: {message}")
+
+
+def join(prefix: str, key: str | int) -> str:
+    return f"{prefix}.{key}" if prefix else str(key)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _bound(value: float) -> str:
+    return f"{value:g}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Real:
+    """A finite number, optionally within an interval; TOML integers are accepted."""
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+
+    def describe(self) -> str:
+        if self.low is None and self.high is None:
+            return "a number"
+        if self.high is None:
+            return f"a number {'>' if self.low_open else '>='} {_bound(self.low)}"
+        if self.low is None:
+            return f"a number {'<' if self.high_open else '<='} {_bound(self.high)}"
+        return (
+            f"a number in {'(' if self.low_open else '['}{_bound(self.low)}, "
+            f"{_bound(self.high)}{')' if self.high_open else ']'}"
+        )
+
+    def accepts(self, value: float) -> bool:
+        if self.low is not None and (value <= self.low if self.low_open else value < self.low):
+            return False
+        return not (
+            self.high is not None and (value >= self.high if self.high_open else value > self.high)
+        )
+
+    def parse(self, value: Any, key: str, context: Context) -> float:
+        if not _is_number(value) or not math.isfinite(value) or not self.accepts(float(value)):
+            raise context.fail(key, self.describe(), value)
+        return float(value)
+
+    def dump(self, value: float) -> float:
+        return value
+
+
+@dataclasses.dataclass(frozen=True)
+class Integer:
+    """An integer (not a boolean), optionally bounded below and above (inclusive)."""
+
+    low: int | None = None
+    high: int | None = None
+
+    def describe(self) -> str:
+        if self.low is not None and self.high is not None:
+            return f"an integer in [{self.low}, {self.high}]"
+        if self.low is not None:
+            return f"an integer >= {self.low}"
+        return "an integer"
+
+    def parse(self, value: Any, key: str, context: Context) -> int:
+        if (
+            not isinstance(value, int)
+            or isinstance(value, bool)
+            or (self.low is not None and value < self.low)
+            or (self.high is not None and value > self.high)
+        ):
+            raise context.fail(key, self.describe(), value)
+        return value
+
+    def dump(self, value: int) -> int:
+        return value
+
+
+@dataclasses.dataclass(frozen=True)
+class Text:
+    """A string, optionally one of a fixed set of choices, or non-empty."""
+
+    choices: tuple[str, ...] = ()
+    non_empty: bool = False
+
+    def describe(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(json.dumps(choice) for choice in self.choices)
+        return "a non-empty string" if self.non_empty else "a string"
+
+    def parse(self, value: Any, key: str, context: Context) -> str:
+        if (
+            not isinstance(value, str)
+            or (self.choices and value not in self.choices)
+            or (self.non_empty and not value.strip())
+        ):
+            raise context.fail(key, self.describe(), value)
+        return value
+
+    def dump(self, value: str) -> str:
+        return value
+
+
+@dataclasses.dataclass(frozen=True)
+class Flag:
+    """A boolean."""
+
+    def describe(self) -> str:
+        return "true or false"
+
+    def parse(self, value: Any, key: str, context: Context) -> bool:
+        if not isinstance(value, bool):
+            raise context.fail(key, self.describe(), value)
+        return value
+
+    def dump(self, value: bool) -> bool:
+        return value
+
+
+@dataclasses.dataclass(frozen=True)
+class Array:
+    """An array of values of one kind, of a fixed length or at least ``min_items`` long;
+    parsed into a tuple."""
+
+    item: Any
+    length: int | None = None
+    min_items: int = 0
+
+    def describe(self) -> str:
+        items = self.item.describe()
+        if self.length is not None:
+            return f"an array of {self.length} items, each {items}"
+        if self.min_items:
+            return f"an array of at least {self.min_items} items, each {items}"
+        return f"an array whose items are each {items}"
+
+    def parse(self, value: Any, key: str, context: Context) -> tuple:
+        if (
+            not isinstance(value, list | tuple)
+            or (self.length is not None and len(value) != self.length)
+            or len(value) < self.min_items
+        ):
+            raise context.fail(key, self.describe(), value)
+        return tuple(self.item.parse(item, join(key, i), context) for i, item in enumerate(value))
+
+    def dump(self, value: tuple) -> list:
+        return [self.item.dump(item) for item in value]
+
+
+@dataclasses.dataclass(frozen=True)
+class Table:
+    """A TOML table parsed into the schema dataclass ``cls``."""
+
+    cls: type
+
+    def describe(self) -> str:
+        return "a table"
+
+    def parse(self, value: Any, key: str, context: Context) -> Any:
+        return build(self.cls, value, key, context)
+
+    def dump(self, value: Any) -> dict:
+        return document(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class OptionalTable(Table):
+    """A table that may be left out (its value is then ``None``)."""
+
+    def parse(self, value: Any, key: str, context: Context) -> Any:
+        return None if value is None else build(self.cls, value, key, context)
+
+    def dump(self, value: Any) -> dict | None:
+        return None if value is None else document(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Tables:
+    """An array of tables (``[[key]]``) parsed into a tuple of ``cls`` instances."""
+
+    cls: type
+    min_items: int = 0
+
+    def describe(self) -> str:
+        return "an array of tables"
+
+    def parse(self, value: Any, key: str, context: Context) -> tuple:
+        if not isinstance(value, list | tuple) or len(value) < self.min_items:
+            expected = self.describe()
+            if self.min_items:
+                expected += f" with at least {self.min_items} entries"
+            raise context.fail(key, expected, value)
+        return tuple(build(self.cls, item, join(key, i), context) for i, item in enumerate(value))
+
+    def dump(self, value: tuple) -> list:
+        return [document(item) for item in value]
+
+
+class FrozenMap(Mapping):
+    """An immutable, hashable, picklable mapping (the estimator parameter tables)."""
+
+    def __init__(self, items: Mapping | None = None) -> None:
+        self._data = dict(items or {})
+
+    def __getitem__(self, key: str) -> Any:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __hash__(self) -> int:
+        return hash(frozenset(self._data.items()))
+
+    def __repr__(self) -> str:
+        return f"FrozenMap({self._data!r})"
+
+
+def _is_scalar(value: Any) -> bool:
+    return isinstance(value, bool | int | str) or (
+        isinstance(value, float) and math.isfinite(value)
+    )
+
+
+def _check_estimator_parameter(name: str, parameter: str, value: Any, default: Any) -> str | None:
+    """Why ``value`` does not fit estimator ``name``'s ``parameter`` (None when it fits)."""
+    import inspect
+
+    if default is inspect.Parameter.empty or default is None:
+        return None
+    if isinstance(default, bool) or isinstance(value, bool):
+        fits = isinstance(default, bool) and isinstance(value, bool)
+    elif isinstance(default, int | float):
+        fits = _is_number(value) and (isinstance(default, float) or isinstance(value, int))
+    elif isinstance(default, str):
+        fits = isinstance(value, str)
+    else:
+        return None
+    if fits:
+        return None
+    return f"a value of the type of its default {default!r} (estimator {name!r})"
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorTables:
+    """``[estimators.<name>]`` tables of scalar parameter values, checked against
+    ``estimators.parameters(name)`` for every registered estimator name."""
+
+    def describe(self) -> str:
+        return "a table of [estimators.<name>] tables"
+
+    def parse(self, value: Any, key: str, context: Context) -> FrozenMap:
+        if not isinstance(value, Mapping):
+            raise context.fail(key, self.describe(), value)
+        if not value:
+            return FrozenMap()
+        import estimators
+
+        known = estimators.names()
+        tables = {}
+        for name, table in value.items():
+            table_key = join(key, name)
+            if name not in known:
+                raise context.invalid(
+                    table_key,
+                    f"unknown estimator {name!r}; registered estimators: "
+                    + (", ".join(known) or "none"),
+                )
+            if not isinstance(table, Mapping):
+                raise context.fail(table_key, "a table of parameter values", table)
+            accepted = estimators.parameters(name)
+            parameters = {}
+            for parameter, parameter_value in table.items():
+                parameter_key = join(table_key, parameter)
+                if parameter not in accepted:
+                    raise context.invalid(
+                        parameter_key,
+                        f"estimator {name!r} has no parameter {parameter!r}; its parameters "
+                        f"are: {', '.join(sorted(accepted))}",
+                    )
+                if not _is_scalar(parameter_value):
+                    raise context.fail(
+                        parameter_key,
+                        "a scalar (number, string or boolean)",
+                        parameter_value,
+                    )
+                mismatch = _check_estimator_parameter(
+                    name, parameter, parameter_value, accepted[parameter]
+                )
+                if mismatch:
+                    raise context.fail(parameter_key, mismatch, parameter_value)
+                parameters[parameter] = parameter_value
+            tables[name] = FrozenMap(parameters)
+        return FrozenMap(tables)
+
+    def dump(self, value: Mapping) -> dict:
+        return {name: dict(table) for name, table in value.items()}
+
+
+def option(kind: Any, default: Any = REQUIRED, doc: str = "") -> Any:
+    """A schema field of ``kind`` (required when ``default`` is omitted)."""
+    metadata = {"kind": kind, "doc": doc}
+    if default is REQUIRED:
+        return dataclasses.field(metadata=metadata)
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def schema_fields(cls: type) -> Iterator[dataclasses.Field]:
+    """The fields of a schema dataclass that correspond to TOML keys."""
+    return (field for field in dataclasses.fields(cls) if "kind" in field.metadata)
+
+
+def build(cls: type, table: Any, key: str, context: Context) -> Any:
+    """Parse the TOML ``table`` at dotted ``key`` into the schema dataclass ``cls``, then run the
+    class's cross-field checks (``cls.check(instance, key, context)`` when defined)."""
+    if not isinstance(table, Mapping):
+        raise context.fail(key or "<document>", "a table", table)
+    fields = {field.name: field for field in schema_fields(cls)}
+    for name in table:
+        if name not in fields:
+            where = key or "the top level"
+            raise context.invalid(
+                join(key, name),
+                f"unknown key; {where} takes: {', '.join(fields)}",
+            )
+    values = {}
+    for name, field in fields.items():
+        kind = field.metadata["kind"]
+        field_key = join(key, name)
+        if name in table:
+            values[name] = kind.parse(table[name], field_key, context)
+        elif field.default is REQUIRED:
+            raise context.fail(field_key, kind.describe())
+    instance = cls(**values)
+    check = getattr(cls, "check", None)
+    if check is not None:
+        check(instance, key, context)
+    return instance
+
+
+def document(instance: Any) -> dict:
+    """A schema dataclass instance as plain TOML data (every key, defaults included; ``None``
+    optional tables left out)."""
+    result = {}
+    for field in schema_fields(type(instance)):
+        value = field.metadata["kind"].dump(getattr(instance, field.name))
+        if value is not None:
+            result[field.name] = value
+    return result

@@ -1,0 +1,189 @@
+"""``slam-env bench estimators``: the estimators' speed on the thesis' synthetic dataset.
+
+For each built-in estimator on a ``thesis_synthetic`` recording (4,000 motion steps, about
+1,350 observations) with the scenario's tuned (thesis 5.2) parameters and M = 100:
+
+* seconds per 4,000 steps of the driving loop (``predict``, ``update`` and ``estimate`` at
+  every step; the ``Measurements`` are built beforehand, as a replayed dataset would);
+* microseconds per particle-observation update: the time spent in the ``update`` calls that
+  had measurements, divided by M times the number of observations (M = 1 for EKF-SLAM).
+
+Then FastSLAM 2.0 at M = 10,000 (on all of numba's threads, and on one), EKF-SLAM's
+milliseconds per step with the dataset's 6 landmarks, and its growth with the map size on
+synthetic landmark rings up to 200 landmarks (two observations per step: O(N^2) per update),
+and the exponent of its growth from 100 to 200 landmarks.
+Every figure is the best of several repetitions (one with ``--quick``, which also shortens
+the runs).
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numba
+import numpy as np
+
+import estimators
+import scenarios
+from estimators import Measurements
+from slam_env.bench import Figure
+
+SCENARIO = "thesis_synthetic"
+SEED = 0
+NAMES = ("dead_reckoning", "ekf", "fastslam1", "fastslam2")
+LARGE_M = 10_000
+MAP_SIZES = (6, 12, 25, 50, 100, 200)  # the exponent below uses the last two
+
+
+def run(quick: bool) -> Iterator[Figure]:
+    repeats = 1 if quick else 3
+    odometry, measurements = _stream(quick)
+    observations = sum(len(m) for m in measurements)
+    steps = len(measurements) - 1
+    tuned = scenarios.load(SCENARIO).estimators
+    for name in NAMES:
+        params = {**tuned.get(name, {})}
+        if "n_particles" in estimators.parameters(name):
+            params["n_particles"] = 100
+        seconds, update_seconds = _best(
+            estimators.make(name, **params), odometry, measurements, repeats
+        )
+        prefix = f"estimators/{name}/{SCENARIO}"
+        yield Figure(f"{prefix}/s_per_4000_steps", seconds * 4000 / steps, "s")
+        if name != "dead_reckoning":
+            particles = params.get("n_particles", 1)
+            per = update_seconds / (particles * observations)
+            yield Figure(f"{prefix}/update_us_per_particle_observation", per * 1e6, "us")
+        if name == "ekf":
+            yield Figure(f"{prefix}/ms_per_step", seconds / steps * 1e3, "ms")
+    large = {**tuned.get("fastslam2", {}), "n_particles": LARGE_M}
+    short = slice(0, 401 if quick else len(measurements))
+    for threads in sorted({numba.get_num_threads(), 1}, reverse=True):
+        with _numba_threads(threads):
+            seconds, update_seconds = _best(
+                estimators.make("fastslam2", **large),
+                odometry[short],
+                measurements[short],
+                1 if quick else 2,
+            )
+        n_obs = sum(len(m) for m in measurements[short])
+        prefix = f"estimators/fastslam2/{SCENARIO}/M={LARGE_M}/threads={threads}"
+        yield Figure(f"{prefix}/s_per_4000_steps", seconds * 4000 / (short.stop - 1), "s")
+        per = update_seconds / (LARGE_M * n_obs)
+        yield Figure(f"{prefix}/update_us_per_particle_observation", per * 1e6, "us")
+    yield from _ekf_growth(quick, repeats)
+
+
+def _stream(quick: bool) -> tuple[np.ndarray, list[Measurements]]:
+    """The recorded dataset as odometry (T, 3) and T Measurements."""
+    from slam_env import dataset
+
+    recording = dataset.record(SCENARIO, SEED)
+    observations = recording.observations
+    count = len(recording)
+    measurements = [
+        Measurements.from_observation({key: observations[key][t] for key in observations})
+        for t in range(count)
+    ]
+    return np.asarray(observations["odometry"], dtype=np.float64), measurements
+
+
+def _drive(
+    estimator, odometry: np.ndarray, measurements: list[Measurements]
+) -> tuple[float, float]:
+    """(seconds of the whole loop, seconds inside updates that had measurements)."""
+    clock = time.perf_counter
+    estimator.reset(seed=SEED)
+    in_updates = 0.0
+    start = clock()
+    for t, step in enumerate(measurements):
+        if t:
+            estimator.predict(odometry[t])
+        before = clock()
+        estimator.update(step)
+        if len(step):
+            in_updates += clock() - before
+        estimator.estimate()
+    return clock() - start, in_updates
+
+
+def _best(estimator, odometry, measurements, repeats: int) -> tuple[float, float]:
+    """Best (smallest) loop and update times over ``repeats`` runs, after a warm-up run that
+    loads the compiled kernels; garbage collection paused while timing."""
+    _drive(estimator, odometry[:50], measurements[:50])
+    best_total = best_update = math.inf
+    with _no_gc():
+        for _ in range(repeats):
+            total, in_updates = _drive(estimator, odometry, measurements)
+            best_total, best_update = min(best_total, total), min(best_update, in_updates)
+    return best_total, best_update
+
+
+def _ekf_growth(quick: bool, repeats: int) -> Iterator[Figure]:
+    """EKF-SLAM milliseconds per step (predict, an update with two observations, estimate)
+    with N landmarks on a ring of radius 3 m around a robot walking a small circle."""
+    steps = 40 if quick else 200
+    times = {}
+    for n in MAP_SIZES:
+        angles = np.linspace(-math.pi, math.pi, n, endpoint=False)
+        ring = 3.0 * np.column_stack((np.cos(angles), np.sin(angles)))
+        u = np.array([0.01, 0.0, 0.01])
+        poses = [np.zeros(3)]
+        for _ in range(steps):
+            poses.append(estimators.models.odometry_motion(poses[-1], u))
+        sets = [_observe(poses[0], ring, np.arange(n))]
+        for t in range(1, steps + 1):
+            sets.append(_observe(poses[t], ring, np.array([(2 * t) % n, (2 * t + 1) % n])))
+        odometry = np.tile(u, (steps + 1, 1))
+        ekf = estimators.make("ekf", range_noise=0.1, bearing_noise=0.05)
+        _drive_only(ekf, odometry[:5], sets[:5])  # warm-up: buffers, compiled code
+        seconds = min(_drive_only(ekf, odometry, sets) for _ in range(repeats))
+        times[n] = seconds / steps
+        yield Figure(f"estimators/ekf/landmarks={n}/ms_per_step", times[n] * 1e3, "ms")
+    # the per-step cost is a*N^2 (update) + b*N (prediction, estimate) + c: the local exponent
+    # of the last doubling approaches 2 as the quadratic term takes over
+    exponent = math.log(times[200] / times[100]) / math.log(2.0)
+    yield Figure("estimators/ekf/growth_exponent_100_to_200_landmarks", exponent, "")
+
+
+def _observe(pose: np.ndarray, ring: np.ndarray, index: np.ndarray) -> Measurements:
+    z = np.array([estimators.models.measurement(pose, ring[i]) for i in index])
+    return Measurements(z[:, 0], z[:, 1], index)
+
+
+def _drive_only(ekf, odometry, sets) -> float:
+    """Seconds of the loop after the first (initialising) update."""
+    ekf.reset()
+    ekf.update(sets[0])
+    with _no_gc():
+        start = time.perf_counter()
+        for t in range(1, len(sets)):
+            ekf.predict(odometry[t])
+            ekf.update(sets[t])
+            ekf.estimate()
+        return time.perf_counter() - start
+
+
+@contextmanager
+def _no_gc() -> Iterator[None]:
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
+@contextmanager
+def _numba_threads(threads: int) -> Iterator[None]:
+    previous = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)

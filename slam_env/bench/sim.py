@@ -1,0 +1,79 @@
+"""``slam-env bench sim``: simulator speed and the scenarios' statistics.
+
+For each scenario: env steps per second through ``gymnasium.make`` with the autopilot in the
+loop (the way datasets are recorded) and of the bare ``AiboFieldEnv`` stepping a constant
+action; the wall time of a whole ``gutmann`` episode; and each scenario's statistics (duration,
+motion steps, observations) for seed 0. Timings are the best of several repeats, since the
+machine may be shared. Targets on one core: >= 20,000 steps/s for ``thesis_synthetic``, the
+whole ``gutmann`` episode in <= 10 s.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+import gymnasium as gym
+import numpy as np
+
+import scenarios
+import slam_env
+from slam_env.bench import Figure
+from slam_env.env import AiboFieldEnv
+from slam_env.pilot import drive
+
+
+def _steps_per_second_autopilot(name: str, steps: int, repeats: int) -> float:
+    env = gym.make(slam_env.ENV_ID, scenario=name)
+    pilot = slam_env.autopilot(env)
+    best = float("inf")
+    for _ in range(repeats):
+        _, info = env.reset(seed=0)
+        started = time.perf_counter()
+        for _ in range(steps):
+            _, _, terminated, truncated, info = env.step(pilot(info))
+            if terminated or truncated:
+                _, info = env.reset()
+        best = min(best, time.perf_counter() - started)
+    env.close()
+    return steps / best
+
+
+def _steps_per_second_bare(name: str, steps: int, repeats: int) -> float:
+    env = AiboFieldEnv(name)
+    action = np.array((0.5 * env.scenario.gait.max_forward, 0.0, 0.2 * env.scenario.gait.max_turn))
+    best = float("inf")
+    for _ in range(repeats):
+        env.reset(seed=0)
+        started = time.perf_counter()
+        for _ in range(steps):
+            env.step(action)
+        best = min(best, time.perf_counter() - started)
+    return steps / best
+
+
+def run(quick: bool = False) -> Iterator[Figure]:
+    repeats = 2 if quick else 5
+    for name in scenarios.names():
+        steps = 1000 if quick else scenarios.load(name).max_episode_steps
+        steps = min(steps, 4000)
+        yield Figure(
+            f"sim {name} steps/s (gymnasium.make + autopilot)",
+            _steps_per_second_autopilot(name, steps, repeats),
+            "steps/s",
+        )
+        yield Figure(
+            f"sim {name} steps/s (bare AiboFieldEnv, constant action)",
+            _steps_per_second_bare(name, min(steps, 1000), repeats),
+            "steps/s",
+        )
+    for name in scenarios.names():
+        limit = 1000 if quick else None
+        runs = [drive(name, seed=0, max_steps=limit) for _ in range(1 if quick else 2)]
+        statistics = min(runs, key=lambda run: run.wall_time_s)
+        label = f"sim {name}" + (" (first 1000 steps)" if quick else "")
+        yield Figure(f"{label} whole-episode wall time", statistics.wall_time_s, "s")
+        yield Figure(f"{label} duration", statistics.duration_s / 60.0, "min")
+        yield Figure(f"{label} motion steps", statistics.steps, "steps")
+        yield Figure(f"{label} observations", statistics.observations, "observations")
+        yield Figure(f"{label} marked points reached", statistics.markers, "markers")

@@ -1,0 +1,198 @@
+"""``slam-env generate`` (record a simulated dataset) and ``slam-env import`` (convert a real
+log into a dataset): the dataset verbs. The file format is described in docs/dataset.md."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import tomllib
+from typing import Any
+
+import scenarios
+from slam_env import dataset, viz
+from slam_env.dataset import gutmann_log, mrclam
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    generate = subparsers.add_parser(
+        "generate",
+        help="record a simulated dataset (an .npz file)",
+        description="Run a scenario under its autopilot and save the whole episode, with full "
+        "ground truth, as a dataset file (atomic write; the same seed gives the same file).",
+    )
+    generate.add_argument(
+        "--scenario", required=True, metavar="NAME_OR_PATH", help="shipped name or TOML path"
+    )
+    generate.add_argument("--seed", required=True, type=int, metavar="N", help="episode seed")
+    generate.add_argument("--output", required=True, metavar="FILE", help="dataset to write")
+    generate.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        type=_override,
+        metavar="KEY=VALUE",
+        dest="overrides",
+        help="a scenario override, e.g. sensor.misidentification_rate=0.1 (repeatable; "
+        "VALUE is a TOML value, or else the text itself); the dataset embeds the result",
+    )
+    generate.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    viz.add_rerun_args(generate)
+    generate.set_defaults(func=_generate)
+
+    importer = subparsers.add_parser(
+        "import",
+        help="convert a real recorded log into a dataset",
+        description="Convert a real recorded log into a dataset file (atomic write).",
+    )
+    formats = importer.add_subparsers(dest="log_format", required=True, metavar="FORMAT")
+    mrclam_parser = formats.add_parser(
+        "mrclam",
+        help="one robot of a UTIAS MRCLAM directory",
+        description=mrclam.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    mrclam_parser.add_argument("directory", metavar="DIR", help="the MRCLAM dataset directory")
+    mrclam_parser.add_argument("--robot", required=True, type=int, metavar="N", help="1 to 5")
+    mrclam_parser.add_argument("--output", required=True, metavar="FILE")
+    mrclam_parser.add_argument(
+        "--dt", type=float, default=mrclam.DEFAULT_DT, metavar="S", help="step length [s]"
+    )
+    mrclam_parser.add_argument(
+        "--max-gap",
+        type=float,
+        default=mrclam.DEFAULT_MAX_GAP,
+        metavar="S",
+        help="longest Vicon gap [s] interpolated across",
+    )
+    mrclam_parser.add_argument(
+        "--max-detections",
+        type=int,
+        metavar="K",
+        help="cap on detections per step (default: as many as the busiest step has)",
+    )
+    mrclam_parser.add_argument("--quiet", action="store_true", help="no summary")
+    mrclam_parser.set_defaults(func=_import_mrclam)
+
+    gutmann_parser = formats.add_parser(
+        "gutmann",
+        help="a Gutmann AIBO log (dlog.dat)",
+        description=gutmann_log.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    gutmann_parser.add_argument("log", metavar="LOG", help="the log file")
+    gutmann_parser.add_argument("--output", required=True, metavar="FILE")
+    gutmann_parser.add_argument(
+        "--scenario", default="gutmann", metavar="NAME_OR_PATH", help="the field's scenario"
+    )
+    gutmann_parser.add_argument(
+        "--mark-sequence",
+        type=_indices,
+        metavar="I,J,...",
+        help="marked point indices the marks visit in order (cycled; default: the "
+        "scenario pilot's waypoint route)",
+    )
+    gutmann_parser.add_argument(
+        "--mapping",
+        choices=gutmann_log.MAPPINGS,
+        default="reader",
+        help="how a colour pair names a pole (default: the reader's table)",
+    )
+    gutmann_parser.add_argument("--dt", type=float, metavar="S", help="nominal step length [s]")
+    gutmann_parser.add_argument("--quiet", action="store_true", help="no summary")
+    gutmann_parser.set_defaults(func=_import_gutmann)
+
+
+def _override(text: str) -> tuple[str, Any]:
+    key, separator, value = text.partition("=")
+    if not separator or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        parsed = tomllib.loads(f"value = {value}")["value"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()
+    return key.strip(), parsed
+
+
+def _indices(text: str) -> list[int]:
+    try:
+        return [int(item) for item in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated integers, got {text!r}"
+        ) from None
+
+
+def _generate(args: argparse.Namespace) -> int:
+    scenario = scenarios.load(args.scenario)
+    if args.overrides:
+        scenario = scenario.with_overrides(dict(args.overrides))
+    started = time.perf_counter()
+    recorded = dataset.record(scenario, args.seed, progress=not args.quiet and sys.stderr.isatty())
+    elapsed = time.perf_counter() - started
+    path = recorded.save(args.output)
+    with viz.rerun_session(args) as recording:
+        if recording is not None:
+            viz.log_dataset(recorded, recording=recording, send_blueprint=True)
+        if not args.quiet:
+            print(f"{recorded.describe()}; recorded in {elapsed:.2f} s")
+            print(f"wrote {path}")
+    return 0
+
+
+def _import_mrclam(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
+    imported = mrclam.import_mrclam(
+        args.directory,
+        args.robot,
+        dt=args.dt,
+        max_gap=args.max_gap,
+        max_detections=args.max_detections,
+    )
+    elapsed = time.perf_counter() - started
+    path = imported.save(args.output)
+    if not args.quiet:
+        counts = imported.source["measurements"]
+        print(imported.describe())
+        print(
+            f"robot {args.robot}: {len(imported)} steps, {counts['imported']} landmark "
+            f"observations imported of {counts['total']} measurements; excluded robot "
+            f"barcodes {counts['robot_barcodes_total']} {_per_code(counts['robot_barcodes'])}; "
+            f"unknown barcodes {counts['unknown_barcodes_total']} "
+            f"{_per_code(counts['unknown_barcodes'])}; dropped before start "
+            f"{counts['before_start']}, after end {counts['after_end']}, over the cap "
+            f"{counts['overflow']}; import {elapsed:.2f} s"
+        )
+        print(f"wrote {path}")
+    return 0
+
+
+def _import_gutmann(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
+    imported = gutmann_log.import_gutmann(
+        args.log,
+        scenario=args.scenario,
+        mark_sequence=args.mark_sequence,
+        mapping=args.mapping,
+        dt=args.dt,
+    )
+    elapsed = time.perf_counter() - started
+    path = imported.save(args.output)
+    if not args.quiet:
+        source = imported.source
+        unidentified = source["unidentified_colour_pairs"]
+        print(imported.describe())
+        print(
+            f"{source['obs_lines']} steps, {source['detections']} detections "
+            f"({sum(unidentified.values())} of unknown colour pairs {_per_code(unidentified)}), "
+            f"{source['marks']} marks ({source['repeated_marks']} repeated); "
+            f"import {elapsed:.2f} s"
+        )
+        print(f"wrote {path}")
+    return 0
+
+
+def _per_code(counts: dict[str, int]) -> str:
+    if not counts:
+        return "(none)"
+    return "(" + ", ".join(f"{code}: {n}" for code, n in counts.items()) + ")"

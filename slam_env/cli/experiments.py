@@ -1,0 +1,421 @@
+"""``slam-env run``, ``compare``, ``sweep`` and ``reproduce``: estimators on scenarios and
+datasets, evaluated against ground truth, as the thesis' tables and figures."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from slam_env import files, viz
+from slam_env.errors import ExperimentError
+from slam_env.evaluation import ALIGNMENTS, MATCHINGS, GroundTruth, evaluate
+from slam_env.experiments import montecarlo, reproduce
+from slam_env.experiments.runs import EstimatorSpec, RunOptions, matching_for
+from slam_env.experiments.sources import DatasetSource, ScenarioSource
+
+DEFAULT_ESTIMATORS = "ekf,fastslam1,fastslam2,dead_reckoning"
+DEFAULT_SEEDS = 4
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    run = subparsers.add_parser(
+        "run",
+        help="run one estimator on a scenario or dataset and print its errors",
+        description="Run one estimator on one seed of a scenario, or on a dataset file, and "
+        "print its errors against ground truth (metres, degrees) and its runtime.",
+    )
+    run.add_argument("--estimator", required=True, metavar="NAME", help="estimator name")
+    _add_param_argument(run)
+    _add_source_arguments(run)
+    run.add_argument(
+        "--seed", type=int, default=0, help="seed of the simulation and the estimator (default 0)"
+    )
+    _add_evaluation_arguments(run)
+    run.add_argument("--json", metavar="FILE", help="also write the result row as JSON")
+    viz.add_rerun_args(run)
+    run.set_defaults(func=_run)
+
+    compare = subparsers.add_parser(
+        "compare",
+        help="compare estimators over seeds: the thesis' results table",
+        description="Run each estimator on the same data for every seed and print the mean and "
+        "standard deviation over seeds of each run's mean robot position error and final mean "
+        "landmark position error (the thesis' tables 5.2, in metres), with runtimes.",
+    )
+    _add_source_arguments(compare)
+    _add_estimators_argument(compare)
+    _add_param_argument(compare)
+    _add_seeds_argument(compare)
+    _add_execution_arguments(compare)
+    _add_evaluation_arguments(compare)
+    compare.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+    viz.add_rerun_args(compare)
+    compare.set_defaults(func=_compare)
+
+    sweep = subparsers.add_parser(
+        "sweep",
+        help="sweep one estimator parameter over values",
+        description="Run each estimator that takes PARAM once per value over seeds and print "
+        "robot and landmark errors against the value (the thesis' figures 5.1-5.5).",
+    )
+    _add_source_arguments(sweep)
+    sweep.add_argument(
+        "--param",
+        required=True,
+        metavar="NAME",
+        dest="parameter",
+        help="the estimator parameter to sweep",
+    )
+    sweep.add_argument(
+        "--values",
+        required=True,
+        metavar="V1,V2,...",
+        help="comma-separated values (int, float, true/false or text)",
+    )
+    _add_estimators_argument(sweep, default="ekf,fastslam1,fastslam2")
+    sweep.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        dest="params",
+        help="another parameter held fixed (repeatable)",
+    )
+    _add_seeds_argument(sweep)
+    _add_execution_arguments(sweep)
+    _add_evaluation_arguments(sweep)
+    sweep.add_argument("--plot", metavar="FILE.png", help="draw error versus value (matplotlib)")
+    sweep.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+    sweep.set_defaults(func=_sweep)
+
+    rep = subparsers.add_parser(
+        "reproduce",
+        help="reproduce the thesis' chapter 5 as a Markdown report with figures",
+        description="The five parameter experiments (figures 5.1-5.5), both results tables "
+        "(5.2) and the error-over-time figures (5.6-5.9) on gutmann and thesis_synthetic, "
+        "written to DIR/report.md with PNG figures, side by side with the thesis' numbers.",
+    )
+    rep.add_argument("--output", required=True, metavar="DIR", help="report directory")
+    rep.add_argument(
+        "--seeds",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help=f"Monte Carlo runs per point (default {reproduce.DEFAULT_SEEDS}, "
+        f"--quick {reproduce.QUICK_SEEDS})",
+    )
+    rep.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"a small smoke version: {reproduce.QUICK_STEPS} steps per run, "
+        "two values per parameter",
+    )
+    _add_execution_arguments(rep)
+    rep.set_defaults(func=_reproduce)
+
+
+# ------------------------------------------------------------------------------ arguments
+
+
+def _add_source_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument(
+        "--scenario", metavar="NAME_OR_PATH", help="simulate this scenario (one recording per seed)"
+    )
+    group.add_argument(
+        "--dataset",
+        metavar="FILE",
+        help="a dataset file (slam-env generate / import): the same data for every seed",
+    )
+    parser.add_argument(
+        "--max-steps", type=_positive_int, metavar="N", help="use only the first N motion steps"
+    )
+
+
+def _add_param_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        dest="params",
+        help="an estimator parameter on top of the data's tuned defaults (repeatable)",
+    )
+
+
+def _add_estimators_argument(parser, default: str = DEFAULT_ESTIMATORS) -> None:
+    parser.add_argument(
+        "--estimators",
+        default=default,
+        metavar="A,B,...",
+        help=f"comma-separated estimator names (default {default})",
+    )
+
+
+def _add_seeds_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--seeds",
+        type=_positive_int,
+        default=DEFAULT_SEEDS,
+        metavar="N",
+        help=f"Monte Carlo runs: seeds 0..N-1 (default {DEFAULT_SEEDS})",
+    )
+
+
+def _add_execution_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on this Dask scheduler (tcp://host:8786) instead of local "
+        "processes (needs slam-env[dask])",
+    )
+    parser.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="local worker processes (default: one per CPU; 1 = this process)",
+    )
+
+
+def _add_evaluation_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--align",
+        choices=ALIGNMENTS,
+        default="none",
+        help="how ground truth enters the estimator's map frame: 'none' = the "
+        "initial true pose (default; 'trajectory' is used and reported where "
+        "that pose is unknown), or an SE(2) fit on the trajectory or final map",
+    )
+    parser.add_argument(
+        "--matching",
+        choices=("auto", *MATCHINGS),
+        default="auto",
+        help="landmark matching: 'auto' = by distance for association=unknown, else by identity",
+    )
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
+    return value
+
+
+def parse_value(text: str) -> int | float | bool | str:
+    """A parameter value from the command line: int, float, true/false, or the text itself."""
+    lowered = text.strip().lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text.strip()
+
+
+def parse_params(items: Sequence[str]) -> dict[str, Any]:
+    params: dict[str, Any] = {}
+    for item in items:
+        key, separator, value = item.partition("=")
+        if not separator or not key.strip():
+            raise ExperimentError(f"--param {item!r}: expected KEY=VALUE")
+        params[key.strip()] = parse_value(value)
+    return params
+
+
+def _names(text: str) -> list[str]:
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise ExperimentError(f"--estimators {text!r}: expected comma-separated names")
+    return names
+
+
+def _source(args: argparse.Namespace):
+    if args.dataset:
+        if args.max_steps:
+            raise ExperimentError("--max-steps: only with --scenario")
+        return DatasetSource(args.dataset)
+    return ScenarioSource.load(args.scenario, max_steps=args.max_steps)
+
+
+def _options(args: argparse.Namespace) -> RunOptions:
+    return RunOptions(alignment=args.align, matching=args.matching, max_steps=args.max_steps)
+
+
+# ------------------------------------------------------------------------------ verbs
+
+
+def _run(args: argparse.Namespace) -> int:
+    spec = EstimatorSpec(args.estimator, parse_params(args.params))
+    comparison = montecarlo.monte_carlo(
+        _source(args),
+        [spec],
+        [args.seed],
+        options=_options(args),
+        workers=1,
+        histories=viz.rerun_requested(args),
+    )
+    result, row = comparison.runs[0], comparison.rows[0]
+    _show(args, comparison, format_run(result))
+    if args.json:
+        files.write_json(
+            args.json, {**row.to_dict(), "scenario": result.source, "seed": result.seed}
+        )
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    params = parse_params(args.params)
+    specs = [EstimatorSpec(name, params) for name in _names(args.estimators)]
+    comparison = montecarlo.monte_carlo(
+        _source(args),
+        specs,
+        args.seeds,
+        options=_options(args),
+        scheduler=args.scheduler,
+        workers=args.workers,
+        histories=viz.rerun_requested(args),
+    )
+    _show(args, comparison, format_comparison(comparison))
+    if args.json:
+        files.write_json(args.json, comparison.to_dict())
+    return 0
+
+
+def _show(args: argparse.Namespace, comparison, text: str) -> None:
+    """Print ``text``; with a Rerun flag, also log the first seed's dataset and every
+    estimator's run on it, evaluated as the printed numbers were."""
+    if not viz.rerun_requested(args):
+        print(text)
+        return
+    dataset, histories = comparison.dataset, comparison.histories
+    params = {row.estimator: row.params for row in comparison.rows}
+    evaluations = {
+        label: evaluate(
+            history,
+            GroundTruth.from_dataset(dataset),
+            alignment=args.align,
+            matching=matching_for(params[label], args.matching),
+        )
+        for label, history in histories.items()
+    }
+    blueprint = viz.default_blueprint(viz.dataset_layout(dataset), list(histories))
+    with viz.rerun_session(args, blueprint=blueprint) as recording:
+        viz.log_runs(dataset, histories, evaluations=evaluations, recording=recording)
+        print(text)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    values = [parse_value(v) for v in args.values.split(",") if v.strip()]
+    params = parse_params(args.params)
+    specs = [EstimatorSpec(name, params) for name in _names(args.estimators)]
+    if args.plot:
+        reproduce.require_matplotlib()
+    result = montecarlo.sweep(
+        _source(args),
+        args.parameter,
+        values,
+        specs,
+        args.seeds,
+        options=_options(args),
+        scheduler=args.scheduler,
+        workers=args.workers,
+    )
+    for name in result.skipped:
+        print(f"note: {name} has no parameter {args.parameter!r}; left out", file=sys.stderr)
+    print(format_sweep(result))
+    if args.plot:
+        reproduce.plot_sweep(result, args.plot)
+        print(f"plot: {args.plot}")
+    if args.json:
+        files.write_json(args.json, result.to_dict())
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    report = reproduce.reproduce(
+        args.output,
+        seeds=args.seeds,
+        quick=args.quick,
+        scheduler=args.scheduler,
+        workers=args.workers,
+    )
+    print(report.summary())
+    return 0
+
+
+# ------------------------------------------------------------------------------ printing
+
+
+def _m(value: float, digits: int = 3) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def format_run(result) -> str:
+    metrics = result.metrics
+    per_step = 1e3 * result.runtime_s / max(1, result.steps)
+    lines = [
+        f"{result.estimator} on {result.source}, seed {result.seed}: {result.steps} steps, "
+        f"{metrics['evaluated_steps']} with a true pose"
+        + (f" (truth aligned: {metrics['alignment']})" if metrics["alignment"] != "none" else ""),
+        f"  robot position error  mean {_m(metrics['robot_error_mean'])} m   "
+        f"rmse {_m(metrics['robot_error_rmse'])} m   final {_m(metrics['robot_error_final'])} m",
+        f"  heading error         mean {_m(math.degrees(metrics['heading_error_mean']), 2)} deg"
+        f"   rmse {_m(math.degrees(metrics['heading_error_rmse']), 2)} deg",
+        f"  landmark error (end)  mean {_m(metrics['landmark_error_mean'])} m   "
+        f"rmse {_m(metrics['landmark_error_rmse'])} m   ({metrics['landmarks_matched']} "
+        f"matched, {metrics['landmarks_missing']} missing, {metrics['landmarks_spurious']} "
+        "spurious)",
+        f"  pose NEES             mean {_m(metrics['nees_mean'], 2)}   (3 for a consistent "
+        f"filter; 95% band of the mean {_m(metrics['nees_lower'], 2)}..."
+        f"{_m(metrics['nees_upper'], 2)} if steps were independent)",
+        f"  NIS                   mean {_m(metrics['nis_mean'], 2)}   (2 for a consistent filter)",
+        f"  runtime               {result.runtime_s:.3f} s ({per_step:.3f} ms per step)",
+    ]
+    return "\n".join(lines)
+
+
+def format_comparison(comparison) -> str:
+    rows = comparison.rows
+    steps = rows[0].steps if rows else 0
+    header = (
+        f"{comparison.source}: {len(comparison.seeds)} seed(s), {steps} steps per run, "
+        f"{comparison.wall_s:.1f} s wall"
+    )
+    width = max(12, *(len(row.estimator) for row in rows))
+    lines = [
+        header,
+        f"{'':{width}}  {'robot error [m]':>17}  {'landmark error [m]':>18}  {'runtime':>9}",
+        f"{'estimator':{width}}  {'mean':>8} {'std':>8}  {'mean':>9} {'std':>8}  {'[s/run]':>9}",
+    ]
+    for row in rows:
+        lines.append(
+            f"{row.estimator:{width}}  {_m(row.robot_error_mean):>8} {_m(row.robot_error_std):>8}"
+            f"  {_m(row.landmark_error_mean):>9} {_m(row.landmark_error_std):>8}  "
+            f"{_m(row.runtime_s, 2):>9}"
+        )
+    notes = sorted({row.alignment for row in rows if row.alignment != "none"})
+    if notes:
+        lines.append(f"(ground truth aligned to the estimates: {', '.join(notes)})")
+    return "\n".join(lines)
+
+
+def format_sweep(result) -> str:
+    lines = [
+        f"{result.source}: {result.parameter} swept, {len(result.seeds)} seed(s), "
+        f"{result.wall_s:.1f} s wall",
+        f"{'estimator':<16} {result.parameter:>14}  {'robot mean':>10} {'std':>7}  "
+        f"{'landmark mean':>13} {'std':>7}  {'s/run':>7}",
+    ]
+    for name in result.estimators:
+        for value, row in result.rows_of(name):
+            lines.append(
+                f"{name:<16} {value!s:>14}  {_m(row.robot_error_mean):>10} "
+                f"{_m(row.robot_error_std):>7}  {_m(row.landmark_error_mean):>13} "
+                f"{_m(row.landmark_error_std):>7}  {_m(row.runtime_s, 2):>7}"
+            )
+    return "\n".join(lines)

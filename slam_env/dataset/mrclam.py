@@ -1,0 +1,336 @@
+"""Importer of the UTIAS Multi-Robot Cooperative Localization and Mapping dataset (MRCLAM;
+Leung, Halpern, Barfoot, Liu, IJRR 30(8), 2011): one robot of one MRCLAM directory becomes a
+:class:`~slam_env.dataset.Dataset` of kind ``"mrclam"``.
+
+What the importer does (docs/dataset.md has the full account):
+
+- **Timeline.** Steps of ``dt`` seconds (default 0.1 s) from the robot's first odometry record
+  ``t0`` to its last; the reset pair is at ``t0``, step k ends at ``t0 + k dt``.
+- **Odometry.** The commanded velocities (v, omega, about 67 Hz) are held constant until the
+  next record and integrated exactly (unicycle arcs) to the step times; the observation's
+  ``odometry`` is the motion between consecutive step times in the frame of the earlier one.
+  ``actions`` holds the mean commanded (v, 0, omega) over each step.
+- **Measurements.** Barcodes are mapped to subjects through ``Barcodes.dat``; subjects 1-5
+  are robots (their barcodes are excluded and counted), subjects 6-20 landmarks; barcodes that
+  match no subject are dropped and reported per barcode in the metadata. A measurement at time
+  t belongs to the step k with ``t0 + (k-1) dt < t <= t0 + k dt`` (t = t0: the reset pair);
+  K is the largest number of measurements in a step (or ``max_detections``, the overflow
+  counted). Signatures are the landmark subject ids (6-20); bearings are in the robot frame.
+  The camera is fixed, so ``head_pan`` and ``detection_pan`` are 0.
+- **Ground truth.** Vicon poses linearly interpolated to the step times (heading on the
+  circle) and to each measurement's own time (``detection_pose``; 0 in empty slots, as the
+  env has it); NaN before the first and after the last Vicon sample (robot 1's stops at about
+  772 s of 888 s) and inside Vicon gaps longer than ``max_gap``. Landmark positions from
+  ``Landmark_Groundtruth.dat`` (their standard deviations in
+  ``extras["landmark_position_std"]``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slam_env.dataset.format import Dataset
+from slam_env.dataset.kinematics import (
+    integrate_commands,
+    interpolate_poses,
+    relative_motion,
+    wrap_angle,
+)
+from slam_env.dataset.tables import Table, read_table
+from slam_env.errors import DatasetError, LogParseError
+
+DEFAULT_DT = 0.1
+"""[s] Step length: the camera delivers a frame about every 0.24 s, so a step holds at most
+one frame's measurements in almost all cases, and a measurement is at most 0.1 s older than
+the step end it is reported at (at the robots' 0.086 m/s and at most 0.57 rad/s, 9 mm and
+0.057 rad)."""
+DEFAULT_MAX_GAP = 0.5
+"""[s] Longest Vicon gap interpolated across (regular gaps are at most 0.33 s)."""
+ROBOT_SUBJECTS = frozenset(range(1, 6))
+
+MEASUREMENT_NOISE = {"range_noise": 0.05, "min_range_noise": 0.02, "bearing_noise": 0.02}
+"""Measured on MRCLAM 6 against Vicon (all five robots, ``noise_reading="std"``): the range
+error's robust standard deviation is 4-4.5% of the range from 1 to 5 m, the bearing error's
+0.007-0.013 rad (95% of errors below 0.025-0.05 rad)."""
+MOTION_NOISE_AT_DEFAULT_DT = {"motion_noise": 0.6, "turn_noise": 1.5, "drift_noise": 1.5}
+"""Measured the same way for 0.1 s steps: integrated commands against Vicon over 1 s and 5 s
+windows, where the heading error grows like a random walk of about 0.011 rad per step and the
+position error by 10-17% of the distance (``noise_reading="std"``: sigma = coefficient x the
+step's motion, so at another ``dt`` the coefficients scale by sqrt(0.1 s / dt))."""
+
+_TIME_TOLERANCE = 1e-9  # [s] a measurement this close to a step end belongs to that step
+
+
+def import_mrclam(
+    directory: str | os.PathLike[str],
+    robot: int,
+    *,
+    dt: float = DEFAULT_DT,
+    max_gap: float = DEFAULT_MAX_GAP,
+    max_detections: int | None = None,
+) -> Dataset:
+    """Import robot ``robot`` (1-5) of the MRCLAM directory ``directory``.
+
+    Args:
+        directory: holds ``Barcodes.dat``, ``Landmark_Groundtruth.dat`` and
+            ``Robot<N>_{Odometry,Measurement,Groundtruth}.dat``.
+        robot: the robot number N.
+        dt: [s] step length, > 0.
+        max_gap: [s] Vicon gaps longer than this are not interpolated across (NaN truth).
+        max_detections: cap on detection slots per step (None: as many as the busiest step
+            needs); measurements beyond it are dropped and counted as ``overflow``.
+
+    Raises:
+        DatasetError: a missing file or a bad argument; LogParseError (file, line) for a
+            malformed or inconsistent line.
+    """
+    root = Path(directory)
+    if not root.is_dir():
+        raise DatasetError(f"{root}: not a directory (expected an MRCLAM dataset directory)")
+    if isinstance(robot, bool) or not isinstance(robot, int | np.integer) or robot < 1:
+        raise DatasetError(f"robot: expected a robot number 1-5, got {robot!r}")
+    if not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
+        raise DatasetError(f"dt: expected a positive number of seconds, got {dt!r}")
+    if not (isinstance(max_gap, int | float) and max_gap > 0):
+        raise DatasetError(f"max_gap: expected a positive number of seconds, got {max_gap!r}")
+    if max_detections is not None and (
+        isinstance(max_detections, bool)
+        or not isinstance(max_detections, int)
+        or max_detections < 1
+    ):
+        raise DatasetError(
+            f"max_detections: expected None or an integer >= 1, got {max_detections!r}"
+        )
+
+    barcodes = read_table(root / "Barcodes.dat", ("subject", "barcode"), (0, 1))
+    subject_of_barcode, landmark_subjects = _read_barcodes(barcodes)
+    if int(robot) not in ROBOT_SUBJECTS or int(robot) not in subject_of_barcode.values():
+        raise DatasetError(
+            f"robot: expected a robot number 1-5 listed in {barcodes.path}, got {robot}"
+        )
+    landmark_table = read_table(
+        root / "Landmark_Groundtruth.dat", ("subject", "x", "y", "x std", "y std"), (0,)
+    )
+    positions, position_std = _read_landmarks(landmark_table, landmark_subjects)
+    odometry = read_table(root / f"Robot{robot}_Odometry.dat", ("time", "v", "omega"))
+    measurements = read_table(
+        root / f"Robot{robot}_Measurement.dat", ("time", "barcode", "range", "bearing"), (1,)
+    )
+    truth = read_table(root / f"Robot{robot}_Groundtruth.dat", ("time", "x", "y", "theta"))
+    for table in (odometry, measurements, truth):
+        table.check_non_decreasing(0, "time")
+    if odometry.values.shape[0] < 2:
+        raise LogParseError(odometry.path, None, "needs at least two odometry records")
+    negative = np.flatnonzero(measurements.column(2) < 0)
+    if negative.size:
+        raise measurements.fail(int(negative[0]), "range is negative")
+
+    start = odometry.values[0, 0]
+    command_times = odometry.column(0) - start
+    motion_steps = int(np.floor(command_times[-1] / dt + _TIME_TOLERANCE))
+    step_times = np.arange(motion_steps + 1) * dt
+    command_poses, travelled = integrate_commands(
+        command_times, odometry.column(1), odometry.column(2), step_times
+    )
+    actions = np.full((step_times.shape[0], 3), np.nan)
+    actions[1:, 0] = np.diff(travelled) / dt
+    actions[1:, 1] = 0.0
+    actions[1:, 2] = np.diff(command_poses[:, 2]) / dt
+
+    truth_times = truth.column(0) - start
+    true_poses = interpolate_poses(truth_times, truth.values[:, 1:4], step_times, max_gap)
+
+    binned = _bin_measurements(
+        measurements, subject_of_barcode, landmark_subjects, start, dt, motion_steps
+    )
+    slots = binned["slots"]
+    width = int(slots.max() + 1) if slots.size else 0
+    overflow = 0
+    if max_detections is not None:
+        kept = slots < max_detections
+        overflow = int(np.count_nonzero(~kept))
+        binned = {key: value[kept] for key, value in binned.items() if key != "counts"} | {
+            "counts": binned["counts"]
+        }
+        slots = binned["slots"]
+        width = max_detections
+    steps = binned["steps"]
+    shape = (step_times.shape[0], width)
+    ranges = np.zeros(shape)
+    bearings = np.zeros(shape)
+    signatures = np.full(shape, -1, dtype=np.int64)
+    valid = np.zeros(shape, dtype=np.int8)
+    measured_at = np.full(shape, np.nan)
+    detection_poses = np.zeros((*shape, 3))
+    ranges[steps, slots] = binned["range"]
+    bearings[steps, slots] = wrap_angle(binned["bearing"])
+    signatures[steps, slots] = binned["subject"]
+    valid[steps, slots] = 1
+    measured_at[steps, slots] = binned["time"]
+    detection_poses[steps, slots] = interpolate_poses(
+        truth_times, truth.values[:, 1:4], binned["time"], max_gap
+    )
+
+    has_truth = np.isfinite(true_poses).all(axis=1)
+    counts = binned["counts"] | {"overflow": overflow, "imported": int(steps.shape[0])}
+    source = {
+        "importer": "mrclam",
+        "dataset": "UTIAS Multi-Robot Cooperative Localization and Mapping (MRCLAM)",
+        "citation": "K. Y. K. Leung, Y. Halpern, T. D. Barfoot, H. H. T. Liu, IJRR 30(8), 2011",
+        "directory": str(root),
+        "robot": int(robot),
+        "start_time_unix": float(start),
+        "dt": float(dt),
+        "max_gap": float(max_gap),
+        "max_detections": max_detections,
+        "odometry_records": int(odometry.values.shape[0]),
+        "ground_truth_records": int(truth.values.shape[0]),
+        "ground_truth_time_range": [float(truth_times[0]), float(truth_times[-1])]
+        if truth_times.size
+        else None,
+        "steps_with_ground_truth": int(np.count_nonzero(has_truth)),
+        "measurements": counts,
+        "signatures": "landmark subject ids of Barcodes.dat",
+        "files": {
+            table.path.name: {"sha256": table.sha256, "records": int(table.values.shape[0])}
+            for table in (barcodes, landmark_table, odometry, measurements, truth)
+        },
+    }
+    return Dataset.from_episode(
+        kind="mrclam",
+        name=f"MRCLAM {root.name} robot {robot}",
+        observations={
+            "odometry": relative_motion(command_poses),
+            "range": ranges,
+            "bearing": bearings,
+            "signature": signatures,
+            "valid": valid,
+            "head_pan": np.zeros((step_times.shape[0], 1)),
+        },
+        infos={
+            "pose": true_poses,
+            "time": step_times,
+            "marker": np.full(step_times.shape[0], -1, dtype=np.int64),
+            "true_signature": signatures.copy(),
+            "detection_pose": detection_poses,
+            "detection_pan": np.zeros(shape),
+        },
+        actions=actions,
+        landmark_ids=np.asarray(sorted(landmark_subjects), dtype=np.int64),
+        landmark_positions=positions,
+        dt=dt,
+        ground_truth={
+            "pose": "dense",
+            "heading": True,
+            "landmarks": True,
+            "detection_pose": True,
+            "true_signature": "measured",
+            "time": "recorded",
+        },
+        estimator_defaults=estimator_defaults(dt),
+        source=source,
+        extras={"measurement_time": measured_at, "landmark_position_std": position_std},
+    )
+
+
+def estimator_defaults(dt: float) -> dict[str, dict[str, Any]]:
+    """Parameters of the built-in estimators suited to MRCLAM's own noise (not the AIBO's) at
+    step length ``dt`` [s]: MEASUREMENT_NOISE and MOTION_NOISE_AT_DEFAULT_DT rescaled."""
+    scale = math.sqrt(DEFAULT_DT / dt)
+    motion = {name: value * scale for name, value in MOTION_NOISE_AT_DEFAULT_DT.items()}
+    motion |= {"motion_model": "odometry", "noise_reading": "std"}
+    slam = motion | MEASUREMENT_NOISE
+    return {
+        "dead_reckoning": motion,
+        "ekf": slam,
+        "fastslam1": dict(slam),
+        "fastslam2": dict(slam),
+    }
+
+
+def _read_barcodes(table: Table) -> tuple[dict[int, int], list[int]]:
+    """barcode -> subject, and the landmark subjects (sorted)."""
+    subjects = table.column(0).astype(np.int64)
+    codes = table.column(1).astype(np.int64)
+    for values, name in ((subjects, "subject"), (codes, "barcode")):
+        _, first, counts = np.unique(values, return_index=True, return_counts=True)
+        if (counts > 1).any():
+            duplicate = np.flatnonzero(values == values[first[counts > 1][0]])[1]
+            raise table.fail(int(duplicate), f"{name} {values[duplicate]} is listed twice")
+    if (subjects < 1).any():
+        raise table.fail(int(np.flatnonzero(subjects < 1)[0]), "subjects are numbered from 1")
+    landmarks = sorted(int(s) for s in subjects if s not in ROBOT_SUBJECTS)
+    return dict(zip(codes.tolist(), subjects.tolist(), strict=True)), landmarks
+
+
+def _read_landmarks(table: Table, subjects: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 2) positions and (n, 2) standard deviations in the order of ``subjects``, NaN for
+    a landmark the file does not list."""
+    index = {subject: i for i, subject in enumerate(subjects)}
+    positions = np.full((len(subjects), 2), np.nan)
+    std = np.full((len(subjects), 2), np.nan)
+    seen: set[int] = set()
+    for row, subject in enumerate(table.column(0).astype(np.int64).tolist()):
+        if subject not in index:
+            raise table.fail(row, f"subject {subject} is not a landmark of Barcodes.dat")
+        if subject in seen:
+            raise table.fail(row, f"subject {subject} is listed twice")
+        seen.add(subject)
+        positions[index[subject]] = table.values[row, 1:3]
+        std[index[subject]] = table.values[row, 3:5]
+    return positions, std
+
+
+def _bin_measurements(
+    table: Table,
+    subject_of_barcode: dict[int, int],
+    landmark_subjects: list[int],
+    start: float,
+    dt: float,
+    motion_steps: int,
+) -> dict[str, Any]:
+    """The landmark measurements with their step and slot, and the counts of the rest."""
+    times = table.column(0) - start
+    codes = table.column(1).astype(np.int64)
+    lookup = np.full(max(subject_of_barcode, default=0) + 1, -1, dtype=np.int64)
+    lookup[list(subject_of_barcode)] = list(subject_of_barcode.values())
+    in_table = (codes >= 0) & (codes < lookup.shape[0])
+    subjects = np.where(in_table, lookup[np.clip(codes, 0, lookup.shape[0] - 1)], -1)
+    is_landmark = np.isin(subjects, landmark_subjects)
+    is_robot = np.isin(subjects, list(ROBOT_SUBJECTS))
+    unknown = subjects == -1
+    steps = np.ceil(times / dt - _TIME_TOLERANCE).astype(np.int64)
+    before = is_landmark & (times < 0)
+    after = is_landmark & (steps > motion_steps)
+    keep = is_landmark & ~before & ~after
+
+    def per_barcode(mask: np.ndarray) -> dict[str, int]:
+        values, counts = np.unique(codes[mask], return_counts=True)
+        return {str(v): int(c) for v, c in zip(values.tolist(), counts.tolist(), strict=True)}
+
+    steps = steps[keep]
+    # Measurements are in time order, so each step's are contiguous: slot = rank in its step.
+    first = np.searchsorted(steps, steps, side="left")
+    return {
+        "steps": steps,
+        "slots": np.arange(steps.shape[0]) - first,
+        "time": times[keep],
+        "subject": subjects[keep],
+        "range": table.column(2)[keep],
+        "bearing": table.column(3)[keep],
+        "counts": {
+            "total": int(codes.shape[0]),
+            "landmark": int(np.count_nonzero(is_landmark)),
+            "robot_barcodes": per_barcode(is_robot),
+            "robot_barcodes_total": int(np.count_nonzero(is_robot)),
+            "unknown_barcodes": per_barcode(unknown),
+            "unknown_barcodes_total": int(np.count_nonzero(unknown)),
+            "before_start": int(np.count_nonzero(before)),
+            "after_end": int(np.count_nonzero(after)),
+        },
+    }

@@ -1,0 +1,126 @@
+"""Recording a simulated episode: the env driven by the scenario's autopilot, every
+``(observation, info)`` pair and action kept, as a :class:`~slam_env.dataset.Dataset` of kind
+``"simulated"``."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from slam_env.dataset.format import Dataset, software_versions
+from slam_env.errors import DatasetError
+
+ENV_ID = "slam_env/AiboField-v0"
+
+
+def record(scenario: Any, seed: int, *, progress: bool = False) -> Dataset:
+    """Run the env on ``scenario`` with ``seed`` under ``slam_env.autopilot`` for the
+    scenario's ``max_episode_steps`` (or until the episode ends) and return the episode.
+
+    Args:
+        scenario: a scenario name, a path to a TOML file, or a ``scenarios.Scenario``.
+        seed: integer >= 0, passed to ``env.reset(seed=seed)``; the same seed gives a
+            bit-identical dataset.
+        progress: show a tqdm progress bar (on stderr).
+
+    Returns:
+        A dataset with ``len(ds) = steps + 1`` pairs (the reset pair first), full ground
+        truth, the scenario's text and tuned estimator parameters.
+    """
+    import gymnasium
+
+    import scenarios
+    import slam_env
+
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise DatasetError(f"seed: expected an integer >= 0, got {seed!r}")
+    if isinstance(scenario, scenarios.Scenario):
+        chosen = scenario
+    elif isinstance(scenario, str | os.PathLike):
+        chosen = scenarios.load(scenario)
+    else:
+        raise DatasetError(
+            f"scenario: expected a name, a path or a scenarios.Scenario, got {scenario!r}"
+        )
+
+    env = gymnasium.make(ENV_ID, scenario=chosen)
+    try:
+        pilot = slam_env.autopilot(env)
+        observation, info = env.reset(seed=int(seed))
+        observations = {key: [np.asarray(value)] for key, value in observation.items()}
+        infos = {key: [np.asarray(value)] for key, value in info.items()}
+        info_types = {key: _info_type(value) for key, value in info.items()}
+        actions = []
+        with tqdm(
+            total=chosen.max_episode_steps,
+            disable=not progress,
+            unit="step",
+            desc=f"{chosen.name} seed {seed}",
+            leave=False,
+        ) as bar:
+            for _ in range(chosen.max_episode_steps):
+                action = np.asarray(pilot(info), dtype=np.float64)
+                observation, _, terminated, truncated, info = env.step(action)
+                actions.append(action)
+                for key, value in observation.items():
+                    observations[key].append(np.asarray(value))
+                for key, value in info.items():
+                    infos[key].append(np.asarray(value))
+                bar.update()
+                if terminated or truncated:
+                    break
+    finally:
+        env.close()
+
+    first_action = np.full((1, actions[0].shape[0] if actions else 3), np.nan)
+    software = software_versions() | {
+        name: importlib.metadata.version(name) for name in ("gymnasium", "pymunk")
+    }
+    return Dataset.from_episode(
+        kind="simulated",
+        name=f"{chosen.name} seed {seed}",
+        observations={key: np.stack(values) for key, values in observations.items()},
+        infos={key: np.stack(values) for key, values in infos.items()},
+        actions=np.concatenate((first_action, np.asarray(actions).reshape(len(actions), -1))),
+        landmark_ids=np.asarray([pole.id for pole in chosen.field.poles], dtype=np.int64),
+        landmark_positions=np.asarray(
+            [pole.position for pole in chosen.field.poles], dtype=np.float64
+        ).reshape(-1, 2),
+        dt=chosen.dt,
+        ground_truth={
+            "pose": "dense",
+            "heading": True,
+            "landmarks": True,
+            "detection_pose": True,
+            "true_signature": "simulated",
+            "time": "simulated",
+        },
+        scenario=chosen,
+        seed=int(seed),
+        estimator_defaults=chosen.estimators,
+        source={"recorder": "slam_env.dataset.record", "env_id": ENV_ID, "pilot": "autopilot"},
+        info_types=info_types,
+        software=software,
+    )
+
+
+def _info_type(value: Any) -> str:
+    """How ``Dataset.steps()`` must hand this info value back to look like the env's."""
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "int"
+    if isinstance(value, float):
+        return "float"
+    if isinstance(value, np.generic):
+        return "numpy"
+    if isinstance(value, np.ndarray):
+        return "array"
+    raise DatasetError(
+        f"the env's info holds a {type(value).__name__}, which a dataset cannot store "
+        "(expected numbers and numpy arrays)"
+    )

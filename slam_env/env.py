@@ -1,0 +1,337 @@
+"""``AiboFieldEnv``: the simulated AIBO field as a Gymnasium environment, and its entry point
+``make_env`` (registered as ``slam_env/AiboField-v0`` by ``import slam_env``)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.wrappers import TimeLimit
+
+import scenarios
+from scenarios import Scenario
+from scenarios.schema import PAN_LIMIT_DEG
+from slam_env import render
+from slam_env.errors import EnvArgumentError, InvalidActionError
+from slam_env.field import FieldGeometry, MarkerTracker, wrap_angle
+from slam_env.physics import World
+from slam_env.sensors import Camera, HeadSchedule, NoiseSource, Odometer
+
+#: Relative slack on the action bounds, so that float32 actions at a bound are accepted (and
+#: clipped) rather than rejected for the rounding of the bound to float32.
+_ACTION_SLACK = 1e-6
+
+
+def resolve_scenario(
+    scenario: str | Path | Scenario, overrides: Mapping[str, Any] | None = None
+) -> Scenario:
+    """A :class:`~scenarios.Scenario` from a shipped name, a TOML path or a scenario, with the
+    dotted ``overrides`` applied."""
+    if not isinstance(scenario, Scenario):
+        if not isinstance(scenario, str | Path):
+            raise EnvArgumentError(
+                f"scenario: expected a scenario name, a path to a TOML file or a "
+                f"scenarios.Scenario, got {scenario!r}"
+            )
+        scenario = scenarios.load(scenario)
+    if overrides:
+        scenario = scenario.with_overrides(overrides)
+    return scenario
+
+
+class AiboFieldEnv(gym.Env):
+    """
+    ## Description
+
+    A Sony AIBO ERS-210 walks a RoboCup field (the Gutmann & Fox set-up of de Bos, 2011,
+    ch. 4) while its head swings the camera from side to side; its vision system reports the
+    range and bearing of six two-band coloured poles, and its odometry the gait motion it
+    commanded. The world is a pymunk simulation: the robot is a 0.3 m x 0.15 m, 1.5 kg box that
+    walls and poles stop, so bumps change the true motion (which the odometry does not see).
+    Everything else (step length, camera rate, noise, detection probability, mirror-twin
+    misidentification, the route of the scripted pilot) comes from the scenario
+    (``scenarios/*.toml``, documented in ``docs/scenarios.md``).
+
+    This is an estimation testbed: observations feed SLAM estimators, the info holds the ground
+    truth. ``slam_env.autopilot(env)`` drives the scenario's route.
+
+    ## Action Space
+
+    ``Box(3,)`` float64: forward speed [m/s], sideways speed [m/s] (positive to the left) and
+    turn rate [rad/s] (counter-clockwise), in the robot's frame, within the scenario's
+    symmetric gait limits ``[-gait.max_forward, gait.max_forward]`` and so on. An action of the
+    wrong shape, with NaN or infinite values or outside the limits raises
+    ``slam_env.InvalidActionError``.
+
+    ## Observation Space
+
+    ``Dict`` with K = ``sensor.max_detections`` fixed slots:
+
+    | key | shape, dtype | meaning |
+    | --- | --- | --- |
+    | ``odometry`` | (3,) float64 | measured (dx, dy [m], dtheta [rad]), previous pose's frame |
+    | ``range`` | (K,) float64 | measured range [m] |
+    | ``bearing`` | (K,) float64 | measured bearing [rad], robot frame at the camera frame |
+    | ``signature`` | (K,) int64 | the pole id the vision system reports, -1 = unidentified |
+    | ``valid`` | (K,) int8 | 1 where the slot holds a detection |
+    | ``head_pan`` | (1,) float64 | head pan angle [rad] at the end of the step |
+
+    Bearings are wrapped to (-pi, pi]. Slots fill in camera-frame order; empty slots hold
+    range 0, bearing 0, signature -1, valid 0. The reset observation has zero odometry and
+    the detections of the camera frame at time 0.
+
+    ## Info
+
+    Same keys at every step: ``pose`` (3,) true (x, y, theta) in the field frame at the end of
+    the step; ``time`` [s]; ``marker``, the index of the marked point reached this step (-1 if
+    none; see ``slam_env.field.MarkerTracker``); ``true_signature`` (K,) the id of the pole each
+    detection really saw (-1 in empty slots); ``detection_pose`` (K, 3) the true robot pose at
+    each detection's camera frame and ``detection_pan`` (K,) the head pan then [rad] (0 in
+    empty slots, like the observation's empty slots: select with ``valid``. Not NaN, because
+    ``gymnasium.utils.env_checker.check_env`` compares infos with ``np.allclose``, for which
+    NaN never equals NaN).
+
+    ## Rewards
+
+    Always 0.0: the environment is a testbed for estimation, not a control task.
+
+    ## Episode End
+
+    The episode never terminates (``terminated`` is always False). ``gymnasium.make`` wraps the
+    environment in a ``TimeLimit`` of the scenario's ``max_episode_steps`` (8,333 for
+    ``gutmann``, 4,000 for ``thesis_synthetic``); to change it, override that key.
+
+    ## Arguments
+
+    ```python
+    import gymnasium as gym
+    import slam_env
+
+    env = gym.make("slam_env/AiboField-v0", scenario="gutmann",
+                   overrides={"sensor.misidentification_rate": 0.1}, render_mode="rgb_array")
+    ```
+
+    * ``scenario``: a shipped scenario name (``scenarios.names()``), a path to a TOML file or a
+      ``scenarios.Scenario``. Default ``"gutmann"``.
+    * ``overrides``: dotted scenario keys and values applied with
+      ``Scenario.with_overrides`` (validated like the file).
+    * ``render_mode``: None or ``"rgb_array"`` (a top-down picture, (H, W, 3) uint8).
+
+    ``reset(seed=...)`` seeds the one generator all randomness comes from: the same seed and
+    actions give bit-identical observations. ``reset`` takes no options.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        scenario: str | Path | Scenario = "gutmann",
+        overrides: Mapping[str, Any] | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise EnvArgumentError(
+                f"render_mode: expected None or 'rgb_array', got {render_mode!r}"
+            )
+        self.scenario = resolve_scenario(scenario, overrides)
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.scenario.dt}
+        scenario = self.scenario
+        self.geometry = FieldGeometry(scenario)
+        self._world = World(scenario)
+        self._head = HeadSchedule(scenario)
+        self._camera = Camera(scenario, self.geometry, self._world)
+        self._odometer = Odometer(scenario)
+        self._markers = MarkerTracker(self.geometry)
+        self._dt = scenario.dt
+        self._substeps = scenario.physics.substeps
+        self._substep = scenario.substep
+        self._substeps_per_frame = scenario.substeps_per_frame
+        gait = scenario.gait
+        self._limits = (gait.max_forward, gait.max_sideways, gait.max_turn)
+        self._slack_limits = tuple(limit * (1.0 + _ACTION_SLACK) for limit in self._limits)
+
+        capacity = self._camera.capacity
+        odometry_limits = np.array(self._odometer.limits)
+        pan_limit = math.radians(PAN_LIMIT_DEG)
+        self.action_space = spaces.Box(
+            low=-np.array(self._limits), high=np.array(self._limits), dtype=np.float64
+        )
+        self.observation_space = spaces.Dict(
+            {
+                "odometry": spaces.Box(-odometry_limits, odometry_limits, dtype=np.float64),
+                "range": spaces.Box(0.0, self._camera.range_limit, (capacity,), np.float64),
+                "bearing": spaces.Box(-math.pi, math.pi, (capacity,), np.float64),
+                "signature": spaces.Box(
+                    -1, int(self.geometry.pole_ids.max()), (capacity,), np.int64
+                ),
+                "valid": spaces.MultiBinary(capacity),
+                "head_pan": spaces.Box(-pan_limit, pan_limit, (1,), np.float64),
+            }
+        )
+        self._noise: NoiseSource | None = None
+        self._step_index = 0
+        self._substep_index = 0
+        self._last_slots: tuple[np.ndarray, ...] | None = None
+        self._pan = 0.0
+        self._background: render.FieldPicture | None = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        if options:
+            raise EnvArgumentError(
+                f"options: AiboFieldEnv.reset takes no options, got {sorted(options)}; "
+                "configure the episode through the scenario or its overrides"
+            )
+        self._noise = NoiseSource(self.np_random)
+        self._world.reset()
+        self._markers.reset()
+        self._camera.dropped = 0
+        self._step_index = 0
+        self._substep_index = 0
+        self._camera.begin_step()
+        x, y, theta = self._world.pose()
+        self._pan = self._head.pan(0.0)
+        self._camera.capture(x, y, theta, self._pan, self._noise)
+        return self._emit(np.zeros(3), x, y, theta)
+
+    def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if self._noise is None:
+            raise EnvArgumentError("step: call reset() before the first step")
+        forward, sideways, turn = self._gait_command(action)
+        world, camera, head, noise = self._world, self._camera, self._head, self._noise
+        world.command(forward, sideways, turn)
+        camera.begin_step()
+        substep, per_frame = self._substep, self._substeps_per_frame
+        index = self._substep_index
+        pose = None
+        for _ in range(self._substeps):
+            world.advance(substep)
+            index += 1
+            if index % per_frame == 0:
+                pose = world.pose()
+                camera.capture(*pose, head.pan(index * substep), noise)
+            else:
+                pose = None
+        self._substep_index = index
+        self._step_index += 1
+        self._pan = head.pan(index * substep)
+        odometry = self._odometer.measure(forward, sideways, turn, noise)
+        observation, info = self._emit(odometry, *(pose or world.pose()))
+        return observation, 0.0, False, False, info
+
+    def _gait_command(self, action: Any) -> tuple[float, float, float]:
+        """The action as (forward, sideways, turn) floats, clipped to the gait limits when it
+        exceeds them by no more than float32 rounding; anything else invalid raises."""
+        if type(action) is np.ndarray and action.shape == (3,):
+            values = action.tolist()
+        else:
+            try:
+                array = np.asarray(action, dtype=np.float64)
+            except (TypeError, ValueError):
+                array = None
+            if array is None or array.shape != (3,):
+                raise InvalidActionError(
+                    f"action: expected an array of shape (3,) (forward m/s, sideways m/s, "
+                    f"turn rad/s), got {action!r}"
+                )
+            values = array.tolist()
+        forward, sideways, turn = values
+        limit_forward, limit_sideways, limit_turn = self._limits
+        if (
+            -limit_forward <= forward <= limit_forward
+            and -limit_sideways <= sideways <= limit_sideways
+            and -limit_turn <= turn <= limit_turn
+        ):
+            return forward, sideways, turn
+        slack_forward, slack_sideways, slack_turn = self._slack_limits
+        if not (
+            -slack_forward <= forward <= slack_forward
+            and -slack_sideways <= sideways <= slack_sideways
+            and -slack_turn <= turn <= slack_turn
+        ):
+            raise InvalidActionError(
+                f"action: expected finite values within the gait limits forward "
+                f"[-{limit_forward:g}, {limit_forward:g}] m/s, sideways "
+                f"[-{limit_sideways:g}, {limit_sideways:g}] m/s, turn "
+                f"[-{limit_turn:g}, {limit_turn:g}] rad/s, got {values}"
+            )
+        return (
+            min(max(forward, -limit_forward), limit_forward),
+            min(max(sideways, -limit_sideways), limit_sideways),
+            min(max(turn, -limit_turn), limit_turn),
+        )
+
+    def _emit(
+        self, odometry: np.ndarray, x: float, y: float, theta: float
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        slots = self._camera.slots()
+        ranges, bearings, signatures, valid, true_signatures, poses, pans = slots
+        self._last_slots = slots
+        observation = {
+            "odometry": odometry,
+            "range": ranges,
+            "bearing": bearings,
+            "signature": signatures,
+            "valid": valid,
+            "head_pan": np.array((self._pan,)),
+        }
+        info = {
+            "pose": np.array((x, y, wrap_angle(theta))),
+            "time": self._step_index * self._dt,
+            "marker": self._markers.update(x, y),
+            "true_signature": true_signatures,
+            "detection_pose": poses,
+            "detection_pan": pans,
+        }
+        return observation, info
+
+    def render(self) -> np.ndarray | None:
+        """The current state drawn from above: (H, W, 3) uint8 (see ``slam_env.render``)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        if self._background is None:
+            self._background = render.field_picture(self.geometry)
+        x, y, theta = self._world.pose()
+        return render.draw_state(
+            self._background,
+            self.geometry,
+            robot_corners=self._world.robot_corners(),
+            pose=(x, y, theta),
+            camera_axis=theta + self._pan,
+            fov=self.scenario.sensor.fov,
+            max_range=self.scenario.sensor.max_range,
+            slots=self._last_slots,
+            occluders=self._world.occluder_outlines(),
+        )
+
+
+def make_env(
+    scenario: str | Path | Scenario = "gutmann",
+    overrides: Mapping[str, Any] | None = None,
+    render_mode: str | None = None,
+) -> gym.Env:
+    """The entry point of ``slam_env/AiboField-v0``: an :class:`AiboFieldEnv` inside a
+    ``TimeLimit`` of its scenario's ``max_episode_steps``.
+
+    The id is registered without ``max_episode_steps`` because ``gymnasium.make`` would wrap
+    that one value around every scenario; the entry point applies each scenario's own limit
+    instead (Gymnasium 1.x lets entry points add wrappers), and ``env.spec.max_episode_steps``
+    reports it."""
+    env = AiboFieldEnv(scenario, overrides=overrides, render_mode=render_mode)
+    return TimeLimit(env, env.scenario.max_episode_steps)
+
+
+make_env.metadata = AiboFieldEnv.metadata

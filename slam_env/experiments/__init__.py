@@ -1,0 +1,31 @@
+"""Experiments: the driving loop, single runs, Monte Carlo over seeds, parameter sweeps, and the
+executors that run them in parallel (local processes or a Dask cluster)."""
+
+from slam_env.experiments.executors import InProcessExecutor, executor_for
+from slam_env.experiments.loop import History, HistoryRecorder, Replay, drive
+from slam_env.experiments.montecarlo import Comparison, Row, Sweep, monte_carlo, plan, sweep
+from slam_env.experiments.runs import EstimatorSpec, RunOptions, RunResult, run
+from slam_env.experiments.sources import DatasetSource, InMemorySource, ScenarioSource, as_source
+
+__all__ = [
+    "Comparison",
+    "DatasetSource",
+    "EstimatorSpec",
+    "History",
+    "HistoryRecorder",
+    "InMemorySource",
+    "InProcessExecutor",
+    "Replay",
+    "Row",
+    "RunOptions",
+    "RunResult",
+    "ScenarioSource",
+    "Sweep",
+    "as_source",
+    "drive",
+    "executor_for",
+    "monte_carlo",
+    "plan",
+    "run",
+    "sweep",
+]

@@ -1,0 +1,444 @@
+"""Monte Carlo over seeds and parameter sweeps, run in parallel on an executor.
+
+Work is cut into tasks of one seed and several estimator configurations: the task records (or
+loads) the seed's dataset once and replays it through each configuration. When there are fewer
+seeds than parallel slots, a seed's configurations are split over several tasks so that every
+slot has work; each then builds the dataset itself (deterministic, so the numbers do not
+change).
+
+Thesis-style numbers: each run contributes its mean robot position error over the evaluated
+steps and its mean landmark position error at the end; a table row is the mean and standard
+deviation over the seeds of those per-run numbers (sample standard deviation, ddof = 1; 0 for a
+single run), in metres.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import concurrent.futures.process
+import contextlib
+import dataclasses
+import math
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from slam_env.errors import ExperimentError, UnknownParameterError
+from slam_env.experiments.executors import InProcessExecutor, executor_for
+from slam_env.experiments.loop import History
+from slam_env.experiments.runs import (
+    DEFAULT_OPTIONS,
+    EstimatorSpec,
+    RunOptions,
+    RunResult,
+    _json_number,
+    as_spec,
+    replay_of,
+    run_on_dataset,
+)
+from slam_env.experiments.sources import Source, as_source
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Row:
+    """One configuration's statistics over its runs (a row of the thesis' tables)."""
+
+    estimator: str
+    name: str
+    params: dict[str, Any]
+    runs: int
+    robot_error_mean: float
+    robot_error_std: float
+    landmark_error_mean: float
+    landmark_error_std: float
+    heading_error_mean: float
+    runtime_s: float
+    steps: int
+    nees_mean: float
+    nis_mean: float
+    landmarks_missing: float
+    landmarks_spurious: float
+    alignment: str
+
+    @classmethod
+    def from_runs(cls, runs: Sequence[RunResult]) -> Row:
+        if not runs:
+            raise ExperimentError("a table row needs at least one run")
+        first = runs[0]
+
+        def stat(key: str) -> np.ndarray:
+            return np.array([run.metrics[key] for run in runs], dtype=np.float64)
+
+        alignments = sorted({str(run.metrics["alignment"]) for run in runs})
+        return cls(
+            estimator=first.estimator,
+            name=first.name,
+            params=dict(first.params),
+            runs=len(runs),
+            robot_error_mean=_mean(stat("robot_error_mean")),
+            robot_error_std=_std(stat("robot_error_mean")),
+            landmark_error_mean=_mean(stat("landmark_error_mean")),
+            landmark_error_std=_std(stat("landmark_error_mean")),
+            heading_error_mean=_mean(stat("heading_error_mean")),
+            runtime_s=_mean(np.array([run.runtime_s for run in runs])),
+            steps=first.steps,
+            nees_mean=_mean(stat("nees_mean")),
+            nis_mean=_mean(stat("nis_mean")),
+            landmarks_missing=_mean(stat("landmarks_missing")),
+            landmarks_spurious=_mean(stat("landmarks_spurious")),
+            alignment=",".join(alignments),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {key: _json_number(value) for key, value in dataclasses.asdict(self).items()}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Comparison:
+    """Estimators compared on one data source over seeds.
+
+    Attributes:
+        source: the data source's label.
+        seeds: the seeds, in order.
+        runs: every run, grouped by configuration in the order given, then by seed.
+        rows: one :class:`Row` per configuration.
+        wall_s: wall-clock seconds of the whole comparison.
+        histories: per configuration label, the :class:`History` of the first seed's run
+            (only if asked for, for the viewer).
+        dataset: the first seed's dataset (only with ``histories``).
+    """
+
+    source: str
+    seeds: tuple[int, ...]
+    runs: tuple[RunResult, ...]
+    rows: tuple[Row, ...]
+    wall_s: float
+    histories: Mapping[str, History] = dataclasses.field(default_factory=dict)
+    dataset: Any = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``compare --json`` document: ``{"scenario", "seeds", "results": [rows], ...}``
+        (``runs`` without their per-step series)."""
+        return {
+            "scenario": self.source,
+            "seeds": len(self.seeds),
+            "seed_values": list(self.seeds),
+            "wall_s": self.wall_s,
+            "results": [row.to_dict() for row in self.rows],
+            "runs": [run.to_dict(series=False) for run in self.runs],
+        }
+
+    def series_mean(self, label: str, key: str) -> np.ndarray:
+        """(T,) the mean over seeds of per-step series ``key`` of configuration ``label``."""
+        runs = [run for run in self.runs if run.estimator == label]
+        if not runs or any(key not in run.series for run in runs):
+            raise ExperimentError(f"no {key!r} series kept for {label!r}")
+        values = np.array([run.series[key] for run in runs])
+        with np.errstate(invalid="ignore"):
+            return np.nansum(values, axis=0) / np.isfinite(values).sum(axis=0)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Sweep:
+    """A parameter swept over values, per estimator."""
+
+    source: str
+    parameter: str
+    values: tuple[Any, ...]
+    seeds: tuple[int, ...]
+    rows: tuple[tuple[Any, Row], ...]
+    skipped: tuple[str, ...]
+    wall_s: float
+
+    def rows_of(self, estimator: str) -> list[tuple[Any, Row]]:
+        return [(value, row) for value, row in self.rows if row.name == estimator]
+
+    @property
+    def estimators(self) -> list[str]:
+        return list(dict.fromkeys(row.name for _value, row in self.rows))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "scenario": self.source,
+            "parameter": self.parameter,
+            "values": list(self.values),
+            "seeds": len(self.seeds),
+            "seed_values": list(self.seeds),
+            "skipped": list(self.skipped),
+            "wall_s": self.wall_s,
+            "results": [{**row.to_dict(), "value": value} for value, row in self.rows],
+        }
+
+
+def resolve_specs(
+    specs: Sequence[EstimatorSpec], source: Source
+) -> list[tuple[EstimatorSpec, dict[str, Any]]]:
+    """Each spec with its parameters resolved against the source's defaults, and built once
+    here, so that an unknown estimator, parameter or impossible value fails before any work
+    starts."""
+    defaults = source.estimator_defaults()
+    resolved = []
+    for spec in specs:
+        params = spec.resolve(defaults)
+        spec.build(params)
+        resolved.append((spec, params))
+    labels = [spec.title for spec in specs]
+    duplicates = sorted({label for label in labels if labels.count(label) > 1})
+    if duplicates:
+        raise ExperimentError(f"estimators: each needs its own label; repeated: {duplicates}")
+    return resolved
+
+
+def monte_carlo(
+    source: Source | Any,
+    estimators: Sequence[str | EstimatorSpec],
+    seeds: int | Sequence[int] = 10,
+    *,
+    options: RunOptions = DEFAULT_OPTIONS,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    executor: concurrent.futures.Executor | None = None,
+    histories: bool = False,
+    max_particles: int = 200,
+    progress: bool | None = None,
+    description: str = "runs",
+) -> Comparison:
+    """Every estimator on ``source`` for each seed, in parallel.
+
+    Args:
+        source: a scenario name or path, a dataset file, a ``Dataset`` or a source.
+        estimators: registered names or :class:`EstimatorSpec`s.
+        seeds: a number N (seeds 0..N-1) or the seeds themselves.
+        scheduler: a Dask scheduler address; else ``workers`` local processes (default: one
+            per CPU; 1 = this process). ``executor``: an executor of your own instead (with
+            its number of slots taken to be ``workers`` or 1).
+        histories: also return the first seed's histories and dataset (for the viewer),
+            with up to ``max_particles`` particles per step.
+        progress: a progress bar on stderr (default: only when it is a terminal).
+    """
+    source = as_source(source, max_steps=options.max_steps)
+    seeds = _seed_list(seeds)
+    specs = [as_spec(estimator) for estimator in estimators]
+    if not specs:
+        raise ExperimentError("estimators: expected at least one")
+    resolved = resolve_specs(specs, source)
+    start = time.perf_counter()
+    if executor is not None:
+        context = contextlib.nullcontext((executor, workers or 1))
+    else:
+        context = executor_for(scheduler, workers)
+    with context as (pool, slots):
+        outputs = _execute(
+            pool,
+            slots,
+            source,
+            seeds,
+            resolved,
+            options,
+            histories,
+            max_particles,
+            progress,
+            description,
+        )
+    # Outputs come in task order, seed-major, so each configuration's runs are in seed order.
+    runs_by_config: dict[str, list[RunResult]] = {spec.title: [] for spec, _ in resolved}
+    kept: dict[str, History] = {}
+    dataset = None
+    for results, task_histories, task_dataset in outputs:
+        for result in results:
+            runs_by_config[result.estimator].append(result)
+        kept.update(task_histories)
+        dataset = task_dataset if task_dataset is not None else dataset
+    ordered = [run for runs in runs_by_config.values() for run in runs]
+    return Comparison(
+        source=source.label,
+        seeds=tuple(seeds),
+        runs=tuple(ordered),
+        rows=tuple(Row.from_runs(runs) for runs in runs_by_config.values()),
+        wall_s=time.perf_counter() - start,
+        histories=kept,
+        dataset=dataset,
+    )
+
+
+def sweep(
+    source: Source | Any,
+    parameter: str,
+    values: Sequence[Any],
+    estimators: Sequence[str | EstimatorSpec],
+    seeds: int | Sequence[int] = 10,
+    **kwargs: Any,
+) -> Sweep:
+    """Each estimator that takes ``parameter``, once per value, on the same datasets.
+
+    Estimators that do not take ``parameter`` are left out (and listed in ``skipped``); if none
+    takes it, :class:`~slam_env.errors.UnknownParameterError` is raised before any work. Other
+    keyword arguments are those of :func:`monte_carlo`.
+    """
+    if not values:
+        raise ExperimentError(f"sweep over {parameter!r}: expected at least one value")
+    base_specs = [as_spec(estimator) for estimator in estimators]
+    taking, skipped = [], []
+    for spec in base_specs:
+        accepted = spec.accepted_parameters()
+        (taking if accepted is None or parameter in accepted else skipped).append(spec)
+    if not taking:
+        listing = "; ".join(
+            f"{spec.name}: {', '.join(sorted(spec.accepted_parameters() or {}))}"
+            for spec in base_specs
+        )
+        raise UnknownParameterError(
+            f"no estimator of {[s.name for s in base_specs]} has a parameter {parameter!r}; "
+            f"their parameters are: {listing}"
+        )
+    specs, keys = [], []
+    for spec in taking:
+        for value in values:
+            label = f"{spec.title}[{parameter}={value}]"
+            specs.append(
+                dataclasses.replace(spec, params={**spec.params, parameter: value}, label=label)
+            )
+            keys.append(value)
+    comparison = monte_carlo(source, specs, seeds, **kwargs)
+    return Sweep(
+        source=comparison.source,
+        parameter=parameter,
+        values=tuple(values),
+        seeds=comparison.seeds,
+        rows=tuple(zip(keys, comparison.rows, strict=True)),
+        skipped=tuple(spec.title for spec in skipped),
+        wall_s=comparison.wall_s,
+    )
+
+
+def run_group(
+    source: Source,
+    seed: int,
+    configs: Sequence[tuple[EstimatorSpec, dict[str, Any]]],
+    options: RunOptions,
+    keep: bool,
+    max_particles: int,
+) -> tuple[list[RunResult], dict[str, History], Any]:
+    """One task: the seed's dataset through each configuration (runs in a worker)."""
+    dataset = source.dataset(seed)
+    replay = replay_of(dataset, options)
+    results, histories = [], {}
+    for spec, params in configs:
+        result, history = run_on_dataset(
+            spec,
+            params,
+            dataset,
+            seed,
+            options,
+            source_label=source.label,
+            max_particles=max_particles if keep else 0,
+            replay=replay,
+        )
+        results.append(result)
+        if keep:
+            histories[spec.title] = history
+    return results, histories, dataset if keep else None
+
+
+TASKS_PER_SLOT = 4
+"""Enough tasks per parallel slot that the pool stays busy to the end."""
+MIN_CONFIGS_PER_TASK = 8
+"""Configurations per task below which a seed is not split for balance (each task records or
+loads its seed's dataset, once per worker process)."""
+
+
+def plan(seeds: Sequence[int], configs: int, slots: int) -> list[tuple[int, tuple[int, ...]]]:
+    """Tasks as (seed, configuration indices), seed-major.
+
+    One task per seed when there are plenty of seeds (at least ``TASKS_PER_SLOT`` per slot);
+    otherwise each seed's configurations are dealt round-robin into parts of at least
+    ``MIN_CONFIGS_PER_TASK`` (so heavy and light configurations mix), and always into enough
+    parts that every slot has work when there are fewer seeds than slots.
+    """
+    count = max(1, len(seeds))
+    parts = 1
+    if count < TASKS_PER_SLOT * slots:
+        parts = min(
+            math.ceil(TASKS_PER_SLOT * slots / count), math.ceil(configs / MIN_CONFIGS_PER_TASK)
+        )
+    if count < slots:
+        parts = max(parts, math.ceil(slots / count))
+    parts = max(1, min(parts, configs))
+    return [(seed, tuple(range(part, configs, parts))) for seed in seeds for part in range(parts)]
+
+
+def _execute(
+    executor,
+    slots,
+    source,
+    seeds,
+    resolved,
+    options,
+    histories,
+    max_particles,
+    progress,
+    description,
+):
+    """Each task's output, in task order (seed-major)."""
+    tasks = plan(seeds, len(resolved), slots)
+    # The first seed's tasks run here when their histories and dataset are wanted: those need
+    # not travel back, and this process would only be waiting otherwise.
+    kept = [histories and seed == seeds[0] for seed, _configs in tasks]
+    here = InProcessExecutor()
+    outputs: list[Any] = [None] * len(tasks)
+    total = len(seeds) * len(resolved)
+    with tqdm(total=total, desc=description, unit="run", disable=_no_bar(progress)) as bar:
+        futures = {}
+        for index in sorted(range(len(tasks)), key=lambda i: kept[i]):
+            seed, configs = tasks[index]
+            future = (here if kept[index] else executor).submit(
+                run_group,
+                source,
+                seed,
+                [resolved[i] for i in configs],
+                options,
+                kept[index],
+                max_particles,
+            )
+            futures[future] = index
+        for future in concurrent.futures.as_completed(futures):
+            index = futures[future]
+            try:
+                outputs[index] = future.result()
+            except concurrent.futures.process.BrokenProcessPool:
+                raise ExperimentError(
+                    f"a worker process died abruptly (seed {tasks[index][0]}); run again with "
+                    "--workers 1 to see the failure in this process"
+                ) from None
+            bar.update(len(tasks[index][1]))
+    return outputs
+
+
+def _no_bar(progress: bool | None) -> bool | None:
+    return None if progress is None else not progress
+
+
+def _seed_list(seeds: int | Sequence[int]) -> list[int]:
+    if isinstance(seeds, int | np.integer):
+        if seeds < 1:
+            raise ExperimentError(f"--seeds: expected an integer >= 1, got {seeds}")
+        return list(range(int(seeds)))
+    seeds = [int(seed) for seed in seeds]
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ExperimentError(f"seeds: expected distinct integers, got {seeds}")
+    return seeds
+
+
+def _mean(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size else math.nan
+
+
+def _std(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return math.nan
+    return float(finite.std(ddof=1)) if finite.size > 1 else 0.0

@@ -1,0 +1,325 @@
+"""One run (estimator x data source x seed) and its result, a plain object that survives a JSON
+round trip.
+
+What a run does: build the estimator from the source's thesis-tuned defaults updated with the
+user's parameters, drive it over the seed's dataset (:func:`~slam_env.experiments.drive`),
+evaluate it against the dataset's ground truth (:func:`slam_env.evaluation.evaluate`) and keep
+the summary numbers and the per-step error series.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import itertools
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+import estimators
+from slam_env.errors import ExperimentError, UnknownParameterError
+from slam_env.evaluation import GroundTruth, evaluate
+from slam_env.experiments.loop import History, Replay, drive
+from slam_env.experiments.sources import Source, as_source
+
+SERIES = ("robot_error", "heading_error", "landmark_error", "nees")
+"""Per-step series a result keeps: robot position error [m], signed heading error [rad], mean
+landmark position error over the matched landmarks [m], pose NEES; NaN where undefined."""
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorSpec:
+    """Which estimator to run with which parameters.
+
+    Attributes:
+        name: a registered estimator name (``estimators.names()``).
+        params: parameter values on top of the data source's defaults for ``name``.
+        label: how results call it (default: ``name``).
+        factory: instead of the registry, a picklable callable (for example a user's class
+            defined at module level) called with the parameters; ``name`` then only labels it.
+    """
+
+    name: str
+    params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    label: str | None = None
+    factory: Callable[..., Any] | None = None
+
+    @property
+    def title(self) -> str:
+        return self.label or self.name
+
+    def accepted_parameters(self) -> dict[str, Any] | None:
+        """The estimator's keyword parameters and their defaults, or None if it takes any
+        keyword (``**kwargs``)."""
+        build = self.factory or estimators.registry.factory(self.name)
+        parameters = inspect.signature(build).parameters.values()
+        if any(p.kind is p.VAR_KEYWORD for p in parameters):
+            return None
+        return {
+            p.name: p.default
+            for p in parameters
+            if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+        }
+
+    def resolve(self, defaults: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+        """The parameters a run uses: ``defaults[name]`` updated with ``params``.
+
+        Raises:
+            UnknownParameterError: a user parameter the estimator does not take (named, with
+                the parameters it does take).
+        """
+        accepted = self.accepted_parameters()
+        if accepted is not None:
+            unknown = sorted(set(self.params) - set(accepted))
+            if unknown:
+                raise UnknownParameterError(
+                    f"estimator {self.name!r} has no parameter "
+                    f"{', '.join(map(repr, unknown))}; its parameters are: "
+                    f"{', '.join(sorted(accepted))}"
+                )
+        return {**dict(defaults.get(self.name, {})), **dict(self.params)}
+
+    def build(self, params: Mapping[str, Any]) -> Any:
+        if self.factory is not None:
+            return self.factory(**params)
+        return estimators.make(self.name, **params)
+
+
+def as_spec(estimator: str | EstimatorSpec, params: Mapping[str, Any] | None = None):
+    if isinstance(estimator, EstimatorSpec):
+        if params:
+            return dataclasses.replace(estimator, params={**estimator.params, **params})
+        return estimator
+    if isinstance(estimator, str):
+        return EstimatorSpec(estimator, dict(params or {}))
+    raise ExperimentError(
+        f"estimator: expected a registered name or an EstimatorSpec, got {estimator!r}"
+    )
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RunResult:
+    """The outcome of one run. Errors in metres and radians.
+
+    Attributes:
+        estimator: the estimator's label.
+        name: its registered name.
+        params: the parameters it ran with (source defaults updated with the user's).
+        source: the data source's label (scenario or dataset name).
+        seed: the run's seed (dataset recording and ``estimator.reset``).
+        steps: number of ``(observation, info)`` pairs.
+        runtime_s: seconds the estimator spent in predict, update and estimate.
+        metrics: :meth:`slam_env.evaluation.Evaluation.summary` of the run.
+        series: per-step arrays named in :data:`SERIES`, (steps,) each; may be empty.
+    """
+
+    estimator: str
+    name: str
+    params: dict[str, Any]
+    source: str
+    seed: int | None
+    steps: int
+    runtime_s: float
+    metrics: dict[str, Any]
+    series: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+
+    @property
+    def robot_error(self) -> float:
+        """The thesis' robot number: mean robot position error over the evaluated steps [m]."""
+        return self.metrics["robot_error_mean"]
+
+    @property
+    def landmark_error(self) -> float:
+        """The thesis' landmark number: mean landmark position error at the end [m]."""
+        return self.metrics["landmark_error_mean"]
+
+    def to_dict(self, *, series: bool = True) -> dict[str, Any]:
+        """A JSON-ready dict (NaN as None); ``series=False`` leaves the per-step series out."""
+        data = {
+            "estimator": self.estimator,
+            "name": self.name,
+            "params": dict(self.params),
+            "source": self.source,
+            "seed": self.seed,
+            "steps": self.steps,
+            "runtime_s": _json_number(self.runtime_s),
+            "metrics": {key: _json_number(value) for key, value in self.metrics.items()},
+        }
+        if series:
+            data["series"] = {
+                key: [_json_number(v) for v in values.tolist()]
+                for key, values in self.series.items()
+            }
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RunResult:
+        try:
+            return cls(
+                estimator=data["estimator"],
+                name=data["name"],
+                params=dict(data["params"]),
+                source=data["source"],
+                seed=data["seed"],
+                steps=int(data["steps"]),
+                runtime_s=_from_json_number(data["runtime_s"]),
+                metrics={k: _from_json_number(v) for k, v in data["metrics"].items()},
+                series={
+                    key: np.array(values, dtype=np.float64).reshape(-1)
+                    for key, values in data.get("series", {}).items()
+                },
+            )
+        except (KeyError, TypeError, ValueError) as error:
+            raise ExperimentError(f"not a run result: {error!r}") from None
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, RunResult):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclasses.dataclass(frozen=True)
+class RunOptions:
+    """How runs are evaluated and what they keep.
+
+    Attributes:
+        alignment: ``slam_env.evaluation.ALIGNMENTS``; ``none`` = truth in the frame of the
+            initial true pose (automatically ``trajectory`` where that pose is unknown).
+        matching: ``auto`` (``assignment`` for ``association="unknown"``, else ``identity``),
+            ``identity`` or ``assignment``.
+        gate: the assignment gate [m].
+        series: keep the per-step error series.
+        max_steps: evaluate only the first ``max_steps`` motion steps, or None.
+    """
+
+    alignment: str = "none"
+    matching: str = "auto"
+    gate: float = 1.0
+    series: bool = True
+    max_steps: int | None = None
+
+
+DEFAULT_OPTIONS = RunOptions()
+
+
+def matching_for(params: Mapping[str, Any], matching: str) -> str:
+    if matching != "auto":
+        return matching
+    return "assignment" if params.get("association") == "unknown" else "identity"
+
+
+def replay_of(dataset: Any, options: RunOptions = DEFAULT_OPTIONS) -> Replay:
+    """The dataset's pairs a run uses (the first ``options.max_steps`` + 1), prepared."""
+    steps = len(dataset) if options.max_steps is None else min(len(dataset), options.max_steps + 1)
+    return Replay(itertools.islice(dataset.steps(), steps))
+
+
+def run_on_dataset(
+    spec: EstimatorSpec,
+    params: Mapping[str, Any],
+    dataset: Any,
+    seed: int | None,
+    options: RunOptions = DEFAULT_OPTIONS,
+    *,
+    source_label: str | None = None,
+    max_particles: int = 0,
+    replay: Replay | None = None,
+) -> tuple[RunResult, History]:
+    """Run ``spec`` with the resolved ``params`` on ``dataset`` and evaluate it; ``replay``:
+    :func:`replay_of` the dataset, when several runs share it."""
+    if replay is None:
+        replay = replay_of(dataset, options)
+    steps = len(replay)
+    _warm_up(spec, params, replay)
+    history = History.collect(spec.build(params), replay, seed=seed, max_particles=max_particles)
+    truth = GroundTruth(
+        dataset.infos["pose"][:steps], dataset.landmark_ids, dataset.landmark_positions
+    )
+    evaluation = evaluate(
+        history,
+        truth,
+        alignment=options.alignment,
+        matching=matching_for(params, options.matching),
+        gate=options.gate,
+    )
+    series = {}
+    if options.series:
+        values = (
+            evaluation.position_error,
+            evaluation.heading_error,
+            evaluation.landmark_error_per_step,
+            evaluation.nees,
+        )
+        series = dict(zip(SERIES, values, strict=True))
+    result = RunResult(
+        estimator=spec.title,
+        name=spec.name,
+        params=_plain(params),
+        source=source_label or str(getattr(dataset, "name", "dataset")),
+        seed=seed,
+        steps=steps,
+        runtime_s=float(history.runtime.sum()),
+        metrics=evaluation.summary(),
+        series=series,
+    )
+    return result, history
+
+
+WARM_UP_STEPS = 50
+_warmed: set[Any] = set()
+
+
+def _warm_up(spec: EstimatorSpec, params: Mapping[str, Any], replay: Replay) -> None:
+    """Run an estimator kind once, untimed, over the first pairs the first time this process
+    meets it, so that one-time costs (numba loading or compiling its kernels) are not charged
+    to the first run's runtime."""
+    kind = spec.factory or spec.name
+    if kind in _warmed:
+        return
+    _warmed.add(kind)
+    for _estimate in drive(spec.build(params), replay.head(WARM_UP_STEPS), seed=0):
+        pass
+
+
+def run(
+    estimator: str | EstimatorSpec,
+    source: Source | Any,
+    seed: int = 0,
+    *,
+    params: Mapping[str, Any] | None = None,
+    options: RunOptions = DEFAULT_OPTIONS,
+) -> RunResult:
+    """One run in this process: ``estimator`` (a registered name or an :class:`EstimatorSpec`)
+    with ``params`` on ``source`` (a scenario name or path, a dataset file, a ``Dataset`` or a
+    source) with ``seed``."""
+    source = as_source(source)
+    spec = as_spec(estimator, params)
+    resolved = spec.resolve(source.estimator_defaults())
+    result, _history = run_on_dataset(
+        spec, resolved, source.dataset(seed), seed, options, source_label=source.label
+    )
+    return result
+
+
+def _plain(params: Mapping[str, Any]) -> dict[str, Any]:
+    """Parameters as JSON scalars (numpy scalars to Python ones)."""
+    return {
+        key: value.item() if isinstance(value, np.generic) else value
+        for key, value in params.items()
+    }
+
+
+def _json_number(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _from_json_number(value: Any) -> Any:
+    return math.nan if value is None else value

@@ -1,0 +1,159 @@
+"""Data sources of experiments: where a run's ``(observation, info)`` pairs and ground truth come
+from. Simulated data is recorded once per seed and replayed through every estimator (simulate
+once, run many); a dataset file is the same data for every seed (only the estimators' own
+randomness changes, as in the thesis' runs on the Gutmann log).
+
+Sources are small, frozen and picklable, so that they travel to worker processes and Dask
+workers; each worker keeps the last few datasets it built, so that the estimators of one seed
+share one recording.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from slam_env.errors import ExperimentError
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioSource:
+    """Simulated data: ``slam_env.dataset.record(scenario, seed)`` per seed.
+
+    Attributes:
+        text: the scenario's full TOML text (workers rebuild the scenario from it, so a
+            scenario file need not exist on a remote worker).
+        origin: where the text came from (a shipped name or a path), for messages.
+        max_steps: keep only the first ``max_steps`` motion steps (smoke tests), or None.
+    """
+
+    text: str
+    origin: str
+    max_steps: int | None = None
+
+    @classmethod
+    def load(cls, name_or_path: str, *, max_steps: int | None = None) -> ScenarioSource:
+        import scenarios
+
+        return cls(scenarios.load(name_or_path).text, str(name_or_path), max_steps)
+
+    @functools.cached_property
+    def scenario(self) -> Any:
+        import scenarios
+
+        scenario = scenarios.loads(self.text, source=self.origin)
+        if self.max_steps is not None and self.max_steps < scenario.max_episode_steps:
+            scenario = dataclasses.replace(scenario, max_episode_steps=self.max_steps)
+        return scenario
+
+    @property
+    def label(self) -> str:
+        return self.scenario.name
+
+    @property
+    def varies_with_seed(self) -> bool:
+        return True
+
+    def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
+        """The scenario's thesis-tuned ``[estimators.<name>]`` parameter values."""
+        return self.scenario.estimators
+
+    def dataset(self, seed: int) -> Any:
+        return _cached_dataset(self, seed)
+
+    def _build(self, seed: int) -> Any:
+        from slam_env.dataset import record
+
+        return record(self.scenario, seed)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+
+
+@dataclasses.dataclass(frozen=True)
+class DatasetSource:
+    """A dataset file (``slam_env.dataset.load``): the same data for every seed.
+
+    On a Dask cluster the path must be readable by the workers (a shared filesystem).
+    """
+
+    path: str
+
+    @property
+    def label(self) -> str:
+        return Path(self.path).name
+
+    @property
+    def varies_with_seed(self) -> bool:
+        return False
+
+    def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
+        return self.dataset(0).estimator_defaults
+
+    def dataset(self, seed: int) -> Any:
+        return _cached_dataset(self, None)
+
+    def _build(self, seed: int | None) -> Any:
+        from slam_env.dataset import load
+
+        return load(self.path)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class InMemorySource:
+    """A ``Dataset`` object already in memory (from Python): the same data for every seed. It is
+    pickled to every task, so prefer :class:`DatasetSource` for large data on many workers."""
+
+    data: Any
+
+    @property
+    def label(self) -> str:
+        return str(getattr(self.data, "name", "dataset"))
+
+    @property
+    def varies_with_seed(self) -> bool:
+        return False
+
+    def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
+        return getattr(self.data, "estimator_defaults", {})
+
+    def dataset(self, seed: int) -> Any:
+        return self.data
+
+
+Source = ScenarioSource | DatasetSource | InMemorySource
+"""Any object with ``label`` (str), ``varies_with_seed`` (bool), ``estimator_defaults()``
+(estimator name -> parameter values) and ``dataset(seed)`` (a ``Dataset``-like object:
+``steps()``, ``len``, ``infos["pose"]``, ``landmark_ids``, ``landmark_positions``) is a source;
+these three are the shipped ones."""
+
+
+def as_source(value: Any, *, max_steps: int | None = None) -> Source:
+    """A source from a source (anything with its surface), a ``Dataset``, a dataset file
+    (``.npz``) or a scenario name or path."""
+    if all(hasattr(value, name) for name in ("dataset", "estimator_defaults", "label")):
+        return value
+    if hasattr(value, "steps") and hasattr(value, "infos"):
+        return InMemorySource(value)
+    if isinstance(value, str | Path):
+        path = Path(value)
+        if path.suffix == ".npz":
+            if not path.is_file():
+                raise ExperimentError(f"dataset {str(path)!r}: no such file")
+            return DatasetSource(str(path))
+        return ScenarioSource.load(str(value), max_steps=max_steps)
+    raise ExperimentError(
+        f"data source: expected a scenario name or path, a dataset file or a Dataset, got {value!r}"
+    )
+
+
+@functools.lru_cache(maxsize=3)
+def _cached_dataset(source: ScenarioSource | DatasetSource, seed: int | None) -> Any:
+    return source._build(seed)

@@ -1,0 +1,175 @@
+"""Top-down pictures of the field as numpy rasters (no pygame): the carpet and its boundary,
+the marked points, the poles in their band colours (outer ring the top band, inner disc the
+bottom band), the robot, the camera's field of view and the rays of the step's detections
+(from the pose of each detection to its measured range and bearing).
+
+Image rows run from the field's +y edge down to its -y edge, columns from -x to +x.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from slam_env.field import COLOR_RGB, FieldGeometry
+
+#: Pixels per metre.
+SCALE = 160.0
+#: Border around the field [m].
+MARGIN = 0.15
+
+BACKGROUND = (40, 40, 40)
+CARPET = (30, 110, 60)
+LINE = (255, 255, 255)
+MARKED_POINT = (255, 255, 255)
+ROBOT = (255, 140, 0)
+ROBOT_NOSE = (0, 0, 0)
+FIELD_OF_VIEW = (255, 255, 150)
+RAY = (255, 60, 60)
+OCCLUDER = (120, 120, 220)
+
+
+def _to_pixels(geometry: FieldGeometry, x: float, y: float) -> tuple[float, float]:
+    """(row, column) of the field point (x, y), as floats."""
+    return (
+        (geometry.half_width + MARGIN - y) * SCALE,
+        (x + geometry.half_length + MARGIN) * SCALE,
+    )
+
+
+def to_pixel(geometry: FieldGeometry, x: float, y: float) -> tuple[int, int]:
+    """The (row, column) of the pixel that contains the field point (x, y) [m]."""
+    row, column = _to_pixels(geometry, x, y)
+    return math.floor(row), math.floor(column)
+
+
+def image_shape(geometry: FieldGeometry) -> tuple[int, int, int]:
+    height = math.ceil((2 * (geometry.half_width + MARGIN)) * SCALE)
+    width = math.ceil((2 * (geometry.half_length + MARGIN)) * SCALE)
+    return height, width, 3
+
+
+def _disc(image: np.ndarray, center: tuple[float, float], radius: float, color) -> None:
+    row, column = center
+    top, bottom = max(int(row - radius), 0), min(int(row + radius) + 2, image.shape[0])
+    left, right = max(int(column - radius), 0), min(int(column + radius) + 2, image.shape[1])
+    if top >= bottom or left >= right:
+        return
+    rows = np.arange(top, bottom)[:, None] + 0.5
+    columns = np.arange(left, right)[None, :] + 0.5
+    inside = (rows - row) ** 2 + (columns - column) ** 2 <= radius**2
+    image[top:bottom, left:right][inside] = color
+
+
+def _polygon(image: np.ndarray, corners: list[tuple[float, float]], color) -> None:
+    """Fill a convex polygon given by (row, column) corners in either winding."""
+    rows_c = [corner[0] for corner in corners]
+    columns_c = [corner[1] for corner in corners]
+    top, bottom = max(int(min(rows_c)), 0), min(int(max(rows_c)) + 2, image.shape[0])
+    left, right = max(int(min(columns_c)), 0), min(int(max(columns_c)) + 2, image.shape[1])
+    if top >= bottom or left >= right:
+        return
+    rows = np.arange(top, bottom)[:, None] + 0.5
+    columns = np.arange(left, right)[None, :] + 0.5
+    signs = []
+    for (r0, c0), (r1, c1) in zip(corners, corners[1:] + corners[:1], strict=True):
+        signs.append((r1 - r0) * (columns - c0) - (c1 - c0) * (rows - r0))
+    stacked = np.stack(signs)
+    inside = np.all(stacked >= 0, axis=0) | np.all(stacked <= 0, axis=0)
+    image[top:bottom, left:right][inside] = color
+
+
+def _line(image: np.ndarray, start: tuple[float, float], end: tuple[float, float], color) -> None:
+    length = math.hypot(end[0] - start[0], end[1] - start[1])
+    count = max(int(length * 1.5) + 2, 2)
+    rows = np.floor(np.linspace(start[0], end[0], count)).astype(int)
+    columns = np.floor(np.linspace(start[1], end[1], count)).astype(int)
+    keep = (rows >= 0) & (rows < image.shape[0]) & (columns >= 0) & (columns < image.shape[1])
+    image[rows[keep], columns[keep]] = color
+
+
+class FieldPicture(NamedTuple):
+    """The static part of the picture and the (H, W) mask of its pole pixels, which the
+    dynamic overlays (field of view, rays) must not cover."""
+
+    image: np.ndarray
+    poles: np.ndarray
+
+
+def field_picture(geometry: FieldGeometry) -> FieldPicture:
+    """The static part of the picture: carpet, boundary, marked points and poles."""
+    image = np.empty(image_shape(geometry), dtype=np.uint8)
+    image[:] = BACKGROUND
+    hl, hw = geometry.half_length, geometry.half_width
+    corners = [_to_pixels(geometry, x, y) for x, y in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))]
+    _polygon(image, corners, CARPET)
+    for start, end in zip(corners, corners[1:] + corners[:1], strict=True):
+        _line(image, start, end, LINE)
+    arm = 0.03
+    for x, y in geometry.marked_points.tolist():
+        _line(image, _to_pixels(geometry, x - arm, y), _to_pixels(geometry, x + arm, y), LINE)
+        _line(image, _to_pixels(geometry, x, y - arm), _to_pixels(geometry, x, y + arm), LINE)
+    for (x, y), radius, (top, bottom) in zip(
+        geometry.pole_positions.tolist(), geometry.pole_radii, geometry.pole_colors, strict=True
+    ):
+        center = _to_pixels(geometry, x, y)
+        _disc(image, center, radius * SCALE, COLOR_RGB[top])
+        _disc(image, center, 0.5 * radius * SCALE, COLOR_RGB[bottom])
+    poles = np.zeros(image.shape[:2], dtype=np.uint8)
+    for (x, y), radius in zip(geometry.pole_positions.tolist(), geometry.pole_radii, strict=True):
+        _disc(poles, _to_pixels(geometry, x, y), radius * SCALE, 1)
+    return FieldPicture(image, poles.astype(bool))
+
+
+def draw_state(
+    background: FieldPicture,
+    geometry: FieldGeometry,
+    *,
+    robot_corners: list[tuple[float, float]],
+    pose: tuple[float, float, float],
+    camera_axis: float,
+    fov: float,
+    max_range: float,
+    slots: tuple[np.ndarray, ...] | None,
+    occluders: list[tuple[str, object]],
+) -> np.ndarray:
+    """``background`` (from :func:`field_picture`) with the dynamic state drawn on a copy:
+    (H, W, 3) uint8.
+
+    Args:
+        robot_corners: the robot box's four corners in the field frame [m].
+        pose: the robot's (x, y, theta).
+        camera_axis: direction of the camera axis in the field frame [rad].
+        fov: horizontal field of view [rad]; ``max_range`` [m] the length of its edges.
+        slots: the camera slots of ``slam_env.sensors.Camera.slots`` or None.
+        occluders: as ``slam_env.physics.World.occluder_outlines``.
+    """
+    image = background.image.copy()
+    for kind, outline in occluders:
+        if kind == "ball":
+            x, y, radius = outline
+            _disc(image, _to_pixels(geometry, x, y), radius * SCALE, OCCLUDER)
+        else:
+            _polygon(image, [_to_pixels(geometry, x, y) for x, y in outline], OCCLUDER)
+    x, y, theta = pose
+    origin = _to_pixels(geometry, x, y)
+    for edge in (camera_axis - fov / 2, camera_axis + fov / 2):
+        tip = (x + max_range * math.cos(edge), y + max_range * math.sin(edge))
+        _line(image, origin, _to_pixels(geometry, *tip), FIELD_OF_VIEW)
+    if slots is not None:
+        ranges, bearings, _, valid, _, poses, _ = slots
+        for index in np.flatnonzero(valid).tolist():
+            px, py, ptheta = poses[index].tolist()
+            direction = ptheta + bearings[index]
+            tip = (
+                px + ranges[index] * math.cos(direction),
+                py + ranges[index] * math.sin(direction),
+            )
+            _line(image, _to_pixels(geometry, px, py), _to_pixels(geometry, *tip), RAY)
+    image[background.poles] = background.image[background.poles]
+    _polygon(image, [_to_pixels(geometry, cx, cy) for cx, cy in robot_corners], ROBOT)
+    nose = (x + 0.12 * math.cos(theta), y + 0.12 * math.sin(theta))
+    _line(image, origin, _to_pixels(geometry, *nose), ROBOT_NOSE)
+    return image

@@ -1,0 +1,193 @@
+"""EKF-SLAM: the compiled O(n^2) steps against the dense textbook formulas, consistency (NEES)
+over Monte Carlo runs of a correctly specified stream, association."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from estimator_stream import run, simulate, to_map_frame
+from scipy.stats import chi2
+
+import estimators
+from estimators import _ekf_kernels, models
+from estimators.association import KNOWN, NEW_LANDMARK, REJECTED, UNKNOWN, UPDATE
+
+COEFFICIENTS = models.measurement_coefficients(0.1, 0.05, 0.01, "std")
+
+
+def random_state(n_landmarks: int, seed: int = 0, capacity_landmarks: int = 6):
+    """A random mean and a random symmetric positive definite covariance in EKF buffers."""
+    rng = np.random.default_rng(seed)
+    dim = 3 + 2 * n_landmarks
+    capacity = 3 + 2 * capacity_landmarks
+    mu = np.zeros(capacity)
+    mu[:3] = [0.2, -0.3, 0.4]
+    mu[3:dim] = rng.uniform(-1.5, 1.5, dim - 3)
+    A = rng.normal(size=(dim, dim)) * 0.1
+    Sigma = np.zeros((capacity, capacity))
+    Sigma[:dim, :dim] = A @ A.T + 0.01 * np.eye(dim)
+    return mu, Sigma
+
+
+def full_jacobian(mu: np.ndarray, dim: int, landmark: int) -> np.ndarray:
+    H_x, H_m = models.measurement_jacobians(mu[:3], mu[3 + 2 * landmark : 5 + 2 * landmark])
+    H = np.zeros((2, dim))
+    H[:, :3] = H_x
+    H[:, 3 + 2 * landmark : 5 + 2 * landmark] = H_m
+    return H
+
+
+def run_update(mu, Sigma, n, ranges, bearings, targets, mode=KNOWN, gate=9.21, new=13.8):
+    k = len(ranges)
+    action = np.empty(k, dtype=np.int64)
+    nis = np.empty(k)
+    associated = np.empty(k, dtype=np.int64)
+    tally = np.zeros((mu.shape[0], 3), dtype=np.int64)
+    n = _ekf_kernels.update(
+        mu,
+        Sigma,
+        n,
+        tally,
+        np.array(ranges, float),
+        np.array(bearings, float),
+        np.array(targets, dtype=np.int64),
+        mode,
+        gate,
+        new,
+        3,
+        COEFFICIENTS,
+        action,
+        nis,
+        associated,
+    )
+    return n, action, nis, associated
+
+
+@pytest.mark.parametrize("landmark", [0, 1, 2])
+def test_update_equals_dense_kalman_update(landmark):
+    """One measurement: mu + K nu and the Joseph form, against the closed-form Kalman update
+    of the linearised model with dense matrices (3.17-3.19); Q at the predicted range."""
+    mu, Sigma = random_state(3)
+    dim = 9
+    z_hat = models.measurement(mu[:3], mu[3 + 2 * landmark : 5 + 2 * landmark])
+    z = z_hat + np.array([0.08, -0.03])
+    H = full_jacobian(mu, dim, landmark)
+    Q = models.measurement_noise(z_hat[0], COEFFICIENTS)
+    S0 = Sigma[:dim, :dim].copy()
+    S = H @ S0 @ H.T + Q
+    K = S0 @ H.T @ np.linalg.inv(S)
+    nu = z - models.measurement(mu[:3], mu[3 + 2 * landmark : 5 + 2 * landmark])
+    nu[1] = models.wrap_angle(nu[1])
+    expected_mu = mu[:dim] + K @ nu
+    A = np.eye(dim) - K @ H
+    expected_Sigma = A @ S0 @ A.T + K @ Q @ K.T
+    assert np.allclose(expected_Sigma, S0 - K @ S @ K.T)  # Joseph = standard form for optimal K
+    # and both equal the closed-form Bayes update of the linear-Gaussian model z = H y + c + v:
+    # information form Sigma'^-1 = Sigma^-1 + H^T Q^-1 H, mu' = Sigma' (Sigma^-1 mu + H^T Q^-1 z')
+    information = np.linalg.inv(S0) + H.T @ np.linalg.solve(Q, H)
+    linear_z = nu + H @ mu[:dim]  # the measurement of the linear model (z - c)
+    posterior_mu = np.linalg.solve(
+        information, np.linalg.solve(S0, mu[:dim]) + H.T @ np.linalg.solve(Q, linear_z)
+    )
+    assert np.allclose(np.linalg.inv(information), expected_Sigma, atol=1e-10)
+    assert np.allclose(posterior_mu, expected_mu, atol=1e-10)
+    n, action, nis, _ = run_update(mu, Sigma, 3, [z[0]], [z[1]], [landmark])
+    assert n == 3 and action[0] == UPDATE
+    assert nis[0] == pytest.approx(nu @ np.linalg.solve(S, nu))
+    assert np.allclose(mu[:dim], expected_mu, atol=1e-12)
+    assert np.allclose(Sigma[:dim, :dim], expected_Sigma, atol=1e-12)
+    assert np.array_equal(Sigma[:dim, :dim], Sigma[:dim, :dim].T)
+
+
+def test_predict_equals_dense_prediction():
+    """G Sigma G^T + V M V^T on the robot block, G Sigma_xm on the cross terms (3.15, 3.16)."""
+    mu, Sigma = random_state(2)
+    dim = 7
+    u = np.array([0.04, -0.01, 0.15])
+    coefficients = models.odometry_coefficients(0.1, 0.1, 0.1, "std")
+    G_r, V = models.odometry_jacobians(mu[:3], u)
+    G = np.eye(dim)
+    G[:3, :3] = G_r
+    R = np.zeros((dim, dim))
+    R[:3, :3] = V @ models.odometry_noise(u, coefficients) @ V.T
+    expected_Sigma = G @ Sigma[:dim, :dim] @ G.T + R
+    expected_pose = models.odometry_motion(mu[:3], u)
+    _ekf_kernels.predict_odometry(mu, Sigma, dim, u, coefficients)
+    assert np.allclose(mu[:3], expected_pose)
+    assert np.allclose(Sigma[:dim, :dim], expected_Sigma, atol=1e-14)
+    mu, Sigma = random_state(2)
+    variances = models.move_forward_coefficients(0.01, 0.02, "std")
+    G[:3, :3] = models.move_forward_jacobian(mu[:3], 0.03)
+    expected_Sigma = G @ Sigma[:dim, :dim] @ G.T
+    expected_Sigma[:3, :3] += np.diag(variances)
+    _ekf_kernels.predict_move_forward(mu, Sigma, dim, 0.03, variances)
+    assert np.allclose(Sigma[:dim, :dim], expected_Sigma, atol=1e-14)
+
+
+def test_new_landmark_uses_inverse_model_with_full_covariance():
+    mu, Sigma = random_state(2)
+    dim = 7
+    z = np.array([1.2, -0.4])
+    J_x, J_z = models.inverse_measurement_jacobians(mu[:3], z)
+    Q = models.measurement_noise(z[0], COEFFICIENTS)
+    S0 = Sigma[:dim, :dim].copy()
+    n, action, _, associated = run_update(mu, Sigma, 2, [z[0]], [z[1]], [2])
+    assert n == 3 and action[0] == NEW_LANDMARK and associated[0] == 2
+    assert mu[7:9] == pytest.approx(models.inverse_measurement(mu[:3], z))
+    assert np.allclose(Sigma[7:9, :dim], J_x @ S0[:3, :dim])
+    assert np.allclose(Sigma[:dim, 7:9], (J_x @ S0[:3, :dim]).T)
+    assert np.allclose(Sigma[7:9, 7:9], J_x @ S0[:3, :3] @ J_x.T + J_z @ Q @ J_z.T)
+    assert np.all(np.linalg.eigvalsh(Sigma[:9, :9]) > 0)
+
+
+def test_unknown_association_picks_the_likely_landmark_or_starts_one():
+    mu, Sigma = random_state(3)
+    Sigma[:9, :9] = np.eye(9) * 1e-4
+    z1 = models.measurement(mu[:3], mu[5:7])
+    far = models.measurement(mu[:3], mu[5:7] + np.array([3.0, 3.0]))
+    n, action, _, associated = run_update(
+        mu, Sigma, 3, [z1[0], far[0]], [z1[1], far[1]], [-1, -1], mode=UNKNOWN
+    )
+    assert action.tolist() == [UPDATE, NEW_LANDMARK]
+    assert associated.tolist() == [1, 3] and n == 4
+    # known association never starts a landmark from an unidentified measurement
+    mu, Sigma = random_state(3)
+    Sigma[:9, :9] = np.eye(9) * 1e-4
+    n, action, _, _ = run_update(mu, Sigma, 3, [far[0]], [far[1]], [-1], mode=KNOWN)
+    assert action.tolist() == [REJECTED] and n == 3
+
+
+def pose_nees(run_, stream) -> np.ndarray:
+    truth, _ = to_map_frame(stream.poses, None, stream.poses[0])
+    error = run_.poses - truth
+    error[:, 2] = models.wrap_angle(error[:, 2])
+    return np.einsum("ti,tij,tj->t", error[1:], np.linalg.inv(run_.pose_covs[1:]), error[1:])
+
+
+def test_pose_nees_inside_chi_square_band():
+    """Average NEES over N Monte Carlo runs of a correctly specified stream lies in the 95%
+    band chi2(3N)/N at (nearly) every step, and its grand mean too."""
+    runs, steps = 50, 120
+    nees = []
+    for seed in range(runs):
+        stream = simulate(steps, seed=seed, detection_probability=0.35, steps_per_round=150)
+        ekf = estimators.make(
+            "ekf", association="known", range_noise=0.1, bearing_noise=0.035, min_range_noise=1e-4
+        )
+        nees.append(pose_nees(run(ekf, stream), stream))
+    average = np.mean(nees, axis=0)
+    low, high = chi2.ppf([0.025, 0.975], 3 * runs) / runs
+    inside = np.mean((average >= low) & (average <= high))
+    assert inside >= 0.85, (inside, average.min(), average.max())
+    assert low <= average.mean() <= high, average.mean()
+
+
+def test_ekf_is_deterministic_and_converges():
+    stream = simulate(600, seed=11)
+    dead = run(estimators.make("dead_reckoning"), stream)
+    ekf = run(estimators.make("ekf", range_noise=0.1, bearing_noise=0.035), stream)
+    again = run(estimators.make("ekf", range_noise=0.1, bearing_noise=0.035), stream)
+    assert np.array_equal(ekf.poses, again.poses)
+    assert ekf.robot_error < 0.25 * dead.robot_error
+    assert ekf.landmark_error < 0.1
+    assert sorted(ekf.final.landmark_ids.tolist()) == list(range(6))

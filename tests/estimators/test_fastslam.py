@@ -1,0 +1,234 @@
+"""FastSLAM 1.0 and 2.0: importance weights against their formulas (3.32, 3.40), the 2.0
+proposal (3.37-3.39) sampled for real, resampling only below N_min and copying particles for
+real, reproducibility under a seed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from estimator_stream import run, simulate
+
+import estimators
+from estimators import models
+from estimators.config import AssociationConfig
+
+MEASUREMENT = models.measurement_coefficients(0.1, 0.05, 0.01, "std")
+ODOMETRY = models.odometry_coefficients(0.1, 0.1, 0.1, "std")
+LANDMARK = np.array([1.2, 0.4])
+LANDMARK_COV = np.array([[0.02, 0.005], [0.005, 0.01]])
+
+
+def with_one_landmark(name: str, poses: np.ndarray, **params):
+    """A filter whose particles sit at ``poses`` (M, 3), all holding landmark 0 at LANDMARK."""
+    m = poses.shape[0]
+    slam = estimators.make(
+        name,
+        n_particles=m,
+        resample_threshold=0.0,
+        association="known",
+        range_noise=0.1,
+        bearing_noise=0.05,
+        **params,
+    )
+    slam.reset(seed=5)
+    slam._labels.targets(np.array([0]))
+    slam.poses[:] = poses
+    slam.landmark_means[:, 0] = LANDMARK
+    slam.landmark_covariances[:, 0] = LANDMARK_COV
+    slam.landmark_counts[:] = 1
+    return slam
+
+
+def gaussian(nu: np.ndarray, L: np.ndarray) -> float:
+    return float(
+        np.exp(-0.5 * nu @ np.linalg.solve(L, nu)) / (2 * np.pi * np.sqrt(np.linalg.det(L)))
+    )
+
+
+def measure(pose, noise=(0.05, -0.02)):
+    z = models.measurement(pose, LANDMARK) + np.array(noise)
+    return estimators.Measurements(z[:1], z[1:], np.array([0]))
+
+
+def test_fastslam1_weights_are_measurement_likelihoods():
+    """w^[k] proportional to N(z; h(x^[k], mu), H_m Sigma H_m^T + Q) (3.31, 3.32)."""
+    poses = np.random.default_rng(0).normal([0.0, 0.0, 0.1], [0.1, 0.1, 0.05], (40, 3))
+    slam = with_one_landmark("fastslam1", poses)
+    z = measure(np.array([0.0, 0.0, 0.1]))
+    expected = []
+    for pose in poses:
+        z_hat = models.measurement(pose, LANDMARK)
+        _, H_m = models.measurement_jacobians(pose, LANDMARK)
+        L = H_m @ LANDMARK_COV @ H_m.T + models.measurement_noise(z_hat[0], MEASUREMENT)
+        nu = np.array([z.ranges[0], z.bearings[0]]) - z_hat
+        nu[1] = models.wrap_angle(nu[1])
+        expected.append(gaussian(nu, L))
+    slam.update(z)
+    assert slam.weights == pytest.approx(np.array(expected) / np.sum(expected), rel=1e-9)
+    assert slam.diagnostics().n_eff == pytest.approx(1 / np.sum(slam.weights**2))
+
+
+def test_fastslam2_weights_use_the_proposal_covariance():
+    """w^[k] proportional to N(z; h(g(x^[k], u), mu), H_x R H_x^T + H_m Sigma H_m^T + Q)
+    (3.40, corrected)."""
+    poses = np.random.default_rng(1).normal([0.0, 0.0, 0.1], [0.1, 0.1, 0.05], (40, 3))
+    slam = with_one_landmark("fastslam2", poses)
+    u = np.array([0.05, 0.01, 0.1])
+    z = measure(models.odometry_motion(np.array([0.0, 0.0, 0.1]), u))
+    expected = []
+    for pose in poses:
+        prior = models.odometry_motion(pose, u)
+        _, V = models.odometry_jacobians(pose, u)
+        R = V @ models.odometry_noise(u, ODOMETRY) @ V.T
+        z_hat = models.measurement(prior, LANDMARK)
+        H_x, H_m = models.measurement_jacobians(prior, LANDMARK)
+        Q = models.measurement_noise(z_hat[0], MEASUREMENT)
+        L = H_x @ R @ H_x.T + H_m @ LANDMARK_COV @ H_m.T + Q
+        nu = np.array([z.ranges[0], z.bearings[0]]) - z_hat
+        nu[1] = models.wrap_angle(nu[1])
+        expected.append(gaussian(nu, L))
+    slam.predict(u)
+    slam.update(z)
+    assert slam.weights == pytest.approx(np.array(expected) / np.sum(expected), rel=1e-9)
+
+
+def test_fastslam2_samples_its_proposal():
+    """From one prior pose, the drawn poses have the mean and covariance of (3.37, 3.38)
+    (information form, computed here independently), narrower than the motion prior."""
+    m = 20000
+    slam = with_one_landmark("fastslam2", np.zeros((m, 3)), motion_noise=0.3, turn_noise=0.3)
+    u = np.array([0.1, 0.0, 0.2])
+    prior = models.odometry_motion(np.zeros(3), u)
+    z = measure(prior, noise=(0.1, 0.05))
+    _, V = models.odometry_jacobians(np.zeros(3), u)
+    R = V @ models.odometry_noise(u, models.odometry_coefficients(0.3, 0.3, 0.1, "std")) @ V.T
+    z_hat = models.measurement(prior, LANDMARK)
+    H_x, H_m = models.measurement_jacobians(prior, LANDMARK)
+    Q = H_m @ LANDMARK_COV @ H_m.T + models.measurement_noise(z_hat[0], MEASUREMENT)  # (3.36)
+    Sigma_x = np.linalg.inv(H_x.T @ np.linalg.inv(Q) @ H_x + np.linalg.inv(R))  # (3.37)
+    nu = np.array([z.ranges[0], z.bearings[0]]) - z_hat
+    mu_x = prior + Sigma_x @ H_x.T @ np.linalg.solve(Q, nu)  # (3.38)
+    slam.predict(u)
+    slam.update(z)
+    samples = slam.poses
+    standard_error = np.sqrt(np.diag(Sigma_x) / m)
+    assert np.all(np.abs(samples.mean(axis=0) - mu_x) < 5 * standard_error)
+    diagonal = np.diag(Sigma_x)
+    covariance_error = np.sqrt((np.outer(diagonal, diagonal) + Sigma_x**2) / m)
+    assert np.all(np.abs(np.cov(samples.T) - Sigma_x) < 5 * covariance_error)
+    assert np.trace(Sigma_x) < 0.8 * np.trace(R)
+    # the weights are all equal: every particle had the same prior
+    assert np.ptp(slam.weights) < 1e-12
+
+
+@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
+def test_resampled_particles_are_independent_copies(name):
+    slam = estimators.make(name, n_particles=6, resample_threshold=1.0, association="known")
+    slam.reset(seed=3)
+    slam.update(estimators.Measurements([1.0, 2.0], [0.3, -0.4], [0, 1]))
+    # concentrate all weight on particle 2, then resample: six copies of it
+    slam.log_weights[:] = -1e3
+    slam.log_weights[2] = 0.0
+    slam._weights[:] = 0.0
+    slam._weights[2] = 1.0
+    slam._resample_particles()
+    assert np.all(slam.landmark_means == slam.landmark_means[2])
+    before = slam.landmark_means.copy()
+    slam.landmark_means[1, 0] += 1.0
+    slam.landmark_covariances[1, 0] *= 2.0
+    slam.poses[1] += 1.0
+    others = [k for k in range(6) if k != 1]
+    assert np.array_equal(slam.landmark_means[others], before[others])
+    assert np.all(slam.landmark_covariances[others, 0] == slam.landmark_covariances[0, 0])
+    # and the filter keeps them apart: new poses and updates give each copy its own map
+    slam.predict(np.array([0.1, 0.0, 0.1]))
+    slam.update(estimators.Measurements([0.95, 2.0], [0.35, -0.45], [0, 1]))
+    means = slam.landmark_means[:, :2].reshape(6, -1)
+    assert len({tuple(row) for row in np.round(means, 12)}) > 1
+
+
+@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
+def test_resampling_happens_only_below_the_threshold(name):
+    stream = simulate(80, seed=2)
+    for threshold, expect_any in [(0.0, False), (1.0, True)]:
+        slam = estimators.make(name, n_particles=30, resample_threshold=threshold)
+        slam.reset(seed=0)
+        resampled = []
+        for t, measurements in enumerate(stream.measurements):
+            if t:
+                slam.predict(stream.odometry[t])
+            slam.update(measurements)
+            d = slam.diagnostics()
+            if len(measurements):
+                assert d.n_eff is not None and 1.0 <= d.n_eff <= 30.0 + 1e-9
+                assert d.resampled == (d.n_eff < threshold * 30)
+                resampled.append(d.resampled)
+        assert any(resampled) == expect_any
+
+
+@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
+def test_same_seed_same_result_other_seed_differs(name):
+    stream = simulate(100, seed=4)
+    slam = estimators.make(name, n_particles=20)
+    first = run(slam, stream, seed=9)
+    again = run(slam, stream, seed=9)
+    other = run(slam, stream, seed=10)
+    assert np.array_equal(first.poses, again.poses)
+    assert np.array_equal(first.final.particles, again.final.particles)
+    assert not np.array_equal(first.poses, other.poses)
+
+
+def test_fastslam2_predict_twice_draws_the_first_motion():
+    slam = estimators.make("fastslam2", n_particles=50)
+    slam.reset(seed=1)
+    slam.predict(np.array([0.1, 0.0, 0.0]))
+    slam.predict(np.array([0.1, 0.0, 0.0]))
+    estimate = slam.estimate()
+    assert estimate.pose[0] == pytest.approx(0.2, abs=0.05)
+    assert np.ptp(estimate.particles[:, 0]) > 0
+
+
+def test_association_config_validates_thresholds():
+    config = AssociationConfig.build(
+        association="gated",
+        gate_probability=0.99,
+        new_landmark_probability=0.999,
+        replace_after=3,
+    )
+    assert config.gate == pytest.approx(9.2103, abs=1e-3)
+    assert config.new_threshold == pytest.approx(13.8155, abs=1e-3)
+    with pytest.raises(estimators.ParameterError, match="new_landmark_probability"):
+        AssociationConfig.build(
+            association="unknown",
+            gate_probability=0.99,
+            new_landmark_probability=0.9,
+            replace_after=3,
+        )
+    with pytest.raises(estimators.ParameterError, match="replace_after"):
+        AssociationConfig.build(
+            association="gated",
+            gate_probability=0.99,
+            new_landmark_probability=0.999,
+            replace_after=-1,
+        )
+
+
+@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
+def test_parallel_kernels_give_the_serial_result(name, monkeypatch):
+    """Large particle sets run on numba's threads in blocks; the particles are independent,
+    so the result is bit-identical to the serial loop."""
+    import numba
+
+    from estimators import fastslam
+
+    stream = simulate(60, seed=8)
+    serial = run(estimators.make(name, n_particles=64), stream, seed=3)
+    monkeypatch.setattr(fastslam, "PARALLEL_PARTICLES", 16)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    try:
+        parallel = run(estimators.make(name, n_particles=64), stream, seed=3)
+    finally:
+        numba.set_num_threads(threads)
+    assert np.array_equal(serial.poses, parallel.poses)
+    assert np.array_equal(serial.final.landmarks, parallel.final.landmarks)

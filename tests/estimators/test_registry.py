@@ -1,0 +1,145 @@
+"""The registry: built-in names, ``make`` and ``parameters``, clear errors, parameter
+validation, third-party discovery through the ``slam_env.estimators`` entry points."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import inspect
+
+import numpy as np
+import pytest
+
+import estimators
+from estimators import registry
+
+BUILT_INS = ["dead_reckoning", "ekf", "fastslam1", "fastslam2"]
+
+
+def test_built_ins_are_registered_on_import():
+    assert set(BUILT_INS) <= set(estimators.names())
+    assert estimators.names() == sorted(estimators.names())
+
+
+@pytest.mark.parametrize("name", BUILT_INS)
+def test_every_parameter_has_a_default(name):
+    parameters = estimators.parameters(name)
+    assert parameters and all(v is not inspect.Parameter.empty for v in parameters.values())
+    assert isinstance(estimators.make(name), estimators.Estimator)
+
+
+def test_thesis_parameter_names():
+    for name in ("fastslam1", "fastslam2"):
+        assert {"n_particles", "resample_threshold", "resampling"} <= set(
+            estimators.parameters(name)
+        )
+    for name in ("ekf", "fastslam1", "fastslam2"):
+        assert {
+            "motion_noise",
+            "range_noise",
+            "bearing_noise",
+            "association",
+            "motion_model",
+            "step_length",
+            "noise_reading",
+            "gate_probability",
+            "new_landmark_probability",
+        } <= set(estimators.parameters(name))
+
+
+def test_unknown_name_lists_the_registered_ones():
+    with pytest.raises(estimators.UnknownEstimatorError, match="fastslam2") as error:
+        estimators.make("fastslam3")
+    assert "fastslam3" in str(error.value)
+    assert isinstance(error.value, KeyError) and isinstance(error.value, estimators.EstimatorError)
+
+
+def test_unknown_parameter_is_named():
+    with pytest.raises(estimators.ParameterError, match=r"'n_particle'.*n_particles"):
+        estimators.make("fastslam1", n_particle=10)
+
+
+@pytest.mark.parametrize(
+    ("name", "params", "named"),
+    [
+        ("fastslam1", {"n_particles": 0}, "n_particles"),
+        ("fastslam1", {"n_particles": 2.5}, "n_particles"),
+        ("fastslam2", {"resample_threshold": 1.5}, "resample_threshold"),
+        ("fastslam2", {"resampling": "roulette"}, "resampling"),
+        ("ekf", {"association": "psychic"}, "association"),
+        ("ekf", {"motion_model": "teleport"}, "motion_model"),
+        ("ekf", {"range_noise": -0.1}, "range_noise"),
+        ("ekf", {"bearing_noise": 0.0}, "bearing_noise"),
+        ("ekf", {"bearing_noise": float("nan")}, "bearing_noise"),
+        ("ekf", {"motion_noise": "big"}, "motion_noise"),
+        ("ekf", {"noise_reading": "sigma"}, "noise_reading"),
+        ("ekf", {"gate_probability": 1.0}, "gate_probability"),
+        ("fastslam1", {"min_range_noise": 0.0}, "min_range_noise"),
+        ("dead_reckoning", {"step_length": -1.0}, "step_length"),
+    ],
+)
+def test_bad_parameter_values_are_named(name, params, named):
+    with pytest.raises(estimators.ParameterError, match=named):
+        estimators.make(name, **params)
+
+
+def test_register_refuses_a_taken_name(monkeypatch):
+    monkeypatch.setattr(registry, "_factories", dict(registry._factories))
+    with pytest.raises(estimators.ParameterError, match="already registered"):
+        estimators.register("ekf", object)
+
+    @estimators.register("mine")
+    class Mine:
+        def __init__(self, *, scale: float = 1.0) -> None:
+            self.scale = scale
+
+    assert estimators.make("mine", scale=2.0).scale == 2.0
+    assert estimators.parameters("mine") == {"scale": 1.0}
+
+
+class PluginEstimator:
+    """A third-party estimator found through an entry point (dead reckoning without noise)."""
+
+    def __init__(self, *, gain: float = 1.0) -> None:
+        self.gain = gain
+        self.reset()
+
+    def reset(self, *, seed=None) -> None:
+        self.pose = np.zeros(3)
+
+    def predict(self, odometry) -> None:
+        self.pose = self.pose + self.gain * np.asarray(odometry)
+
+    def update(self, measurements) -> None:
+        pass
+
+    def estimate(self) -> estimators.SlamEstimate:
+        return estimators.SlamEstimate(
+            self.pose.copy(),
+            np.eye(3),
+            np.empty(0, np.int64),
+            np.empty((0, 2)),
+            np.empty((0, 2, 2)),
+        )
+
+
+def test_entry_point_plugins_are_discovered(monkeypatch):
+    monkeypatch.setattr(registry, "_factories", dict(registry._factories))
+    monkeypatch.setattr(registry, "_plugins_loaded", False)
+    entry_point = importlib.metadata.EntryPoint(
+        name="third_party", value=f"{__name__}:PluginEstimator", group=registry.ENTRY_POINT_GROUP
+    )
+    groups = []
+
+    def fake_entry_points(*, group):
+        groups.append(group)
+        return [entry_point] if group == registry.ENTRY_POINT_GROUP else []
+
+    monkeypatch.setattr(registry, "entry_points", fake_entry_points)
+    assert "third_party" in estimators.names()
+    assert groups == ["slam_env.estimators"]
+    plugin = estimators.make("third_party", gain=2.0)
+    plugin.predict([0.1, 0.0, 0.0])
+    assert plugin.estimate().pose[0] == pytest.approx(0.2)
+    assert estimators.parameters("third_party") == {"gain": 1.0}
+    estimators.names()
+    assert groups == ["slam_env.estimators"]  # entry points are read once

@@ -1,0 +1,245 @@
+"""The scenario loader: shipped scenarios, round trips, overrides and clear errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import pickle
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import estimators
+import scenarios
+from scenarios import Scenario, ScenarioError
+from scenarios.kinds import OptionalTable, Table, Tables, schema_fields
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "scenarios.md"
+
+
+def test_names_lists_the_shipped_scenarios():
+    assert {"gutmann", "thesis_synthetic"} <= set(scenarios.names())
+    assert scenarios.names() == sorted(scenarios.names())
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_shipped_scenario_is_typed_and_frozen(name):
+    scenario = scenarios.load(name)
+    assert scenario.name == name
+    assert scenario.source.endswith(f"{name}.toml")
+    assert isinstance(scenario.dt, float) and scenario.dt > 0
+    assert isinstance(scenario.max_episode_steps, int)
+    assert isinstance(scenario.sensor.max_detections, int)
+    assert [pole.id for pole in scenario.field.poles] == list(range(6))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        scenario.dt = 1.0  # type: ignore[misc]
+    assert hash(scenario) == hash(scenarios.load(name))
+    assert pickle.loads(pickle.dumps(scenario)) == scenario
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_mirror_twins_share_x_and_swap_their_bands(name):
+    poles = {pole.id: pole for pole in scenarios.load(name).field.poles}
+    for pole in poles.values():
+        twin = poles[pole.twin]
+        assert twin.twin == pole.id
+        assert twin.position == (pole.position[0], -pole.position[1])
+        assert twin.colors == pole.colors[::-1]
+
+
+def test_gutmann_field_is_the_one_of_the_design():
+    field = scenarios.load("gutmann").field
+    assert (field.length, field.width) == (3.0, 2.0)
+    assert {pole.position for pole in field.poles} == {
+        (x, y) for x in (-1.5, 0.0, 1.5) for y in (-1.0, 1.0)
+    }
+    assert field.marked_points == ((0.0, 0.0), (0.5, 0.0), (0.5, -0.5), (-1.0, 0.5), (-1.0, 0.0))
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_text_and_dumps_round_trip(name):
+    scenario = scenarios.load(name)
+    assert scenarios.loads(scenario.text) == scenario
+    again = scenarios.loads(scenarios.dumps(scenario))
+    assert again == scenario and again.source == "<string>"
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_overrides_give_a_new_validated_scenario_that_round_trips(name):
+    scenario = scenarios.load(name)
+    changed = scenario.with_overrides(
+        {
+            "sensor.misidentification_rate": 0.1,
+            "field.poles.0.radius": np.float64(0.04),
+            "sensor.max_detections": np.int64(40),
+            "robot.start_position": (0.1, -0.2) if name == "gutmann" else [0.0, -0.75],
+        }
+    )
+    assert changed.sensor.misidentification_rate == 0.1
+    assert changed.field.poles[0].radius == 0.04
+    assert changed.sensor.max_detections == 40 and isinstance(changed.sensor.max_detections, int)
+    assert changed != scenario and scenario.sensor.max_detections != 40
+    assert scenarios.loads(changed.text) == changed
+    assert "sensor.misidentification_rate = 0.1" in changed.text
+
+
+def test_override_errors_use_the_same_messages():
+    scenario = scenarios.load("gutmann")
+    with pytest.raises(
+        ScenarioError, match=r'sensor\.fov_deg: expected a number in \(0, 180\], got "wide"'
+    ):
+        scenario.with_overrides({"sensor.fov_deg": "wide"})
+    with pytest.raises(ScenarioError, match=r"sensor\.fov: unknown key"):
+        scenario.with_overrides({"sensor.fov": 50.0})
+    with pytest.raises(ScenarioError, match=r"field\.poles\.9: no such key or array index"):
+        scenario.with_overrides({"field.poles.9.radius": 0.1})
+    with pytest.raises(ScenarioError, match="with overrides"):
+        scenario.with_overrides({"dt": -1.0})
+
+
+BASE = scenarios.load("gutmann").text
+
+
+def _edit(pattern: str, replacement: str) -> str:
+    text, count = re.subn(pattern, replacement, BASE, count=1, flags=re.MULTILINE)
+    assert count == 1, pattern
+    return text
+
+
+BAD_FILES = {
+    "unknown key": (
+        _edit(r"^fov_deg = .*$|^max_range = ", "fov = 50.0\nmax_range = "),
+        r"sensor\.fov: unknown key; sensor takes: max_range",
+    ),
+    "unknown top-level key": ("colour = 1\n" + BASE, r"colour: unknown key; the top level takes"),
+    "wrong type": (
+        _edit(r"^max_range = .*$", 'max_range = "far"'),
+        r'sensor\.max_range: expected a number > 0, got "far"',
+    ),
+    "boolean for a number": (
+        _edit(r"^dt = .*$", "dt = true"),
+        r"dt: expected a number > 0, got true",
+    ),
+    "float for an integer": (
+        _edit(r"^max_detections = .*$", "max_detections = 3.5"),
+        r"sensor\.max_detections: expected an integer >= 1, got 3\.5",
+    ),
+    "impossible probability": (
+        _edit(r"^detection_probability = .*$", "detection_probability = 1.5"),
+        r"sensor\.detection_probability: expected a number in \[0, 1\]",
+    ),
+    "negative noise": (
+        _edit(r"^range_std_fraction = .*$", "range_std_fraction = -0.1"),
+        r"sensor\.range_std_fraction: expected a number >= 0",
+    ),
+    "pan beyond the ERS-210 limit": (
+        _edit(r"^pan_amplitude_deg = .*$", "pan_amplitude_deg = 95.0"),
+        r"head\.pan_amplitude_deg: expected a number in \[0, 89\.6\]",
+    ),
+    "pan too fast": (
+        _edit(r"^pan_period = .*$", "pan_period = 2.0"),
+        r"head\.pan_period: expected a period >= 3\.26",
+    ),
+    "frames off the substep grid": (
+        _edit(r"^frame_rate = .*$", "frame_rate = 24.0"),
+        r"sensor\.frame_rate: expected a rate whose frame interval",
+    ),
+    "missing key": (_edit(r"^dt = .*\n", ""), r"dt: missing; expected a number > 0"),
+    "wrong colour": (
+        _edit(r'colors = \["blue", "magenta"\]', 'colors = ["blue", "red"]'),
+        r'field\.poles\.0\.colors\.1: expected one of "green", "magenta"',
+    ),
+    "asymmetric twin": (
+        _edit(r"^twin = 1$", "twin = 2"),
+        r"field\.poles\.0\.twin: expected -1 or the id of another pole",
+    ),
+    "duplicate pole id": (
+        _edit(r"^id = 1$", "id = 0"),
+        r"field\.poles\.1\.id: expected an id no other pole has",
+    ),
+    "pole outside the field": (
+        _edit(r"^position = \[-1\.5, -1\.0\]", "position = [-1.6, -1.0]"),
+        r"field\.poles\.0\.position: expected a point on or inside",
+    ),
+    "start in a wall": (
+        _edit(r"^start_position = .*$", "start_position = [1.45, 0.0]"),
+        r"robot\.start_position: expected a point at least",
+    ),
+    "route off the marked points": (
+        _edit(r"^route = .*$", "route = [1, 7]"),
+        r"pilot\.waypoints\.route\.1: expected an index of field\.marked_points",
+    ),
+    "both pilot tables": (
+        BASE + "\n[pilot.loop]\nhalf_length = 1.0\nhalf_width = 0.5\n"
+        "corner_radius = 0.2\nsteps_per_round = 100\n",
+        r"pilot: expected exactly one of the tables",
+    ),
+    "malformed TOML": (BASE + "\n[sensor\n", r"malformed TOML"),
+    "unknown estimator": (
+        BASE + "\n[estimators.nonexistent_estimator]\nn_particles = 10\n",
+        r"estimators\.nonexistent_estimator: unknown estimator",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_bad_file_raises_scenario_error_naming_file_and_key(case, tmp_path):
+    text, expected = BAD_FILES[case]
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ScenarioError, match=expected) as error:
+        scenarios.load(path)
+    assert str(path) in str(error.value)
+    with pytest.raises(ScenarioError, match=expected):
+        scenarios.loads(text)
+
+
+def test_unknown_name_and_missing_file():
+    with pytest.raises(ScenarioError, match=r"unknown scenario 'nope'.*gutmann"):
+        scenarios.load("nope")
+    with pytest.raises(ScenarioError, match="unknown scenario"):
+        scenarios.load(Path("/nonexistent/dir/x.toml"))
+
+
+def _fake_estimator(*, n_particles: int = 100, range_noise: float = 0.15, association="known"):
+    raise AssertionError("never built")
+
+
+def test_estimator_tables_are_checked_against_the_registry(monkeypatch):
+    monkeypatch.setitem(estimators.registry._factories, "fake_for_scenarios", _fake_estimator)
+    good = BASE + "\n[estimators.fake_for_scenarios]\nn_particles = 10\nrange_noise = 1\n"
+    scenario = scenarios.loads(good)
+    assert dict(scenario.estimators["fake_for_scenarios"]) == {
+        "n_particles": 10,
+        "range_noise": 1,
+    }
+    assert scenarios.loads(scenario.text) == scenario
+    assert scenarios.loads(scenarios.dumps(scenario)) == scenario
+    cases = {
+        "n_particles = 10.5": r"fake_for_scenarios\.n_particles: expected a value of the type",
+        "sigma = 1.0": r"fake_for_scenarios\.sigma: estimator 'fake_for_scenarios' has no",
+        "n_particles = [1, 2]": r"fake_for_scenarios\.n_particles: expected a scalar",
+    }
+    for line, expected in cases.items():
+        with pytest.raises(ScenarioError, match=expected):
+            scenarios.loads(BASE + f"\n[estimators.fake_for_scenarios]\n{line}\n")
+
+
+def _dotted_keys(cls: type, prefix: str = "") -> list[str]:
+    keys = []
+    for field in schema_fields(cls):
+        key = f"{prefix}{field.name}"
+        kind = field.metadata["kind"]
+        if isinstance(kind, Table | OptionalTable | Tables):
+            keys.append(key)
+            keys.extend(_dotted_keys(kind.cls, key + "."))
+        else:
+            keys.append(key)
+    return keys
+
+
+def test_every_key_is_documented():
+    text = DOCS.read_text()
+    missing = [key for key in _dotted_keys(Scenario) if f"`{key}`" not in text]
+    assert not missing, f"docs/scenarios.md does not document {missing}"

@@ -1,0 +1,137 @@
+"""Recorded datasets against the live env: the replay is indistinguishable from the simulator,
+an estimator gives the same estimate on both, and the same seed gives the same file."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+from dataset_helpers import assert_same_dataset
+
+import estimators
+import scenarios
+import slam_env
+from slam_env.dataset import load, record
+from slam_env.errors import DatasetError
+from slam_env.experiments import drive
+
+STEPS = 150
+
+
+def short(name: str) -> scenarios.Scenario:
+    return scenarios.load(name).with_overrides({"max_episode_steps": STEPS})
+
+
+def live_pairs(scenario, seed):
+    """The live env's (observation, info) pairs under the autopilot, lazily."""
+    env = gymnasium.make(slam_env.ENV_ID, scenario=scenario)
+    try:
+        pilot = slam_env.autopilot(env)
+        observation, info = env.reset(seed=seed)
+        yield observation, info
+        while True:
+            observation, _, terminated, truncated, info = env.step(pilot(info))
+            yield observation, info
+            if terminated or truncated:
+                return
+    finally:
+        env.close()
+
+
+@pytest.fixture(scope="module", params=scenarios.names())
+def recorded(request):
+    scenario = short(request.param)
+    return scenario, record(scenario, 5)
+
+
+def test_replay_is_the_live_stream(recorded):
+    scenario, ds = recorded
+    env = gymnasium.make(slam_env.ENV_ID, scenario=scenario)
+    space = env.observation_space
+    env.close()
+    live = list(live_pairs(scenario, 5))
+    replay = list(ds.steps())
+    assert len(replay) == len(live) == len(ds) == STEPS + 1
+    for index, ((obs, info), (live_obs, live_info)) in enumerate(zip(replay, live, strict=True)):
+        assert space.contains(obs), index
+        assert list(obs) == list(live_obs) and list(info) == list(live_info)
+        for key, value in live_obs.items():
+            assert obs[key].dtype == value.dtype and obs[key].shape == value.shape
+            assert obs[key].tobytes() == value.tobytes(), (index, key)
+        for key, value in live_info.items():
+            assert type(info[key]) is type(value), (index, key)
+            np.testing.assert_array_equal(info[key], value)
+
+
+def test_contents(recorded):
+    scenario, ds = recorded
+    assert ds.kind == "simulated" and ds.seed == 5 and ds.dt == scenario.dt
+    assert ds.scenario == scenario
+    assert ds.max_detections == scenario.sensor.max_detections
+    np.testing.assert_array_equal(ds.landmark_ids, [p.id for p in scenario.field.poles])
+    np.testing.assert_array_equal(ds.landmark_positions, [p.position for p in scenario.field.poles])
+    assert ds.actions.shape == (STEPS + 1, 3) and np.isnan(ds.actions[0]).all()
+    assert np.isfinite(ds.actions[1:]).all()
+    assert ds.estimator_defaults == scenario.estimators
+    assert ds.ground_truth["pose"] == "dense" and ds.ground_truth["landmarks"] is True
+    assert ds.metadata["software"]["gymnasium"] == gymnasium.__version__
+
+
+def test_round_trip_rebuilds_the_scenario(recorded, tmp_path):
+    scenario, ds = recorded
+    loaded = load(ds.save(tmp_path / "recorded.npz"))
+    assert_same_dataset(ds, loaded)
+    assert loaded.scenario == scenario
+
+
+@pytest.mark.parametrize("name", ["ekf", "fastslam2"])
+def test_estimate_on_replay_equals_live_run(recorded, name):
+    scenario, ds = recorded
+    params = {**scenario.estimators.get(name, {})}
+    if "n_particles" in estimators.parameters(name):
+        params["n_particles"] = 20
+    on_replay = list(drive(estimators.make(name, **params), ds.steps(), seed=11))
+    on_live = list(drive(estimators.make(name, **params), live_pairs(scenario, 5), seed=11))
+    assert len(on_replay) == len(on_live) == len(ds)
+    for index in (0, len(ds) // 2, len(ds) - 1):
+        replayed, live = on_replay[index], on_live[index]
+        np.testing.assert_array_equal(replayed.pose, live.pose)
+        np.testing.assert_array_equal(replayed.pose_cov, live.pose_cov)
+        np.testing.assert_array_equal(replayed.landmark_ids, live.landmark_ids)
+        np.testing.assert_array_equal(replayed.landmarks, live.landmarks)
+    assert on_replay[-1].landmark_ids.size > 0  # the run saw poles: the test compares maps
+
+
+def test_same_seed_same_file_different_seed_differs(tmp_path):
+    scenario = short("thesis_synthetic")
+    first = record(scenario, 21)
+    second = record(scenario, 21)
+    assert_same_dataset(first, second)
+    assert (
+        first.save(tmp_path / "a.npz").read_bytes() == second.save(tmp_path / "b.npz").read_bytes()
+    )
+    other = record(scenario, 22)
+    assert not np.array_equal(first.observations["odometry"], other.observations["odometry"])
+
+
+def test_by_name_with_progress(capsys):
+    ds = record(
+        scenarios.load("thesis_synthetic").with_overrides({"max_episode_steps": 3}),
+        0,
+        progress=True,
+    )
+    assert len(ds) == 4
+    assert "step" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, True, "3"])
+def test_bad_seed(seed):
+    with pytest.raises(DatasetError, match="seed: expected an integer"):
+        record("thesis_synthetic", seed)
+
+
+def test_bad_scenario_argument():
+    with pytest.raises(DatasetError, match="scenario: expected"):
+        record(42, 0)
+    with pytest.raises(scenarios.ScenarioError):
+        record("no_such_scenario", 0)

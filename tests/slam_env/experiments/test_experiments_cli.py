@@ -1,0 +1,212 @@
+"""The ``run``, ``compare``, ``sweep`` and ``reproduce`` verbs on small cases."""
+
+import json
+
+import pytest
+
+from slam_env.cli import main
+from slam_env.cli.experiments import parse_value
+
+SHORT = ["--scenario", "thesis_synthetic", "--max-steps", "80"]
+ROW_KEYS = {
+    "estimator",
+    "robot_error_mean",
+    "robot_error_std",
+    "landmark_error_mean",
+    "landmark_error_std",
+    "runtime_s",
+}
+
+
+def test_parameter_values_are_parsed_as_int_float_bool_or_text():
+    assert parse_value("100") == 100 and isinstance(parse_value("100"), int)
+    assert parse_value("0.25") == 0.25 and parse_value("1e-3") == 0.001
+    assert parse_value("True") is True and parse_value("false") is False
+    assert parse_value("gated") == "gated"
+
+
+def test_run_prints_errors_and_writes_one_row(tmp_path, capsys):
+    path = tmp_path / "run.json"
+    code = main(
+        [
+            "run",
+            "--estimator",
+            "ekf",
+            *SHORT,
+            "--seed",
+            "3",
+            "--param",
+            "range_noise=0.2",
+            "--json",
+            str(path),
+        ]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "ekf on thesis_synthetic, seed 3: 81 steps" in out and "robot position error" in out
+    row = json.loads(path.read_text())
+    assert ROW_KEYS <= set(row) and row["robot_error_std"] == 0 and row["seed"] == 3
+    assert row["params"]["range_noise"] == 0.2 and row["runs"] == 1
+
+
+def test_an_unknown_parameter_is_named_with_the_estimators_parameters(capsys):
+    code = main(["run", "--estimator", "ekf", *SHORT, "--param", "n_particles=10"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "no parameter 'n_particles'" in err and "range_noise" in err
+
+
+def test_compare_prints_the_table_and_writes_the_documented_json(tmp_path, capsys):
+    path = tmp_path / "compare.json"
+    code = main(
+        [
+            "compare",
+            *SHORT,
+            "--estimators",
+            "ekf,dead_reckoning",
+            "--seeds",
+            "2",
+            "--workers",
+            "1",
+            "--json",
+            str(path),
+        ]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "thesis_synthetic: 2 seed(s), 81 steps per run" in out
+    assert "ekf" in out and "dead_reckoning" in out
+    document = json.loads(path.read_text())
+    assert document["scenario"] == "thesis_synthetic" and document["seeds"] == 2
+    assert [row["estimator"] for row in document["results"]] == ["ekf", "dead_reckoning"]
+    assert all(ROW_KEYS <= set(row) for row in document["results"])
+
+
+def test_compare_on_a_dataset_file_varies_only_the_estimators_randomness(tmp_path, capsys):
+    from slam_env.dataset import record
+    from slam_env.experiments import ScenarioSource
+
+    path = tmp_path / "short.npz"
+    record(ScenarioSource.load("thesis_synthetic", max_steps=80).scenario, 5).save(path)
+    output = tmp_path / "compare.json"
+    code = main(
+        [
+            "compare",
+            "--dataset",
+            str(path),
+            "--estimators",
+            "ekf,fastslam1",
+            "--seeds",
+            "2",
+            "--workers",
+            "1",
+            "--json",
+            str(output),
+        ]
+    )
+    assert code == 0
+    rows = {row["estimator"]: row for row in json.loads(output.read_text())["results"]}
+    assert rows["ekf"]["robot_error_std"] == 0  # deterministic given the data
+    assert rows["fastslam1"]["robot_error_std"] > 0
+
+
+def test_sweep_prints_a_table_and_draws_error_versus_value(tmp_path, capsys):
+    plot, path = tmp_path / "sweep.png", tmp_path / "sweep.json"
+    code = main(
+        [
+            "sweep",
+            *SHORT,
+            "--param",
+            "n_particles",
+            "--values",
+            "5,20",
+            "--estimators",
+            "ekf,fastslam1",
+            "--seeds",
+            "1",
+            "--workers",
+            "1",
+            "--plot",
+            str(plot),
+            "--json",
+            str(path),
+        ]
+    )
+    assert code == 0
+    captured = capsys.readouterr()
+    assert "ekf has no parameter 'n_particles'; left out" in captured.err
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    document = json.loads(path.read_text())
+    assert [row["value"] for row in document["results"]] == [5, 20]
+    assert [row["params"]["n_particles"] for row in document["results"]] == [5, 20]
+
+
+def test_sweep_over_an_unknown_parameter_fails_before_any_work(capsys):
+    code = main(
+        [
+            "sweep",
+            "--scenario",
+            "thesis_synthetic",
+            "--param",
+            "bogus",
+            "--values",
+            "1,2",
+            "--estimators",
+            "ekf,fastslam2",
+        ]
+    )
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "parameter 'bogus'" in err and "n_particles" in err
+
+
+def test_compare_logs_the_first_seed_to_a_rerun_file(tmp_path, capsys):
+    pytest.importorskip("rerun")
+    path = tmp_path / "compare.rrd"
+    code = main(
+        [
+            "compare",
+            *SHORT,
+            "--estimators",
+            "ekf,fastslam2",
+            "--seeds",
+            "2",
+            "--workers",
+            "1",
+            "--save",
+            str(path),
+        ]
+    )
+    assert code == 0 and path.stat().st_size > 1000
+    assert "ekf" in capsys.readouterr().out
+
+
+def test_reproduce_quick_writes_the_report_with_figures_and_the_thesis_numbers(tmp_path, capsys):
+    code = main(["reproduce", "--quick", "--output", str(tmp_path), "--workers", "1"])
+    assert code == 0
+    report = (tmp_path / "report.md").read_text()
+    for figure in ("5_1", "5_2", "5_3", "5_4", "5_5", "5_6", "5_7", "5_8", "5_9"):
+        assert (tmp_path / f"figure_{figure}.png").read_bytes()[:4] == b"\x89PNG"
+        assert f"figure_{figure}.png" in report
+    assert "| EKF-SLAM |" in report and "| 116 |" in report and "| 810 | 94 |" in report
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert set(results["datasets"]) == {"synthetic", "gutmann"} and results["quick"] is True
+    assert "report:" in capsys.readouterr().out
+
+
+def test_run_on_a_log_with_truth_only_at_marked_points_says_it_aligned(tmp_path, capsys):
+    from pathlib import Path
+
+    gutmann_log = pytest.importorskip("slam_env.dataset.gutmann_log")
+    log = Path(__file__).parents[1] / "dataset" / "fixtures" / "gutmann_small.log"
+    if not log.is_file():
+        pytest.skip(f"{log} is absent")
+    path = tmp_path / "log.npz"
+    gutmann_log.import_gutmann(log).save(path)
+    code = main(
+        ["run", "--estimator", "ekf", "--dataset", str(path), "--json", str(tmp_path / "row.json")]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "3 with a true pose (truth aligned: trajectory)" in out
+    assert json.loads((tmp_path / "row.json").read_text())["alignment"] == "trajectory"

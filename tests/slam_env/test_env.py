@@ -1,0 +1,215 @@
+"""The Gymnasium environment: API conformance, registration, determinism, bad input and the
+scenarios' statistics."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from sim_episodes import episode
+
+import scenarios
+import slam_env
+from slam_env.env import AiboFieldEnv
+from slam_env.errors import EnvArgumentError, InvalidActionError, SlamEnvError
+
+
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+@pytest.mark.parametrize("name", scenarios.names())
+def test_check_env_passes_without_warnings(name, render_mode):
+    env = gym.make(slam_env.ENV_ID, scenario=name, render_mode=render_mode)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert [str(warning.message) for warning in caught] == []
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_make_applies_the_scenarios_own_time_limit(name):
+    scenario = scenarios.load(name)
+    env = gym.make(slam_env.ENV_ID, scenario=name)
+    assert env.spec.max_episode_steps == scenario.max_episode_steps
+    assert isinstance(env.unwrapped, AiboFieldEnv)
+    short = gym.make(slam_env.ENV_ID, scenario=name, overrides={"max_episode_steps": 3})
+    short.reset(seed=0)
+    flags = [short.step(np.zeros(3))[3] for _ in range(3)]
+    assert flags == [False, False, True]
+    assert short.spec.max_episode_steps == 3
+
+
+def test_scenario_argument_takes_names_paths_and_scenarios(tmp_path):
+    scenario = scenarios.load("thesis_synthetic")
+    path = tmp_path / "mine.toml"
+    path.write_text(scenario.text)
+    for argument in ("thesis_synthetic", path, str(path), scenario):
+        env = gym.make(slam_env.ENV_ID, scenario=argument)
+        assert env.unwrapped.scenario == scenario
+    changed = gym.make(
+        slam_env.ENV_ID, scenario=scenario, overrides={"sensor.misidentification_rate": 0.3}
+    )
+    assert changed.unwrapped.scenario.sensor.misidentification_rate == 0.3
+    assert gym.make(slam_env.ENV_ID).unwrapped.scenario.name == "gutmann"
+    with pytest.raises(scenarios.ScenarioError, match="unknown scenario"):
+        gym.make(slam_env.ENV_ID, scenario="atlantis")
+    with pytest.raises(scenarios.ScenarioError, match=r"sensor\.fov_deg"):
+        gym.make(slam_env.ENV_ID, overrides={"sensor.fov_deg": 0.0})
+    with pytest.raises(EnvArgumentError, match="scenario: expected"):
+        AiboFieldEnv(scenario=42)
+    with pytest.raises(EnvArgumentError, match="render_mode"):
+        AiboFieldEnv(render_mode="human")
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_observation_and_info_follow_the_contract(name):
+    env = gym.make(slam_env.ENV_ID, scenario=name)
+    capacity = scenarios.load(name).sensor.max_detections
+    observation, info = env.reset(seed=0)
+    pilot = slam_env.autopilot(env)
+    for step in range(50):
+        assert observation in env.observation_space
+        assert observation["odometry"].shape == (3,) and observation["head_pan"].shape == (1,)
+        for key, dtype in (
+            ("range", np.float64),
+            ("bearing", np.float64),
+            ("signature", np.int64),
+            ("valid", np.int8),
+        ):
+            assert observation[key].shape == (capacity,) and observation[key].dtype == dtype
+        assert set(info) == {
+            "pose",
+            "time",
+            "marker",
+            "true_signature",
+            "detection_pose",
+            "detection_pan",
+        }
+        assert info["pose"].shape == (3,) and -math.pi < info["pose"][2] <= math.pi
+        assert info["detection_pose"].shape == (capacity, 3)
+        assert info["time"] == pytest.approx(step * env.unwrapped.scenario.dt)
+        assert isinstance(info["marker"], int)
+        observation, reward, terminated, truncated, info = env.step(pilot(info))
+        assert reward == 0.0 and terminated is False and truncated is False
+
+
+def _stream(name: str, seed: int, steps: int = 300):
+    env = gym.make(slam_env.ENV_ID, scenario=name)
+    pilot = slam_env.autopilot(env)
+    observation, info = env.reset(seed=seed)
+    stream = [observation]
+    for _ in range(steps):
+        observation, _, _, _, info = env.step(pilot(info))
+        stream.append(observation)
+    return {key: np.stack([obs[key] for obs in stream]) for key in stream[0]}
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_same_seed_gives_bit_identical_streams_and_other_seeds_differ(name):
+    first, again, other = _stream(name, 11), _stream(name, 11), _stream(name, 12)
+    for key in first:
+        assert first[key].tobytes() == again[key].tobytes(), key
+    assert first["odometry"].tobytes() != other["odometry"].tobytes()
+    assert first["range"].tobytes() != other["range"].tobytes()
+
+
+def test_a_reused_env_reproduces_a_fresh_one():
+    env = AiboFieldEnv("gutmann")
+    env.reset(seed=5)
+    for _ in range(200):
+        env.step(np.array((0.2, 0.1, 1.0)))  # into a wall: contacts
+    fresh = AiboFieldEnv("gutmann")
+    actions = np.random.default_rng(0).uniform(-1, 1, (100, 3)) * [0.2, 0.1, 1.0]
+    for candidate in (env, fresh):
+        observation, _ = candidate.reset(seed=9)
+        candidate.stream = [observation["range"].copy()]
+        for action in actions:
+            observation, *_ = candidate.step(action)
+            candidate.stream.append(np.concatenate([observation["range"], observation["odometry"]]))
+    for a, b in zip(env.stream, fresh.stream, strict=True):
+        assert a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_make_vec(mode):
+    envs = gym.make_vec(
+        slam_env.ENV_ID, num_envs=2, vectorization_mode=mode, scenario="thesis_synthetic"
+    )
+    try:
+        observations, infos = envs.reset(seed=[1, 2])
+        capacity = scenarios.load("thesis_synthetic").sensor.max_detections
+        assert observations["range"].shape == (2, capacity)
+        assert infos["pose"].shape == (2, 3)
+        for _ in range(5):
+            observations, rewards, terminated, _, infos = envs.step(envs.action_space.sample())
+        assert observations["odometry"].shape == (2, 3)
+        assert rewards.tolist() == [0.0, 0.0] and not terminated.any()
+        assert not np.array_equal(observations["odometry"][0], observations["odometry"][1])
+    finally:
+        envs.close()
+
+
+BAD_ACTIONS = {
+    "wrong shape": np.zeros(2),
+    "matrix": np.zeros((1, 3)),
+    "NaN": np.array((0.0, np.nan, 0.0)),
+    "infinite": np.array((np.inf, 0.0, 0.0)),
+    "too fast forward": np.array((0.3, 0.0, 0.0)),
+    "too fast turn": np.array((0.0, 0.0, -1.5)),
+    "not numbers": "forward",
+    "None": None,
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_ACTIONS))
+def test_bad_actions_raise_invalid_action_error(case):
+    env = gym.make(slam_env.ENV_ID, scenario="thesis_synthetic")
+    env.reset(seed=0)
+    with pytest.raises(InvalidActionError, match="action: expected") as error:
+        env.step(BAD_ACTIONS[case])
+    assert isinstance(error.value, SlamEnvError) and isinstance(error.value, ValueError)
+
+
+def test_actions_at_the_bounds_are_accepted_in_any_float_type():
+    env = AiboFieldEnv("thesis_synthetic")
+    env.reset(seed=0)
+    high = env.action_space.high
+    for action in (high.astype(np.float32), -high.astype(np.float32), list(high), (0, 0, 0)):
+        env.step(action)
+    sample = env.action_space.sample()
+    assert sample in env.action_space
+    env.step(sample)
+
+
+def test_reset_options_and_call_order_are_checked():
+    env = AiboFieldEnv("thesis_synthetic")
+    with pytest.raises(EnvArgumentError, match="reset"):
+        env.step(np.zeros(3))
+    with pytest.raises(EnvArgumentError, match="takes no options"):
+        env.reset(options={"pose": (0, 0, 0)})
+    env.reset(options={})
+
+
+STATISTICS = {
+    # name: (minutes, steps, observations, tolerance)
+    "gutmann": (58.0, 8333, 48636, 0.15),
+    "thesis_synthetic": (None, 4000, 1355, 0.10),
+}
+
+
+@pytest.mark.parametrize("name", sorted(STATISTICS))
+def test_scenario_reproduces_the_datasets_statistics(name):
+    minutes, steps, observations, tolerance = STATISTICS[name]
+    recorded = episode(name)
+    assert bool(recorded["truncated"])
+    assert len(recorded["action"]) == steps
+    counted = int(recorded["obs/valid"].sum())
+    duration = float(recorded["info/time"][-1]) / 60.0
+    print(f"{name}: {duration:.1f} min, {steps} steps, {counted} observations")
+    assert abs(counted - observations) <= tolerance * observations
+    # The shipped values are tuned far closer than the required tolerance.
+    assert abs(counted - observations) <= 0.05 * observations
+    if minutes is not None:
+        assert abs(duration - minutes) <= 0.02 * minutes

@@ -1,0 +1,63 @@
+"""Field geometry: angle wrapping, the pole table and marked points."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import scenarios
+from slam_env.field import COLOR_CODES, FieldGeometry, MarkerTracker, wrap_angle, wrap_angles
+
+
+@pytest.mark.parametrize(
+    ("angle", "wrapped"),
+    [
+        (0.0, 0.0),
+        (math.pi, math.pi),
+        (-math.pi, math.pi),
+        (3 * math.pi, math.pi),
+        (2 * math.pi + 0.5, 0.5),
+        (-2 * math.pi - 0.5, -0.5),
+        (1e-12, 1e-12),
+    ],
+)
+def test_wrap_angle_maps_into_minus_pi_exclusive_pi_inclusive(angle, wrapped):
+    assert wrap_angle(angle) == pytest.approx(wrapped, abs=1e-12)
+    assert wrap_angles(np.array([angle]))[0] == pytest.approx(wrapped, abs=1e-12)
+
+
+def test_wrap_angles_agrees_with_wrap_angle():
+    angles = np.random.default_rng(1).uniform(-20, 20, 1000)
+    np.testing.assert_allclose(wrap_angles(angles), [wrap_angle(a) for a in angles], atol=1e-12)
+
+
+def test_log_colour_codes():
+    assert COLOR_CODES == {"green": 0, "magenta": 1, "yellow": 2, "blue": 3}
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_geometry_arrays_follow_the_scenario(name):
+    scenario = scenarios.load(name)
+    geometry = FieldGeometry(scenario)
+    assert geometry.pole_positions.shape == (6, 2)
+    assert geometry.pole_ids.dtype == np.int64
+    np.testing.assert_array_equal(geometry.pole_twins, [pole.twin for pole in scenario.field.poles])
+    assert geometry.marked_points.shape == (len(scenario.field.marked_points), 2)
+    assert geometry.contains(0.0, 0.0, margin=0.9)
+    assert not geometry.contains(1.6, 0.0)
+
+
+def test_marker_is_reported_once_per_visit():
+    tracker = MarkerTracker(FieldGeometry(scenarios.load("gutmann")))
+    tolerance = scenarios.load("gutmann").field.marker_tolerance
+    assert tracker.update(0.5 + 0.9 * tolerance, 0.0) == 1
+    assert tracker.update(0.5, 0.0) == -1, "still inside: the same visit"
+    assert tracker.update(0.5 + 1.5 * tolerance, 0.0) == -1, "not yet re-armed"
+    assert tracker.update(0.5, 0.0) == -1
+    assert tracker.update(0.5 + 2.5 * tolerance, 0.0) == -1
+    assert tracker.update(0.5, 0.01) == 1, "a new visit after leaving twice the tolerance"
+    assert tracker.update(1.2, 0.9) == -1
+    tracker.reset()
+    assert tracker.update(-1.0, 0.5) == 3
