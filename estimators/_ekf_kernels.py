@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from estimators import validation
+from estimators._linalg import inverse_2x2, inverse_2x2_log_det, quadratic_form
 from estimators.association import (
     GATED,
     NEW_LANDMARK,
@@ -18,21 +20,21 @@ from estimators.association import (
     REPLACED,
     UNKNOWN,
     UPDATE,
+    count_acceptance,
+    count_rejection,
     gaussian_log_likelihood,
+    start_tally,
 )
 from estimators.models import (
+    innovation_kernel,
     inverse_range_bearing_kernel,
-    landmark_jacobian_kernel,
     measurement_variances_kernel,
     move_forward_kernel,
+    new_landmark_covariance_kernel,
     odometry_motion_kernel,
     odometry_variances_kernel,
-    range_bearing_kernel,
     wrap_angle_kernel,
 )
-
-# a landmark closer than this to the predicted robot position carries no usable bearing
-MIN_PREDICTED_RANGE = 1e-6
 
 
 @njit(cache=True)
@@ -77,6 +79,17 @@ def predict_move_forward(mu, Sigma, dim, d, variances):
     _propagate(Sigma, dim, -d * s, d * c, variances[0], 0.0, variances[1], variances[2])
 
 
+def predict(mu, Sigma, dim, motion, odometry) -> None:
+    """EKF prediction (3.15, 3.16) of the leading ``dim`` entries of the state with the motion
+    model of ``motion`` (a ``config.MotionConfig``); odometry (3,) = (dx, dy, dtheta) in the
+    previous pose frame, validated (and ignored by the move-forward model)."""
+    u = validation.odometry(odometry)
+    if motion.model == "odometry":
+        predict_odometry(mu, Sigma, dim, u, motion.coefficients)
+    else:
+        predict_move_forward(mu, Sigma, dim, motion.step_length, motion.coefficients)
+
+
 @njit(cache=True)
 def _times_H_transpose(A, dim, offset, h11, h12, h21, h22, out):
     """out[:dim] = A H^T for the five-column H = [H_x, 0, H_m, 0] of the landmark at indices
@@ -89,12 +102,11 @@ def _times_H_transpose(A, dim, offset, h11, h12, h21, h22, out):
         out[i, 1] = h21 * a + h22 * b - A[i, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mahalanobis(nu_r, nu_phi, S00, S01, S11):
     """(d^2 = nu^T S^-1 nu, log |S|) with the closed-form 2x2 inverse."""
-    det = S00 * S11 - S01 * S01
-    d2 = (S11 * nu_r * nu_r - 2.0 * S01 * nu_r * nu_phi + S00 * nu_phi * nu_phi) / det
-    return d2, np.log(det)
+    i00, i01, i11, log_det = inverse_2x2_log_det(S00, S01, S11)
+    return quadratic_form(i00, i01, i11, nu_r, nu_phi), log_det
 
 
 @njit(cache=True)
@@ -104,13 +116,11 @@ def _innovation(mu, Sigma, landmark, r, phi, coefficients):
     S = H Sigma H^T + Q (3.17), Q at the predicted range, and H_m = [[h11, h12], [h21, h22]].
     ``valid`` is False for a landmark on the robot."""
     offset = 3 + 2 * landmark
-    r_hat, phi_hat, delta_x, delta_y, q = range_bearing_kernel(
-        mu[0], mu[1], mu[2], mu[offset], mu[offset + 1]
+    nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid = innovation_kernel(
+        mu[0], mu[1], mu[2], mu[offset], mu[offset + 1], r, phi, coefficients
     )
-    if r_hat < MIN_PREDICTED_RANGE:
+    if not valid:
         return 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, False
-    var_r, var_phi = measurement_variances_kernel(r_hat, coefficients)
-    h11, h12, h21, h22 = landmark_jacobian_kernel(delta_x, delta_y, r_hat, q)
     index = (0, 1, 2, offset, offset + 1)
     rows = ((-h11, -h12, 0.0, h11, h12), (-h21, -h22, -1.0, h21, h22))
     S00 = S01 = S11 = 0.0
@@ -121,8 +131,8 @@ def _innovation(mu, Sigma, landmark, r, phi, coefficients):
             S01 += rows[0][i] * sigma * rows[1][j]
             S11 += rows[1][i] * sigma * rows[1][j]
     return (
-        r - r_hat,
-        wrap_angle_kernel(phi - phi_hat),
+        nu_r,
+        nu_phi,
         S00 + var_r,
         S01,
         S11 + var_phi,
@@ -149,9 +159,8 @@ def _update_landmark(mu, Sigma, dim, landmark, r, phi, coefficients, P, K):
     )
     if not valid:
         return np.nan
-    d2, _ = _mahalanobis(nu_r, nu_phi, S00, S01, S11)
-    det = S00 * S11 - S01 * S01
-    i00, i01, i11 = S11 / det, -S01 / det, S00 / det
+    i00, i01, i11 = inverse_2x2(S00, S01, S11)
+    d2 = quadratic_form(i00, i01, i11, nu_r, nu_phi)
     _times_H_transpose(Sigma, dim, offset, h11, h12, h21, h22, P)
     for i in range(dim):
         K[i, 0] = P[i, 0] * i00 + P[i, 1] * i01
@@ -200,11 +209,11 @@ def _initialise_landmark(mu, Sigma, dim, offset, r, phi, var_r, var_phi):
     a00 = Sigma[offset, 0] + j02 * Sigma[offset, 2]
     a01 = Sigma[offset, 1] + j12 * Sigma[offset, 2]
     a11 = Sigma[offset + 1, 1] + j12 * Sigma[offset + 1, 2]
-    rs2 = r * r * var_phi
-    Sigma[offset, offset] = a00 + c * c * var_r + s * s * rs2
-    Sigma[offset, offset + 1] = a01 + c * s * (var_r - rs2)
+    S00, S01, S11 = new_landmark_covariance_kernel(r, c, s, var_r, var_phi)
+    Sigma[offset, offset] = a00 + S00
+    Sigma[offset, offset + 1] = a01 + S01
     Sigma[offset + 1, offset] = Sigma[offset, offset + 1]
-    Sigma[offset + 1, offset + 1] = a11 + s * s * var_r + c * c * rs2
+    Sigma[offset + 1, offset + 1] = a11 + S11
 
 
 @njit(cache=True)
@@ -285,7 +294,7 @@ def update(
                 continue
         if target >= n:
             _initialise_landmark(mu, Sigma, 5 + 2 * n, 3 + 2 * n, r, phi, var_r, var_phi)
-            tally[n, 0], tally[n, 1], tally[n, 2] = 1, 0, 0
+            start_tally(tally[n])
             associated[j] = n
             action[j] = NEW_LANDMARK
             n += 1
@@ -295,20 +304,17 @@ def update(
                 mu, Sigma, target, r, phi, coefficients
             )
             if not valid or not _mahalanobis(nu_r, nu_phi, S00, S01, S11)[0] <= gate:
-                tally[target, 1] += 1
-                tally[target, 2] += 1
-                if 0 < replace_after <= tally[target, 2] and tally[target, 1] > tally[target, 0]:
+                if count_rejection(tally[target], replace_after):
                     _initialise_landmark(
                         mu, Sigma, 3 + 2 * n, 3 + 2 * target, r, phi, var_r, var_phi
                     )
-                    tally[target, 0], tally[target, 1], tally[target, 2] = 1, 0, 0
+                    start_tally(tally[target])
                     associated[j] = target
                     action[j] = REPLACED
                 continue
         d2 = _update_landmark(mu, Sigma, 3 + 2 * n, target, r, phi, coefficients, P, K)
         if np.isfinite(d2):
-            tally[target, 0] += 1
-            tally[target, 2] = 0
+            count_acceptance(tally[target])
             nis[j] = d2
             associated[j] = target
             action[j] = UPDATE

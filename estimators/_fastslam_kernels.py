@@ -1,8 +1,14 @@
 """Compiled FastSLAM steps (thesis 3.2, 3.3; Montemerlo et al. 2002, 2003): one loop over the
-particles per step, scalar arithmetic on each particle's small matrices (no temporaries).
-Random draws come in as standard normals (M, 3) from the filter's own
-``numpy.random.Generator`` (numpy fills a buffer faster than passing the generator into a
-compiled function costs at small M).
+particles per step, each particle's small matrices in scalar arithmetic (no temporaries). The
+helpers are inlined (``inline="always"``): a call that passes arrays would cost reference
+counting (atomic operations, which threads sharing an array contend for) on every particle.
+
+Random draws come from counter-based streams keyed once per step by the filter's own
+``numpy.random.Generator`` (``estimators._random``): particle k's draws depend on the key and
+on k only. Each step kernel has a ``*_parallel`` twin that runs chunks of particles on numba's
+threads (a launcher taking the kernel as an argument would be recompiled in every process:
+numba cannot cache it); the particles being independent, the result is bit-identical on any
+number of threads.
 
 The particle set is held in arrays:
 
@@ -16,6 +22,9 @@ The particle set is held in arrays:
 A symmetric 3x3 pose covariance travels as the 6-tuple (s00, s01, s02, s11, s12, s22), the
 landmark Jacobian H_m (4.7, corrected) as (h11, h12, h21, h22); the pose Jacobian (4.8,
 corrected) is then H_x = [[-h11, -h12, 0], [-h21, -h22, -1]].
+
+Every step kernel takes the particle range ``first, stop`` last; its ``*_parallel`` twin takes
+the same arguments with the bounds of :func:`chunks` in their place.
 """
 
 from __future__ import annotations
@@ -25,6 +34,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from estimators._linalg import inverse_2x2, inverse_2x2_log_det, quadratic_form
+from estimators._random import standard_normal, stream_start
 from estimators.association import (
     GATED,
     NEW_LANDMARK,
@@ -32,155 +43,135 @@ from estimators.association import (
     REPLACED,
     UNKNOWN,
     UPDATE,
+    count_acceptance,
+    count_rejection,
     gaussian_log_likelihood,
+    outlier_log_likelihood,
+    start_tally,
 )
 from estimators.models import (
+    innovation_kernel,
     inverse_range_bearing_kernel,
-    landmark_jacobian_kernel,
     measurement_variances_kernel,
     move_forward_kernel,
+    new_landmark_covariance_kernel,
     odometry_motion_kernel,
     odometry_variances_kernel,
-    range_bearing_kernel,
     wrap_angle_kernel,
 )
 
 ODOMETRY, MOVE_FORWARD = 0, 1
 MOTION_CODES = {"odometry": ODOMETRY, "move_forward": MOVE_FORWARD}
 
-# a landmark closer than this to the robot carries no usable bearing
-MIN_PREDICTED_RANGE = 1e-6
-
 ZERO_COVARIANCE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# running on numba's threads
+
+
+# particles per chunk of the ``*_parallel`` kernels: a fixed size, not one chunk per thread, so
+# that the chunked sums (``landmark_mixture_parallel``) do not depend on the number of threads
+CHUNK = 1024
+
+
+def chunks(m: int) -> np.ndarray:
+    """Bounds (B + 1,) of the B = ceil(m / CHUNK) contiguous chunks of m particles, for the
+    ``*_parallel`` kernels, whose threads take contiguous runs of chunks: one call per chunk (a
+    compiled call per particle would cost more than the particle, and the full arrays are
+    passed with the chunk's bounds, as slices would lose their contiguous type)."""
+    return np.append(np.arange(0, m, CHUNK, dtype=np.int64), np.int64(m))
 
 
 # ---------------------------------------------------------------------------------------------
 # motion
 
 
-@njit(cache=True)
-def motion_prior(x, y, theta, model, u, d, coefficients):
-    """The Gaussian motion prior of one particle (3.33, 3.34): mu_x = g(x_{t-1}, u) and
-    Sigma_x = R, with R = V M V^T for the odometry model (exact, as g is linear in u) or R of
-    (5.2) for the move-forward model. Returns (x, y, theta, R as a 6-tuple)."""
+@njit(cache=True, inline="always")
+def motion_noise(model, u, coefficients):
+    """R of the motion prior (3.34), the same for every particle, as a 6-tuple: R = V M V^T
+    for the odometry model, where M is isotropic in (dx, dy) (``odometry_variances_kernel``), so
+    that the rotation V leaves it unchanged and R = M; diag(coefficients) (5.2) for the
+    move-forward model."""
     if model == ODOMETRY:
-        x1, y1, theta1, c, s = odometry_motion_kernel(x, y, theta, u[0], u[1], u[2])
-        var_x, var_y, var_theta = odometry_variances_kernel(u[0], u[1], u[2], coefficients)
-        R = (
-            c * c * var_x + s * s * var_y,
-            c * s * (var_x - var_y),
-            0.0,
-            s * s * var_x + c * c * var_y,
-            0.0,
-            var_theta,
-        )
-        return x1, y1, theta1, R
-    x1, y1, theta1, _, _ = move_forward_kernel(x, y, theta, d)
-    return x1, y1, theta1, (coefficients[0], 0.0, 0.0, coefficients[1], 0.0, coefficients[2])
+        var_xy, _, var_theta = odometry_variances_kernel(u[0], u[1], u[2], coefficients)
+        return var_xy, 0.0, 0.0, var_xy, 0.0, var_theta
+    return coefficients[0], 0.0, 0.0, coefficients[1], 0.0, coefficients[2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def motion_mean(x, y, theta, model, u, d):
+    """mu_x = g(x_{t-1}, u) (3.33) of one particle: (x, y, theta)."""
+    if model == ODOMETRY:
+        x, y, theta, _, _ = odometry_motion_kernel(x, y, theta, u[0], u[1], u[2])
+    else:
+        x, y, theta, _, _ = move_forward_kernel(x, y, theta, d)
+    return x, y, theta
+
+
+@njit(cache=True, inline="always")
 def _draw(S, n0, n1, n2):
-    """A draw L n from N(0, S), S a 6-tuple, L its lower Cholesky factor, n = (n0, n1, n2)
-    standard normals. Pivots that rounding drives to <= 0 (a singular S) contribute nothing."""
+    """A draw from N(0, S), S a 6-tuple, from standard normals n = (n0, n1, n2): L D^(1/2) n
+    with S = L D L^T (unit lower triangular L, diagonal D), whose square roots run beside the
+    elimination instead of after each step of it as in a Cholesky factor. Pivots that rounding
+    drives to <= 0 (a singular S) contribute nothing."""
     s00, s01, s02, s11, s12, s22 = S
-    L00 = math.sqrt(s00) if s00 > 0.0 else 0.0
-    L10 = s01 / L00 if L00 > 0.0 else 0.0
-    L20 = s02 / L00 if L00 > 0.0 else 0.0
-    p11 = s11 - L10 * L10
-    L11 = math.sqrt(p11) if p11 > 0.0 else 0.0
-    L21 = (s12 - L20 * L10) / L11 if L11 > 0.0 else 0.0
-    p22 = s22 - L20 * L20 - L21 * L21
-    L22 = math.sqrt(p22) if p22 > 0.0 else 0.0
-    return L00 * n0, L10 * n0 + L11 * n1, L20 * n0 + L21 * n1 + L22 * n2
+    inverse_d0 = 1.0 / s00 if s00 > 0.0 else 0.0
+    l10, l20 = s01 * inverse_d0, s02 * inverse_d0
+    d1 = s11 - l10 * s01
+    inverse_d1 = 1.0 / d1 if d1 > 0.0 else 0.0
+    l21 = (s12 - l20 * s01) * inverse_d1
+    d2 = s22 - l20 * s02 - l21 * l21 * d1
+    a0 = math.sqrt(s00) * n0 if s00 > 0.0 else 0.0
+    a1 = math.sqrt(d1) * n1 if d1 > 0.0 else 0.0
+    a2 = math.sqrt(d2) * n2 if d2 > 0.0 else 0.0
+    return a0, l10 * a0 + a1, l20 * a0 + l21 * a1 + a2
+
+
+@njit(cache=True, inline="always")
+def _sample(x, y, theta, S, key, counter):
+    """(x, y, theta, next counter): a draw from N((x, y, theta), S) on the stream ``counter``,
+    heading wrapped."""
+    n0, counter = standard_normal(key, counter)
+    n1, counter = standard_normal(key, counter)
+    n2, counter = standard_normal(key, counter)
+    e0, e1, e2 = _draw(S, n0, n1, n2)
+    return x + e0, y + e1, wrap_angle_kernel(theta + e2), counter
 
 
 @njit(cache=True)
-def sample_motion(poses, model, u, d, coefficients, normals):
-    """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for every particle (M, 3), in place, from
-    standard normals (M, 3). The odometry model draws the noisy motion u + N(0, M) and composes
-    it (exact); the move-forward model adds N(0, R) (5.2) to the step."""
-    if model == ODOMETRY:
-        var_x, var_y, var_theta = odometry_variances_kernel(u[0], u[1], u[2], coefficients)
-        sigma_x, sigma_y, sigma_theta = math.sqrt(var_x), math.sqrt(var_y), math.sqrt(var_theta)
-        for k in range(poses.shape[0]):
+def sample_motion(poses, model, u, d, coefficients, key, first, stop):
+    """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for particles first .. stop - 1 of poses
+    (M, 3), in place, on the streams of ``key``. The odometry model draws the noisy motion
+    u + N(0, M) and composes it (exact); the move-forward model adds N(0, R) (5.2) to the
+    step."""
+    noise = motion_noise(model, u, coefficients)  # M = R (odometry) or R (move-forward)
+    for k in range(first, stop):
+        if model == ODOMETRY:
+            u_x, u_y, u_theta, _ = _sample(u[0], u[1], u[2], noise, key, stream_start(k))
             x, y, theta, _, _ = odometry_motion_kernel(
-                poses[k, 0],
-                poses[k, 1],
-                poses[k, 2],
-                u[0] + sigma_x * normals[k, 0],
-                u[1] + sigma_y * normals[k, 1],
-                u[2] + sigma_theta * normals[k, 2],
+                poses[k, 0], poses[k, 1], poses[k, 2], u_x, u_y, u_theta
             )
-            poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
-        return
-    sigma_x, sigma_y = math.sqrt(coefficients[0]), math.sqrt(coefficients[1])
-    sigma_theta = math.sqrt(coefficients[2])
-    for k in range(poses.shape[0]):
-        x, y, theta, _, _ = move_forward_kernel(poses[k, 0], poses[k, 1], poses[k, 2], d)
-        poses[k, 0] = x + sigma_x * normals[k, 0]
-        poses[k, 1] = y + sigma_y * normals[k, 1]
-        poses[k, 2] = wrap_angle_kernel(theta + sigma_theta * normals[k, 2])
+        else:
+            x, y, theta = motion_mean(poses[k, 0], poses[k, 1], poses[k, 2], model, u, d)
+            x, y, theta, _ = _sample(x, y, theta, noise, key, stream_start(k))
+        poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
 
 
-# ---------------------------------------------------------------------------------------------
-# small linear algebra
-
-
-@njit(cache=True)
-def _inverse_2x2(S00, S01, S11):
-    """(i00, i01, i11) of S^-1 for a symmetric positive definite 2x2 S."""
-    inverse_det = 1.0 / (S00 * S11 - S01 * S01)
-    return S11 * inverse_det, -S01 * inverse_det, S00 * inverse_det
-
-
-@njit(cache=True)
-def _inverse_2x2_log_det(S00, S01, S11):
-    """(i00, i01, i11) of S^-1 and log |S| for a symmetric positive definite 2x2 S."""
-    det = S00 * S11 - S01 * S01
-    inverse_det = 1.0 / det
-    return S11 * inverse_det, -S01 * inverse_det, S00 * inverse_det, math.log(det)
-
-
-@njit(cache=True)
-def _quadratic_form(i00, i01, i11, nu_r, nu_phi):
-    """nu^T S^-1 nu from the entries of S^-1."""
-    return i00 * nu_r * nu_r + 2.0 * i01 * nu_r * nu_phi + i11 * nu_phi * nu_phi
-
-
-@njit(cache=True)
-def _pose_covariance_in_z(S, h11, h12, h21, h22):
-    """H_x S H_x^T as (X00, X01, X11), S a 6-tuple."""
-    s00, s01, s02, s11, s12, s22 = S
-    # columns of S H_x^T
-    p00 = -h11 * s00 - h12 * s01
-    p10 = -h11 * s01 - h12 * s11
-    p01 = -h21 * s00 - h22 * s01 - s02
-    p11 = -h21 * s01 - h22 * s11 - s12
-    p21 = -h21 * s02 - h22 * s12 - s22
-    return -h11 * p00 - h12 * p10, -h11 * p01 - h12 * p11, -h21 * p01 - h22 * p11 - p21
+@njit(cache=True, parallel=True)
+def sample_motion_parallel(*args):
+    """:func:`sample_motion` on numba's threads, chunk by chunk: ``args`` as for it, with the
+    bounds of :func:`chunks` for ``first, stop``."""
+    bounds = args[-1]
+    for b in prange(bounds.shape[0] - 1):
+        sample_motion(*args[:-1], bounds[b], bounds[b + 1])
 
 
 # ---------------------------------------------------------------------------------------------
 # the landmark EKFs
 
 
-@njit(cache=True)
-def _predicted_measurement(mu, k, i, x, y, theta, r, phi, coefficients):
-    """Innovation nu = z - h(x, mu_i^[k]) and H_m at pose (x, y, theta), and the diagonal of Q
-    at the predicted range: (nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid);
-    ``valid`` is False for a landmark on the robot."""
-    r_hat, phi_hat, delta_x, delta_y, q = range_bearing_kernel(
-        x, y, theta, mu[k, i, 0], mu[k, i, 1]
-    )
-    if r_hat < MIN_PREDICTED_RANGE:
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, False
-    var_r, var_phi = measurement_variances_kernel(r_hat, coefficients)
-    h11, h12, h21, h22 = landmark_jacobian_kernel(delta_x, delta_y, r_hat, q)
-    return r - r_hat, wrap_angle_kernel(phi - phi_hat), h11, h12, h21, h22, var_r, var_phi, True
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _landmark_covariance_in_z(Sigma, k, i, h11, h12, h21, h22):
     """H_m Sigma_i^[k] H_m^T as (A00, A01, A11)."""
     s00 = Sigma[k, i, 0, 0]
@@ -193,14 +184,56 @@ def _landmark_covariance_in_z(Sigma, k, i, h11, h12, h21, h22):
     return b00 * h11 + b01 * h12, b00 * h21 + b01 * h22, b10 * h21 + b11 * h22
 
 
-@njit(cache=True)
-def _update_landmark(
-    mu, Sigma, k, i, nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, i00, i01, i11
-):
+@njit(cache=True, inline="always")
+def _pose_covariance_in_z(S, h11, h12, h21, h22):
+    """H_x S H_x^T as (X00, X01, X11), S a 6-tuple."""
+    s00, s01, s02, s11, s12, s22 = S
+    # columns of S H_x^T
+    p00 = -h11 * s00 - h12 * s01
+    p10 = -h11 * s01 - h12 * s11
+    p01 = -h21 * s00 - h22 * s01 - s02
+    p11 = -h21 * s01 - h22 * s11 - s12
+    p21 = -h21 * s02 - h22 * s12 - s22
+    return -h11 * p00 - h12 * p10, -h11 * p01 - h12 * p11, -h21 * p01 - h22 * p11 - p21
+
+
+@njit(cache=True, inline="always")
+def _innovation(mu, Sigma, k, i, x, y, theta, S, r, phi, coefficients):
+    """z = (r, phi) against landmark i of particle k seen from the pose mean (x, y, theta) with
+    covariance S (zero for FastSLAM 1.0): the innovation nu, H_m, Q = diag(var_r, var_phi),
+    Q_j = H_m Sigma_i H_m^T + Q (3.31; the Q of 3.36), L^-1 and log |L| for
+    L = H_x S H_x^T + Q_j (3.40, corrected), and d^2 = nu^T L^-1 nu:
+    (nu_r, nu_phi, (h11, h12, h21, h22), (var_r, var_phi), (Q00, Q01, Q11), (i00, i01, i11),
+    log_det, d2, valid); ``valid`` is False for a landmark on the robot."""
+    nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid = innovation_kernel(
+        x, y, theta, mu[k, i, 0], mu[k, i, 1], r, phi, coefficients
+    )
+    A00, A01, A11 = _landmark_covariance_in_z(Sigma, k, i, h11, h12, h21, h22)
+    X00, X01, X11 = _pose_covariance_in_z(S, h11, h12, h21, h22)
+    Q00, Q01, Q11 = A00 + var_r, A01, A11 + var_phi
+    i00, i01, i11, log_det = inverse_2x2_log_det(Q00 + X00, Q01 + X01, Q11 + X11)
+    return (
+        nu_r,
+        nu_phi,
+        (h11, h12, h21, h22),
+        (var_r, var_phi),
+        (Q00, Q01, Q11),
+        (i00, i01, i11),
+        log_det,
+        quadratic_form(i00, i01, i11, nu_r, nu_phi),
+        valid,
+    )
+
+
+@njit(cache=True, inline="always")
+def _update_landmark(mu, Sigma, k, i, nu_r, nu_phi, H, Q, L_inverse):
     """The landmark EKF update (3.28-3.30) of mu_i^[k], Sigma_i^[k] given the innovation nu,
-    H_m, Q = diag(var_r, var_phi) and L^-1 = [[i00, i01], [i01, i11]] with
-    L = H_m Sigma H_m^T + Q (3.31): K = Sigma H_m^T L^-1, mu <- mu + K nu, and the Joseph form
+    H = H_m, Q = (var_r, var_phi) and L^-1 = (i00, i01, i11) with L = H_m Sigma H_m^T + Q
+    (3.31): K = Sigma H_m^T L^-1, mu <- mu + K nu, and the Joseph form
     (I - K H_m) Sigma (I - K H_m)^T + K Q K^T."""
+    h11, h12, h21, h22 = H
+    var_r, var_phi = Q
+    i00, i01, i11 = L_inverse
     s00 = Sigma[k, i, 0, 0]
     s01 = Sigma[k, i, 0, 1]
     s11 = Sigma[k, i, 1, 1]
@@ -231,62 +264,57 @@ def _update_landmark(
     Sigma[k, i, 1, 1] = c10 * a10 + c11 * a11 + k10 * k10 * var_r + k11 * k11 * var_phi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _update_landmark_from(mu, Sigma, k, i, x, y, theta, r, phi, coefficients):
     """The landmark EKF update (3.28-3.31) of mu_i^[k], Sigma_i^[k] with z = (r, phi) seen from
     pose (x, y, theta)."""
-    nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid = _predicted_measurement(
-        mu, k, i, x, y, theta, r, phi, coefficients
+    nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid = innovation_kernel(
+        x, y, theta, mu[k, i, 0], mu[k, i, 1], r, phi, coefficients
     )
     if not valid:
         return
     A00, A01, A11 = _landmark_covariance_in_z(Sigma, k, i, h11, h12, h21, h22)
-    i00, i01, i11 = _inverse_2x2(A00 + var_r, A01, A11 + var_phi)
+    L_inverse = inverse_2x2(A00 + var_r, A01, A11 + var_phi)
     _update_landmark(
-        mu, Sigma, k, i, nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, i00, i01, i11
+        mu, Sigma, k, i, nu_r, nu_phi, (h11, h12, h21, h22), (var_r, var_phi), L_inverse
     )
 
 
-@njit(cache=True)
-def _add_landmark(mu, Sigma, k, i, x, y, theta, r, phi, var_r, var_phi):
+@njit(cache=True, inline="always")
+def _add_landmark(mu, Sigma, tally, k, i, x, y, theta, r, phi, coefficients):
     """Initialise landmark i of particle k from z = (r, phi) seen at pose (x, y, theta) with the
     inverse measurement model: mu_i = g^-1(x, z), Sigma_i = J_z Q J_z^T (given the particle's
-    path the pose is certain)."""
+    path the pose is certain), Q at the measured range; its tally starts afresh."""
     m_x, m_y, c, s = inverse_range_bearing_kernel(x, y, theta, r, phi)
+    var_r, var_phi = measurement_variances_kernel(r, coefficients)
+    S00, S01, S11 = new_landmark_covariance_kernel(r, c, s, var_r, var_phi)
     mu[k, i, 0] = m_x
     mu[k, i, 1] = m_y
-    rs2 = r * r * var_phi
-    Sigma[k, i, 0, 0] = c * c * var_r + s * s * rs2
-    Sigma[k, i, 0, 1] = c * s * (var_r - rs2)
-    Sigma[k, i, 1, 0] = c * s * (var_r - rs2)
-    Sigma[k, i, 1, 1] = s * s * var_r + c * c * rs2
+    Sigma[k, i, 0, 0] = S00
+    Sigma[k, i, 0, 1] = S01
+    Sigma[k, i, 1, 0] = S01
+    Sigma[k, i, 1, 1] = S11
+    start_tally(tally[k, i])
 
 
 # ---------------------------------------------------------------------------------------------
 # data association and weights
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nearest_landmark(mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S):
     """Maximum-likelihood association of z among the n landmarks of particle k, with the
-    innovation covariance L = H_x S H_x^T + H_m Sigma_i H_m^T + Q (S = 0 for FastSLAM 1.0).
-    Returns (most likely index or -1, its d^2, the smallest d^2)."""
+    innovation covariance L of :func:`_innovation`. Returns (most likely index or -1, its d^2,
+    the smallest d^2)."""
     best = -1
     best_log_likelihood = -np.inf
     best_d2 = np.inf
     nearest = np.inf
     for i in range(n):
-        nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid = _predicted_measurement(
-            mu, k, i, x, y, theta, r, phi, coefficients
-        )
+        innovation = _innovation(mu, Sigma, k, i, x, y, theta, S, r, phi, coefficients)
+        log_det, d2, valid = innovation[6], innovation[7], innovation[8]
         if not valid:
             continue
-        A00, A01, A11 = _landmark_covariance_in_z(Sigma, k, i, h11, h12, h21, h22)
-        X00, X01, X11 = _pose_covariance_in_z(S, h11, h12, h21, h22)
-        i00, i01, i11, log_det = _inverse_2x2_log_det(
-            A00 + X00 + var_r, A01 + X01, A11 + X11 + var_phi
-        )
-        d2 = _quadratic_form(i00, i01, i11, nu_r, nu_phi)
         log_likelihood = gaussian_log_likelihood(d2, log_det)
         nearest = min(nearest, d2)
         if log_likelihood > best_log_likelihood:
@@ -294,7 +322,7 @@ def _nearest_landmark(mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S):
     return best, best_d2, nearest
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _resolve_target(
     mu, Sigma, k, n, pending, target, x, y, theta, r, phi, coefficients, S, mode, gate, new_thr
 ):
@@ -308,15 +336,6 @@ def _resolve_target(
         return NEW_LANDMARK, target
     if target >= 0:
         return UPDATE, target
-    return _associate(
-        mu, Sigma, k, n, pending, x, y, theta, r, phi, coefficients, S, mode, gate, new_thr
-    )
-
-
-@njit(cache=True)
-def _associate(mu, Sigma, k, n, pending, x, y, theta, r, phi, coefficients, S, mode, gate, new_thr):
-    """Maximum-likelihood association within the gate, or a new landmark (``unknown``), for
-    :func:`_resolve_target`."""
     best, best_d2, nearest = _nearest_landmark(
         mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S
     )
@@ -327,7 +346,7 @@ def _associate(mu, Sigma, k, n, pending, x, y, theta, r, phi, coefficients, S, m
     return REJECTED, best
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _measurement_log_likelihood(decision, from_signature, d2, log_det, mode, gate, log_p0):
     """The factor of one measurement in the importance weight, in log space (3.32, 3.40):
     log N(nu; 0, L) = -d^2 / 2 - log(2 pi) - log|L| / 2, with two robust variants that keep the
@@ -337,46 +356,74 @@ def _measurement_log_likelihood(decision, from_signature, d2, log_det, mode, gat
     log_likelihood = gaussian_log_likelihood(d2, log_det)
     if mode == UNKNOWN:
         return max(log_likelihood, log_p0)
-    if decision == REJECTED or (mode == GATED and from_signature):
-        return gaussian_log_likelihood(min(d2, gate), log_det)
+    if decision != UPDATE or (mode == GATED and from_signature):
+        return outlier_log_likelihood(d2, gate, log_det)
     return log_likelihood
 
 
-@njit(cache=True)
-def _new_landmark_log_likelihood(r, coefficients, new_thr):
-    """log p0: the Gaussian density at the new-landmark threshold under the measurement noise Q
-    alone, the same for every particle."""
+@njit(cache=True, inline="always")
+def _validate(decision, from_signature, d2, log_det, log_p0, tally, mode, gate, replace_after):
+    """The validation gate and the weight factor of a measurement of a mapped landmark whose
+    association gave ``decision`` (UPDATE or REJECTED): a measurement identified by its
+    signature that fails the ``gated`` chi-square gate is REJECTED, or REPLACED when the
+    landmark is to be re-initialised (``association.count_rejection`` on its ``tally``).
+    Returns (decision, log-likelihood factor)."""
+    if mode == GATED and from_signature and not d2 <= gate:
+        decision = REPLACED if count_rejection(tally, replace_after) else REJECTED
+    elif decision == UPDATE:
+        count_acceptance(tally)
+    log_likelihood = _measurement_log_likelihood(
+        decision, from_signature, d2, log_det, mode, gate, log_p0
+    )
+    return decision, log_likelihood
+
+
+# the innovation of no landmark: REJECTED measurements that concern none
+_NO_INNOVATION = (
+    0.0,
+    0.0,
+    (0.0, 0.0, 0.0, 0.0),
+    (1.0, 1.0),
+    (0.0, 0.0, 0.0),
+    (0.0, 0.0, 0.0),
+    0.0,
+    0.0,
+    False,
+)
+
+
+@njit(cache=True, inline="always")
+def _weigh(
+    mu, Sigma, tally, log_w, k, slot, decision, from_signature, x, y, theta, S, r, phi,
+    coefficients, mode, gate, replace_after, log_p0,
+):  # fmt: skip
+    """Gate and weigh one measurement z = (r, phi) that association gave to landmark ``slot``
+    of particle k (``decision`` UPDATE or REJECTED; slot -1: to none), seen from the pose mean
+    (x, y, theta) with covariance S: the validation gate (:func:`_validate`), then the weight
+    times the measurement's likelihood (3.32, 3.40). Returns (the final decision, UPDATE,
+    REJECTED or REPLACED, and the innovation of :func:`_innovation`); a measurement of no
+    landmark, or of one on the robot, is REJECTED and leaves the weight as it was."""
+    if slot < 0:
+        return REJECTED, _NO_INNOVATION
+    innovation = _innovation(mu, Sigma, k, slot, x, y, theta, S, r, phi, coefficients)
+    log_det, d2, valid = innovation[6], innovation[7], innovation[8]
+    if not valid:
+        return REJECTED, innovation
+    decision, log_likelihood = _validate(
+        decision, from_signature, d2, log_det, log_p0, tally[k, slot], mode, gate, replace_after
+    )
+    log_w[k] += log_likelihood
+    return decision, innovation
+
+
+@njit(cache=True, inline="always")
+def _new_landmark_log_likelihood(r, coefficients, new_thr, mode):
+    """log p0 (``unknown`` association, 0 otherwise): the Gaussian density at the new-landmark
+    threshold under the measurement noise Q alone, the same for every particle."""
+    if mode != UNKNOWN:
+        return 0.0
     var_r, var_phi = measurement_variances_kernel(r, coefficients)
     return gaussian_log_likelihood(new_thr, math.log(var_r * var_phi))
-
-
-@njit(cache=True)
-def _count_acceptance(tally, k, i):
-    tally[k, i, 0] += 1
-    tally[k, i, 2] = 0
-
-
-@njit(cache=True)
-def _count_rejection(tally, k, i, replace_after):
-    """Count a gate failure of landmark i of particle k; True when the landmark is to be
-    re-initialised (``estimators.association``: it was started from a misidentified detection)."""
-    tally[k, i, 1] += 1
-    tally[k, i, 2] += 1
-    return 0 < replace_after <= tally[k, i, 2] and tally[k, i, 1] > tally[k, i, 0]
-
-
-@njit(cache=True)
-def _reset_tally(tally, k, i):
-    tally[k, i, 0], tally[k, i, 1], tally[k, i, 2] = 1, 0, 0
-
-
-@njit(cache=True)
-def _blocks(m, threads):
-    """Bounds (B + 1,) of B = min(m, threads) near-equal contiguous blocks of m particles: one
-    call per block (a compiled call per particle would cost more than the particle, and the full
-    arrays are passed with the block's bounds, as slices would lose their contiguous type)."""
-    blocks = max(1, min(m, threads))
-    return np.linspace(0, m, blocks + 1).astype(np.int64)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -417,80 +464,53 @@ def fastslam1_update(
             )  # fmt: skip
             nis[k, j] = np.nan
             slots[k, j] = slot
-            log_p0 = (
-                _new_landmark_log_likelihood(r, coefficients, new_thr) if mode == UNKNOWN else 0.0
-            )
+            log_p0 = _new_landmark_log_likelihood(r, coefficients, new_thr, mode)
             if decision == NEW_LANDMARK:
                 action[k, j] = NEW_LANDMARK
-                var_r, var_phi = measurement_variances_kernel(r, coefficients)
-                _add_landmark(mu, Sigma, k, n, x, y, theta, r, phi, var_r, var_phi)
-                _reset_tally(tally, k, n)
+                _add_landmark(mu, Sigma, tally, k, n, x, y, theta, r, phi, coefficients)
                 n_landmarks[k] = n + 1
                 log_w[k] += log_p0
                 continue
-            action[k, j] = REJECTED
-            if slot < 0:
-                continue
-            nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid = _predicted_measurement(
-                mu, k, slot, x, y, theta, r, phi, coefficients
-            )
-            if not valid:
-                continue
-            A00, A01, A11 = _landmark_covariance_in_z(Sigma, k, slot, h11, h12, h21, h22)
-            i00, i01, i11, log_det = _inverse_2x2_log_det(A00 + var_r, A01, A11 + var_phi)  # (3.31)
-            d2 = _quadratic_form(i00, i01, i11, nu_r, nu_phi)
-            gate_failed = mode == GATED and targets[j] >= 0 and not d2 <= gate
-            if gate_failed:
-                decision = REJECTED
-            log_w[k] += _measurement_log_likelihood(
-                decision, targets[j] >= 0, d2, log_det, mode, gate, log_p0
-            )
+            decision, innovation = _weigh(
+                mu, Sigma, tally, log_w, k, slot, decision, targets[j] >= 0, x, y, theta,
+                ZERO_COVARIANCE, r, phi, coefficients, mode, gate, replace_after, log_p0,
+            )  # fmt: skip
+            action[k, j] = decision
             if decision == UPDATE:
-                action[k, j] = UPDATE
+                nu_r, nu_phi, H, Q, _, L_inverse, _, d2, _ = innovation
                 nis[k, j] = d2
-                _count_acceptance(tally, k, slot)
-                _update_landmark(
-                    mu, Sigma, k, slot, nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi,
-                    i00, i01, i11,
-                )  # fmt: skip
-            elif gate_failed and _count_rejection(tally, k, slot, replace_after):
-                action[k, j] = REPLACED
-                var_r, var_phi = measurement_variances_kernel(r, coefficients)
-                _add_landmark(mu, Sigma, k, slot, x, y, theta, r, phi, var_r, var_phi)
-                _reset_tally(tally, k, slot)
+                _update_landmark(mu, Sigma, k, slot, nu_r, nu_phi, H, Q, L_inverse)
+            elif decision == REPLACED:
+                _add_landmark(mu, Sigma, tally, k, slot, x, y, theta, r, phi, coefficients)
 
 
 @njit(cache=True, parallel=True)
-def fastslam1_update_parallel(
-    poses, mu, Sigma, n_landmarks, tally, log_w, ranges, bearings, targets, coefficients,
-    mode, gate, new_thr, replace_after, action, nis, slots, threads,
-):  # fmt: skip
-    """:func:`fastslam1_update` on all particles in contiguous blocks, one per thread
-    (``threads``: numba's thread count); the particles are independent, so the result is the
-    same."""
-    bounds = _blocks(poses.shape[0], threads)
+def fastslam1_update_parallel(*args):
+    """:func:`fastslam1_update` on numba's threads, chunk by chunk: ``args`` as for it, with the
+    bounds of :func:`chunks` for ``first, stop``."""
+    bounds = args[-1]
     for b in prange(bounds.shape[0] - 1):
-        fastslam1_update(
-            poses, mu, Sigma, n_landmarks, tally, log_w, ranges, bearings, targets,
-            coefficients, mode, gate, new_thr, replace_after, action, nis, slots, bounds[b],
-            bounds[b + 1],
-        )  # fmt: skip
+        fastslam1_update(*args[:-1], bounds[b], bounds[b + 1])
 
 
 # ---------------------------------------------------------------------------------------------
 # FastSLAM 2.0
 
 
-@njit(cache=True)
-def _proposal_update(S, x, y, theta, nu_r, nu_phi, h11, h12, h21, h22, Q00, Q01, Q11):
+@njit(cache=True, inline="always")
+def _proposal_update(S, x, y, theta, nu_r, nu_phi, H, Q_j):
     """One measurement's update of the proposal N(mu_x, Sigma_x) (3.36-3.38), in the Kalman
     form, which needs no inverse of Sigma_x and equals (3.37, 3.38) by the matrix inversion
     lemma: K = Sigma_x H_x^T L^-1 with L = H_x Sigma_x H_x^T + Q_j, mu_x <- mu_x + K nu and
-    Sigma_x <- (I - K H_x) Sigma_x (I - K H_x)^T + K Q_j K^T (Joseph form), where
-    Q_j = H_m Sigma_i H_m^T + Q is the thesis' Q of (3.36).
+    Sigma_x <- Sigma_x - K (Sigma_x H_x^T)^T, where Q_j = H_m Sigma_i H_m^T + Q is the thesis'
+    Q of (3.36). Only the upper triangle is formed, so Sigma_x stays symmetric; it lives for
+    one step, from R, so rounding cannot accumulate in it as in a landmark's covariance (the
+    landmark EKFs use the Joseph form), and :func:`_draw` tolerates a pivot rounded below 0.
 
     S is Sigma_x as a 6-tuple; returns (x, y, theta, the new S)."""
     s00, s01, s02, s11, s12, s22 = S
+    h11, h12, h21, h22 = H
+    Q00, Q01, Q11 = Q_j
     # P = Sigma_x H_x^T (3x2)
     p00 = -h11 * s00 - h12 * s01
     p10 = -h11 * s01 - h12 * s11
@@ -498,7 +518,7 @@ def _proposal_update(S, x, y, theta, nu_r, nu_phi, h11, h12, h21, h22, Q00, Q01,
     p01 = -h21 * s00 - h22 * s01 - s02
     p11 = -h21 * s01 - h22 * s11 - s12
     p21 = -h21 * s02 - h22 * s12 - s22
-    i00, i01, i11 = _inverse_2x2(
+    i00, i01, i11 = inverse_2x2(
         -h11 * p00 - h12 * p10 + Q00,
         -h11 * p01 - h12 * p11 + Q01,
         -h21 * p01 - h22 * p11 - p21 + Q11,
@@ -509,38 +529,20 @@ def _proposal_update(S, x, y, theta, nu_r, nu_phi, h11, h12, h21, h22, Q00, Q01,
     x += k00 * nu_r + k01 * nu_phi
     y += k10 * nu_r + k11 * nu_phi
     theta = wrap_angle_kernel(theta + k20 * nu_r + k21 * nu_phi)
-    # A = I - K H_x
-    a00, a01, a02 = 1.0 + k00 * h11 + k01 * h21, k00 * h12 + k01 * h22, k01
-    a10, a11, a12 = k10 * h11 + k11 * h21, 1.0 + k10 * h12 + k11 * h22, k11
-    a20, a21, a22 = k20 * h11 + k21 * h21, k20 * h12 + k21 * h22, 1.0 + k21
-    # T = A Sigma_x
-    t00 = a00 * s00 + a01 * s01 + a02 * s02
-    t01 = a00 * s01 + a01 * s11 + a02 * s12
-    t02 = a00 * s02 + a01 * s12 + a02 * s22
-    t10 = a10 * s00 + a11 * s01 + a12 * s02
-    t11 = a10 * s01 + a11 * s11 + a12 * s12
-    t12 = a10 * s02 + a11 * s12 + a12 * s22
-    t20 = a20 * s00 + a21 * s01 + a22 * s02
-    t21 = a20 * s01 + a21 * s11 + a22 * s12
-    t22 = a20 * s02 + a21 * s12 + a22 * s22
-    # K Q_j (3x2) for K Q_j K^T
-    q00, q01 = k00 * Q00 + k01 * Q01, k00 * Q01 + k01 * Q11
-    q10, q11 = k10 * Q00 + k11 * Q01, k10 * Q01 + k11 * Q11
-    q20, q21 = k20 * Q00 + k21 * Q01, k20 * Q01 + k21 * Q11
     S = (
-        t00 * a00 + t01 * a01 + t02 * a02 + q00 * k00 + q01 * k01,
-        t00 * a10 + t01 * a11 + t02 * a12 + q00 * k10 + q01 * k11,
-        t00 * a20 + t01 * a21 + t02 * a22 + q00 * k20 + q01 * k21,
-        t10 * a10 + t11 * a11 + t12 * a12 + q10 * k10 + q11 * k11,
-        t10 * a20 + t11 * a21 + t12 * a22 + q10 * k20 + q11 * k21,
-        t20 * a20 + t21 * a21 + t22 * a22 + q20 * k20 + q21 * k21,
+        s00 - (k00 * p00 + k01 * p01),
+        s01 - (k00 * p10 + k01 * p11),
+        s02 - (k00 * p20 + k01 * p21),
+        s11 - (k10 * p10 + k11 * p11),
+        s12 - (k10 * p20 + k11 * p21),
+        s22 - (k20 * p20 + k21 * p21),
     )
     return x, y, theta, S
 
 
 @njit(cache=True)
 def fastslam2_update(
-    poses, mu, Sigma, n_landmarks, tally, log_w, model, u, d, motion_coefficients, normals,
+    poses, mu, Sigma, n_landmarks, tally, log_w, model, u, d, motion_coefficients, key,
     ranges, bearings, targets, coefficients, mode, gate, new_thr, replace_after, action, nis,
     slots, first, stop,
 ):  # fmt: skip
@@ -548,7 +550,7 @@ def fastslam2_update(
     update at once.
 
     Args as :func:`fastslam1_update`, plus the pending motion (model code, u (3,), step d,
-    motion_coefficients) and standard normals (M, 3) for the draws.
+    motion_coefficients) and the step's random ``key`` (``estimators._random``).
 
     Per particle: the motion prior N(g(x_{t-1}, u), R) (3.33, 3.34) is refined by each
     measurement of a mapped landmark in turn (3.36-3.38, relinearised at the current mean),
@@ -558,10 +560,10 @@ def fastslam2_update(
     likelihood); then the pose is drawn from the proposal (3.39) and the landmark EKFs are
     updated (3.28-3.30), or initialised, from the drawn pose.
     """
+    R = motion_noise(model, u, motion_coefficients)
     for k in range(first, stop):
-        x, y, theta, S = motion_prior(
-            poses[k, 0], poses[k, 1], poses[k, 2], model, u, d, motion_coefficients
-        )
+        x, y, theta = motion_mean(poses[k, 0], poses[k, 1], poses[k, 2], model, u, d)
+        S = R
         n = n_landmarks[k]
         pending = 0
         for j in range(ranges.shape[0]):
@@ -573,77 +575,47 @@ def fastslam2_update(
             nis[k, j] = np.nan
             slots[k, j] = slot
             action[k, j] = decision
-            log_p0 = (
-                _new_landmark_log_likelihood(r, coefficients, new_thr) if mode == UNKNOWN else 0.0
-            )
+            log_p0 = _new_landmark_log_likelihood(r, coefficients, new_thr, mode)
             if decision == NEW_LANDMARK:
                 if mode == UNKNOWN:
                     pending += 1
                     log_w[k] += log_p0
                 continue
-            action[k, j] = REJECTED
-            if slot < 0:
-                continue
-            nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid = _predicted_measurement(
-                mu, k, slot, x, y, theta, r, phi, coefficients
-            )
-            if not valid:
-                continue
-            A00, A01, A11 = _landmark_covariance_in_z(Sigma, k, slot, h11, h12, h21, h22)
-            X00, X01, X11 = _pose_covariance_in_z(S, h11, h12, h21, h22)
-            Q00, Q01, Q11 = A00 + var_r, A01, A11 + var_phi  # Q_j of (3.36)
-            i00, i01, i11, log_det = _inverse_2x2_log_det(Q00 + X00, Q01 + X01, Q11 + X11)  # (3.40)
-            d2 = _quadratic_form(i00, i01, i11, nu_r, nu_phi)
-            gate_failed = mode == GATED and targets[j] >= 0 and not d2 <= gate
-            if gate_failed:
-                decision = REJECTED
-                if _count_rejection(tally, k, slot, replace_after):
-                    action[k, j] = REPLACED
-            log_w[k] += _measurement_log_likelihood(
-                decision, targets[j] >= 0, d2, log_det, mode, gate, log_p0
-            )
+            decision, innovation = _weigh(
+                mu, Sigma, tally, log_w, k, slot, decision, targets[j] >= 0, x, y, theta, S,
+                r, phi, coefficients, mode, gate, replace_after, log_p0,
+            )  # fmt: skip
+            action[k, j] = decision
             if decision == UPDATE:
-                action[k, j] = UPDATE
+                nu_r, nu_phi, H, _, Q_j, _, _, d2, _ = innovation
                 nis[k, j] = d2
-                _count_acceptance(tally, k, slot)
-                x, y, theta, S = _proposal_update(
-                    S, x, y, theta, nu_r, nu_phi, h11, h12, h21, h22, Q00, Q01, Q11
-                )
+                x, y, theta, S = _proposal_update(S, x, y, theta, nu_r, nu_phi, H, Q_j)
         # (3.39): draw the pose from the proposal
-        e0, e1, e2 = _draw(S, normals[k, 0], normals[k, 1], normals[k, 2])
-        x, y, theta = x + e0, y + e1, wrap_angle_kernel(theta + e2)
+        x, y, theta, _ = _sample(x, y, theta, S, key, stream_start(k))
         poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
         # the landmark EKFs from the drawn pose (3.28-3.30); new landmarks initialised from it
         for j in range(ranges.shape[0]):
-            r, phi = ranges[j], bearings[j]
             slot = slots[k, j]
             decision = action[k, j]
             if decision == UPDATE or (decision == NEW_LANDMARK and slot < n_landmarks[k]):
-                _update_landmark_from(mu, Sigma, k, slot, x, y, theta, r, phi, coefficients)
+                _update_landmark_from(
+                    mu, Sigma, k, slot, x, y, theta, ranges[j], bearings[j], coefficients
+                )
             elif decision == NEW_LANDMARK or decision == REPLACED:
-                var_r, var_phi = measurement_variances_kernel(r, coefficients)
-                _add_landmark(mu, Sigma, k, slot, x, y, theta, r, phi, var_r, var_phi)
-                _reset_tally(tally, k, slot)
+                _add_landmark(
+                    mu, Sigma, tally, k, slot, x, y, theta, ranges[j], bearings[j], coefficients
+                )
                 if decision == NEW_LANDMARK:
                     n_landmarks[k] += 1
 
 
 @njit(cache=True, parallel=True)
-def fastslam2_update_parallel(
-    poses, mu, Sigma, n_landmarks, tally, log_w, model, u, d, motion_coefficients, normals,
-    ranges, bearings, targets, coefficients, mode, gate, new_thr, replace_after, action, nis,
-    slots, threads,
-):  # fmt: skip
-    """:func:`fastslam2_update` on all particles in contiguous blocks, one per thread
-    (``threads``: numba's thread count); the particles are independent, so the result is the
-    same."""
-    bounds = _blocks(poses.shape[0], threads)
+def fastslam2_update_parallel(*args):
+    """:func:`fastslam2_update` on numba's threads, chunk by chunk: ``args`` as for it, with the
+    bounds of :func:`chunks` for ``first, stop``."""
+    bounds = args[-1]
     for b in prange(bounds.shape[0] - 1):
-        fastslam2_update(
-            poses, mu, Sigma, n_landmarks, tally, log_w, model, u, d, motion_coefficients,
-            normals, ranges, bearings, targets, coefficients, mode, gate, new_thr,
-            replace_after, action, nis, slots, bounds[b], bounds[b + 1],
-        )  # fmt: skip
+        fastslam2_update(*args[:-1], bounds[b], bounds[b + 1])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -699,23 +671,95 @@ def weighted_pose(poses, w):
 
 
 @njit(cache=True)
+def update_summary(action, nis, w):
+    """What an update did with each of its k measurements, over the particles with weights
+    w (M,) (before any resampling), from its outputs action, nis (M, k): the weight-averaged
+    NIS of the particles that updated a landmark with it (NaN if none did), and whether the
+    particles holding more than half the weight rejected it, or started (or re-initialised) a
+    landmark with it. Returns (nis (k,), rejected (k,) bool, new_landmark (k,) bool)."""
+    k = action.shape[1]
+    nis_mass = np.zeros(k)
+    updated_mass = np.zeros(k)
+    rejected_mass = np.zeros(k)
+    new_mass = np.zeros(k)
+    for p in range(action.shape[0]):
+        for j in range(k):
+            if np.isfinite(nis[p, j]):
+                updated_mass[j] += w[p]
+                nis_mass[j] += w[p] * nis[p, j]
+            if action[p, j] == REJECTED:
+                rejected_mass[j] += w[p]
+            elif action[p, j] == NEW_LANDMARK or action[p, j] == REPLACED:
+                new_mass[j] += w[p]
+    mean_nis = np.full(k, np.nan)
+    for j in range(k):
+        if updated_mass[j] > 0.0:
+            mean_nis[j] = nis_mass[j] / updated_mass[j]
+    return mean_nis, rejected_mass > 0.5, new_mass > 0.5
+
+
+@njit(cache=True, inline="always")
+def _add_weighted_means(mu, n, w, first, stop, out):
+    """out (n, 2) += sum_k w_k mu_i^[k] over particles first .. stop - 1."""
+    for k in range(first, stop):
+        for i in range(n):
+            out[i, 0] += w[k] * mu[k, i, 0]
+            out[i, 1] += w[k] * mu[k, i, 1]
+
+
+@njit(cache=True, inline="always")
+def _add_weighted_spreads(mu, Sigma, n, w, means, first, stop, out):
+    """out (n, 3) += sum_k w_k (Sigma_i^[k] + e e^T), e = mu_i^[k] - means_i, as the entries
+    (00, 01, 11), over particles first .. stop - 1."""
+    for k in range(first, stop):
+        for i in range(n):
+            e0 = mu[k, i, 0] - means[i, 0]
+            e1 = mu[k, i, 1] - means[i, 1]
+            out[i, 0] += w[k] * (Sigma[k, i, 0, 0] + e0 * e0)
+            out[i, 1] += w[k] * (Sigma[k, i, 0, 1] + e0 * e1)
+            out[i, 2] += w[k] * (Sigma[k, i, 1, 1] + e1 * e1)
+
+
+@njit(cache=True, inline="always")
+def _symmetric(entries):
+    """(n, 2, 2) from the entries (00, 01, 11) (n, 3)."""
+    out = np.empty((entries.shape[0], 2, 2))
+    for i in range(entries.shape[0]):
+        out[i, 0, 0] = entries[i, 0]
+        out[i, 0, 1] = out[i, 1, 0] = entries[i, 1]
+        out[i, 1, 1] = entries[i, 2]
+    return out
+
+
+@njit(cache=True)
 def landmark_mixture(mu, Sigma, n, w):
     """Moment-matched Gaussian of each landmark's mixture over the particles, for landmarks that
     correspond across particles (``known``/``gated`` association): mean sum_k w_k mu_i^[k] (n, 2)
     and covariance sum_k w_k (Sigma_i^[k] + (mu_i^[k] - mean)(mu_i^[k] - mean)^T) (n, 2, 2)."""
     means = np.zeros((n, 2))
-    covs = np.zeros((n, 2, 2))
-    for k in range(mu.shape[0]):
-        for i in range(n):
-            means[i, 0] += w[k] * mu[k, i, 0]
-            means[i, 1] += w[k] * mu[k, i, 1]
-    for k in range(mu.shape[0]):
-        for i in range(n):
-            e0 = mu[k, i, 0] - means[i, 0]
-            e1 = mu[k, i, 1] - means[i, 1]
-            covs[i, 0, 0] += w[k] * (Sigma[k, i, 0, 0] + e0 * e0)
-            covs[i, 0, 1] += w[k] * (Sigma[k, i, 0, 1] + e0 * e1)
-            covs[i, 1, 1] += w[k] * (Sigma[k, i, 1, 1] + e1 * e1)
-    for i in range(n):
-        covs[i, 1, 0] = covs[i, 0, 1]
-    return means, covs
+    _add_weighted_means(mu, n, w, 0, mu.shape[0], means)
+    spreads = np.zeros((n, 3))
+    _add_weighted_spreads(mu, Sigma, n, w, means, 0, mu.shape[0], spreads)
+    return means, _symmetric(spreads)
+
+
+@njit(cache=True, parallel=True)
+def landmark_mixture_parallel(mu, Sigma, n, w, bounds):
+    """:func:`landmark_mixture` on numba's threads: one partial sum per chunk of particles
+    (``bounds`` of :func:`chunks`), added up in chunk order, so the same bits on any number of
+    threads. Each thread reads the particles it updates, which stay in its cache (the serial
+    sum on one thread cost the next update's other thread about a third of its time)."""
+    count = bounds.shape[0] - 1
+    partial_means = np.zeros((count, n, 2))
+    for b in prange(count):
+        _add_weighted_means(mu, n, w, bounds[b], bounds[b + 1], partial_means[b])
+    means = np.zeros((n, 2))
+    for b in range(count):
+        means += partial_means[b]
+    partial_spreads = np.zeros((count, n, 3))
+    for b in prange(count):
+        _add_weighted_spreads(mu, Sigma, n, w, means, bounds[b], bounds[b + 1], partial_spreads[b])
+    spreads = np.zeros((n, 3))
+    for b in range(count):
+        spreads += partial_spreads[b]
+    return means, _symmetric(spreads)

@@ -56,16 +56,43 @@ def chi_square_threshold(probability: float, dof: int = 2) -> float:
 LOG_2PI = math.log(2.0 * math.pi)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def gaussian_log_likelihood(d2, log_det_S):
     """log N(nu; 0, S) of a 2-D innovation with Mahalanobis distance ``d2``: the corrected
     normaliser (2 pi)^(-k/2) |S|^(-1/2) of (2.2) with k = 2."""
     return -0.5 * d2 - LOG_2PI - 0.5 * log_det_S
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def outlier_log_likelihood(d2, threshold, log_det_S):
     """log-likelihood of a measurement treated as an outlier: the Gaussian density at the gate
     boundary, so that a particle's weight is continuous in d^2 and a gross outlier costs all
     particles alike instead of underflowing their weights."""
     return gaussian_log_likelihood(min(d2, threshold), log_det_S)
+
+
+# A landmark's tally (3,) int64: its measurements accepted, rejected by the gate, and rejected
+# since the last acceptance; the compiled steps keep one per landmark (per particle).
+
+
+@njit(cache=True, inline="always")
+def count_acceptance(tally):
+    """Count a measurement that updated the landmark of ``tally`` (3,)."""
+    tally[0] += 1
+    tally[2] = 0
+
+
+@njit(cache=True, inline="always")
+def count_rejection(tally, replace_after):
+    """Count a gate failure in ``tally`` (3,); True when the landmark is to be re-initialised:
+    its last ``replace_after`` (> 0) measurements all failed and it failed more often than it
+    passed (it was started from a misidentified detection, see the module docstring)."""
+    tally[1] += 1
+    tally[2] += 1
+    return 0 < replace_after <= tally[2] and tally[1] > tally[0]
+
+
+@njit(cache=True, inline="always")
+def start_tally(tally):
+    """The tally (3,) of a landmark just (re)initialised from one measurement."""
+    tally[0], tally[1], tally[2] = 1, 0, 0

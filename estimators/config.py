@@ -1,6 +1,14 @@
-"""Validated, typed configuration shared by the built-in estimators: the motion model and its
-noise, the measurement noise, and data association. The estimators take plain keyword
-parameters (named after the thesis' tables, see ``docs/estimators.md``) and build these.
+"""Validated, typed configuration shared by the built-in estimators.
+
+The estimators take plain keyword parameters, named after the thesis' tables (see
+``docs/estimators.md``), declared once here in three groups that the estimators inherit:
+:class:`MotionParameters` (every estimator), :class:`MapParameters` (adds the measurement noise
+and data association: ``ekf``, ``fastslam1``, ``fastslam2``) and :class:`ParticleParameters`
+(adds the particle set: ``fastslam1``, ``fastslam2``). They are keyword-only dataclasses, so an
+estimator's constructor signature (which ``estimators.parameters`` reports) is the union of its
+groups' fields with their defaults, and each group validates its fields once, on construction,
+into the compiled forms the kernels use: :class:`MotionConfig`, :class:`MeasurementConfig`,
+:class:`AssociationConfig`.
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ from estimators.models import (
 )
 
 MOTION_MODELS = ("odometry", "move_forward")
+RESAMPLING_SCHEMES = ("stratified", "systematic", "multinomial", "residual")
 
 
 @dataclass(frozen=True)
@@ -39,24 +48,15 @@ class MotionConfig:
     coefficients: np.ndarray
 
     @classmethod
-    def build(
-        cls,
-        *,
-        motion_model: str,
-        step_length: float,
-        motion_noise: float,
-        turn_noise: float,
-        drift_noise: float,
-        heading_noise: float,
-        noise_reading: str,
-    ) -> MotionConfig:
-        model = validation.choice("motion_model", motion_model, MOTION_MODELS)
-        reading = validation.choice("noise_reading", noise_reading, NOISE_READINGS)
-        step = validation.non_negative("step_length", step_length)
-        motion = validation.non_negative("motion_noise", motion_noise)
-        turn = validation.non_negative("turn_noise", turn_noise)
-        drift = validation.non_negative("drift_noise", drift_noise)
-        heading = validation.non_negative("heading_noise", heading_noise)
+    def build(cls, parameters: MotionParameters) -> MotionConfig:
+        """Validated from an estimator's :class:`MotionParameters`."""
+        model = validation.choice("motion_model", parameters.motion_model, MOTION_MODELS)
+        reading = validation.choice("noise_reading", parameters.noise_reading, NOISE_READINGS)
+        step = validation.non_negative("step_length", parameters.step_length)
+        motion = validation.non_negative("motion_noise", parameters.motion_noise)
+        turn = validation.non_negative("turn_noise", parameters.turn_noise)
+        drift = validation.non_negative("drift_noise", parameters.drift_noise)
+        heading = validation.non_negative("heading_noise", parameters.heading_noise)
         if model == "odometry":
             coefficients = odometry_coefficients(motion, turn, drift, reading)
         else:
@@ -72,21 +72,14 @@ class MeasurementConfig:
     coefficients: np.ndarray
 
     @classmethod
-    def build(
-        cls,
-        *,
-        range_noise: float,
-        bearing_noise: float,
-        min_range_noise: float,
-        noise_reading: str,
-    ) -> MeasurementConfig:
-        reading = validation.choice("noise_reading", noise_reading, NOISE_READINGS)
+    def build(cls, parameters: MapParameters) -> MeasurementConfig:
+        """Validated from an estimator's :class:`MapParameters`."""
         return cls(
             measurement_coefficients(
-                validation.non_negative("range_noise", range_noise),
-                validation.positive("bearing_noise", bearing_noise),
-                validation.positive("min_range_noise", min_range_noise),
-                reading,
+                validation.non_negative("range_noise", parameters.range_noise),
+                validation.positive("bearing_noise", parameters.bearing_noise),
+                validation.positive("min_range_noise", parameters.min_range_noise),
+                validation.choice("noise_reading", parameters.noise_reading, NOISE_READINGS),
             )
         )
 
@@ -110,18 +103,19 @@ class AssociationConfig:
     new_threshold: float
     replace_after: int
 
+    @property
+    def kernel_arguments(self) -> tuple[int, float, float, int]:
+        """(code, gate, new_threshold, replace_after), in the compiled steps' order."""
+        return self.code, self.gate, self.new_threshold, self.replace_after
+
     @classmethod
-    def build(
-        cls,
-        *,
-        association: str,
-        gate_probability: float,
-        new_landmark_probability: float,
-        replace_after: int,
-    ) -> AssociationConfig:
-        mode = validation.choice("association", association, ASSOCIATIONS)
-        gate = validation.probability("gate_probability", gate_probability)
-        new = validation.probability("new_landmark_probability", new_landmark_probability)
+    def build(cls, parameters: MapParameters) -> AssociationConfig:
+        """Validated from an estimator's :class:`MapParameters`."""
+        mode = validation.choice("association", parameters.association, ASSOCIATIONS)
+        gate = validation.probability("gate_probability", parameters.gate_probability)
+        new = validation.probability(
+            "new_landmark_probability", parameters.new_landmark_probability
+        )
         if new < gate:
             raise ParameterError(
                 f"new_landmark_probability: expected at least gate_probability ({gate}), got {new}"
@@ -131,7 +125,7 @@ class AssociationConfig:
             MODE_CODES[mode],
             chi_square_threshold(gate),
             chi_square_threshold(new),
-            validation.non_negative_int("replace_after", replace_after),
+            validation.non_negative_int("replace_after", parameters.replace_after),
         )
 
 
@@ -162,3 +156,98 @@ class LandmarkLabels:
                 self.ids.append(signature)
             targets[j] = slot
         return targets
+
+
+# ---------------------------------------------------------------------------------------------
+# the estimators' keyword parameters
+
+
+@dataclass(kw_only=True, eq=False)
+class MotionParameters:
+    """The motion model and its noise: the parameters of every built-in estimator.
+
+    Attributes:
+        motion_model: ``"odometry"`` (default) or ``"move_forward"`` (thesis 4.3.1).
+        motion_noise: translational motion noise: for ``odometry`` sigma as a fraction of the
+            distance moved, for ``move_forward`` sigma_x = sigma_y per step [m].
+        turn_noise: ``odometry``: sigma_theta as a fraction of the angle turned.
+        drift_noise: ``odometry``: sigma_theta per metre moved [rad/m].
+        heading_noise: ``move_forward``: sigma_theta per step [rad].
+        step_length: ``move_forward``: the constant step d [m].
+        noise_reading: ``"std"`` (default) or ``"variance"``: whether the noise values (these
+            and :class:`MapParameters`') are standard deviations or variances
+            (``estimators.models``).
+
+    Construction validates them into ``motion_config``, a :class:`MotionConfig`.
+    """
+
+    motion_model: str = "odometry"
+    motion_noise: float = 0.1
+    turn_noise: float = 0.1
+    drift_noise: float = 0.1
+    heading_noise: float = 0.05
+    step_length: float = 0.01
+    noise_reading: str = "std"
+
+    def __post_init__(self) -> None:
+        self.motion_config = MotionConfig.build(self)
+
+
+@dataclass(kw_only=True, eq=False)
+class MapParameters(MotionParameters):
+    """:class:`MotionParameters` plus the measurement noise and data association of the
+    mapping estimators (``ekf``, ``fastslam1``, ``fastslam2``).
+
+    Attributes:
+        association: ``"known"``, ``"gated"`` (default) or ``"unknown"``
+            (``estimators.association``).
+        range_noise: sigma_r as a fraction of the measured range (sigma_r = range_noise * r).
+        bearing_noise: sigma_phi [rad].
+        min_range_noise: sigma [m] added in quadrature to sigma_r, so that Q stays positive
+            definite at range 0.
+        gate_probability: probability mass of the chi-square validation gate (2 dof).
+        new_landmark_probability: ``unknown`` association: a measurement whose d^2 to every
+            landmark exceeds this chi-square quantile starts a new landmark.
+        replace_after: ``gated`` association: re-initialise a landmark after this many
+            consecutive gate failures if it failed more often than it passed (it was started
+            from a misidentified detection); 0 never does.
+
+    Construction adds ``measurement_config`` (:class:`MeasurementConfig`) and
+    ``association_config`` (:class:`AssociationConfig`).
+    """
+
+    association: str = "gated"
+    range_noise: float = 0.15
+    bearing_noise: float = 0.05
+    min_range_noise: float = 0.01
+    gate_probability: float = 0.99
+    new_landmark_probability: float = 0.99999
+    replace_after: int = 3
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.measurement_config = MeasurementConfig.build(self)
+        self.association_config = AssociationConfig.build(self)
+
+
+@dataclass(kw_only=True, eq=False)
+class ParticleParameters(MapParameters):
+    """:class:`MapParameters` plus the particle set of ``fastslam1`` and ``fastslam2``.
+
+    Attributes:
+        n_particles: M.
+        resample_threshold: N_min as a fraction of M: resample when N_eff < N_min (5.5, 5.6);
+            0 never resamples, 1 resamples whenever the weights are not all equal.
+        resampling: ``"stratified"`` (default, as the thesis), ``"systematic"``,
+            ``"multinomial"`` or ``"residual"`` (``estimators.resampling``).
+    """
+
+    n_particles: int = 100
+    resample_threshold: float = 0.5
+    resampling: str = "stratified"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.n_particles = validation.positive_int("n_particles", self.n_particles)
+        self.resample_threshold = validation.fraction("resample_threshold", self.resample_threshold)
+        self.resampling = validation.choice("resampling", self.resampling, RESAMPLING_SCHEMES)

@@ -12,38 +12,12 @@ import numpy as np
 from estimators import _ekf_kernels, validation
 from estimators.association import NEW_LANDMARK, REJECTED, REPLACED
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
-from estimators.config import AssociationConfig, LandmarkLabels, MeasurementConfig, MotionConfig
-from estimators.errors import MeasurementError
+from estimators.config import LandmarkLabels, MapParameters
 from estimators.registry import register
-
-DEFAULTS = dict(
-    association="gated",
-    motion_model="odometry",
-    motion_noise=0.1,
-    turn_noise=0.1,
-    drift_noise=0.1,
-    heading_noise=0.05,
-    step_length=0.01,
-    range_noise=0.15,
-    bearing_noise=0.05,
-    min_range_noise=0.01,
-    noise_reading="std",
-    gate_probability=0.99,
-    new_landmark_probability=0.99999,
-    replace_after=3,
-)
-
-
-def check_measurements(measurements) -> Measurements:
-    if not isinstance(measurements, Measurements):
-        raise MeasurementError(
-            f"measurements: expected estimators.Measurements, got {type(measurements).__name__}"
-        )
-    return measurements
 
 
 @register("ekf")
-class EkfSlam:
+class EkfSlam(MapParameters):
     """EKF-SLAM over the joint robot-and-map state (thesis 3.1, eqs. 3.15-3.19).
 
     Prediction (3.15, 3.16): mu_x <- g(u, mu_x), Sigma <- G Sigma G^T + R with G the motion
@@ -53,71 +27,15 @@ class EkfSlam:
     form Sigma <- (I - K H) Sigma (I - K H)^T + K Q K^T instead of (3.19), with
     H = [H_x, 0, H_m, 0] (4.7, 4.8 corrected).
 
-    Args (all keyword; see ``docs/estimators.md`` for the mapping to the thesis' tables):
-        association: ``"known"``, ``"gated"`` (default) or ``"unknown"``
-            (``estimators.association``).
-        motion_model: ``"odometry"`` (default) or ``"move_forward"`` (thesis 4.3.1).
-        motion_noise: translational motion noise: for ``odometry`` sigma as a fraction of the
-            distance moved, for ``move_forward`` sigma_x = sigma_y per step [m].
-        turn_noise: ``odometry``: sigma_theta as a fraction of the angle turned.
-        drift_noise: ``odometry``: sigma_theta per metre moved [rad/m].
-        heading_noise: ``move_forward``: sigma_theta per step [rad].
-        step_length: ``move_forward``: the constant step d [m].
-        range_noise: sigma_r as a fraction of the measured range (sigma_r = range_noise * r).
-        bearing_noise: sigma_phi [rad].
-        min_range_noise: sigma [m] added in quadrature to sigma_r, so that Q stays positive
-            definite at range 0.
-        noise_reading: ``"std"`` (default) or ``"variance"``: whether the noise values above
-            are standard deviations or variances (``estimators.models``).
-        gate_probability: probability mass of the chi-square validation gate (2 dof).
-        new_landmark_probability: ``unknown`` association: a measurement whose d^2 to every
-            landmark exceeds this chi-square quantile starts a new landmark.
-        replace_after: ``gated`` association: re-initialise a landmark after this many
-            consecutive gate failures if it failed more often than it passed (it was started
-            from a misidentified detection); 0 never does.
+    Keyword parameters: those of :class:`~estimators.config.MapParameters` (the motion model,
+    the measurement noise, data association); ``docs/estimators.md`` maps them to the thesis'
+    tables.
 
     The filter is deterministic; ``reset(seed=...)`` accepts a seed for the protocol's sake.
     """
 
-    def __init__(
-        self,
-        *,
-        association: str = DEFAULTS["association"],
-        motion_model: str = DEFAULTS["motion_model"],
-        motion_noise: float = DEFAULTS["motion_noise"],
-        turn_noise: float = DEFAULTS["turn_noise"],
-        drift_noise: float = DEFAULTS["drift_noise"],
-        heading_noise: float = DEFAULTS["heading_noise"],
-        step_length: float = DEFAULTS["step_length"],
-        range_noise: float = DEFAULTS["range_noise"],
-        bearing_noise: float = DEFAULTS["bearing_noise"],
-        min_range_noise: float = DEFAULTS["min_range_noise"],
-        noise_reading: str = DEFAULTS["noise_reading"],
-        gate_probability: float = DEFAULTS["gate_probability"],
-        new_landmark_probability: float = DEFAULTS["new_landmark_probability"],
-        replace_after: int = DEFAULTS["replace_after"],
-    ) -> None:
-        self.motion = MotionConfig.build(
-            motion_model=motion_model,
-            step_length=step_length,
-            motion_noise=motion_noise,
-            turn_noise=turn_noise,
-            drift_noise=drift_noise,
-            heading_noise=heading_noise,
-            noise_reading=noise_reading,
-        )
-        self.measurement = MeasurementConfig.build(
-            range_noise=range_noise,
-            bearing_noise=bearing_noise,
-            min_range_noise=min_range_noise,
-            noise_reading=noise_reading,
-        )
-        self.association = AssociationConfig.build(
-            association=association,
-            gate_probability=gate_probability,
-            new_landmark_probability=new_landmark_probability,
-            replace_after=replace_after,
-        )
+    def __post_init__(self) -> None:
+        super().__post_init__()
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -128,7 +46,7 @@ class EkfSlam:
         self._Sigma = np.zeros((capacity, capacity))
         self._n_landmarks = 0
         self._tally = np.zeros((8, 3), dtype=np.int64)
-        self._labels = LandmarkLabels(self.association.mode)
+        self._labels = LandmarkLabels(self.association_config.mode)
         self._diagnostics = UpdateDiagnostics.empty()
 
     @property
@@ -155,20 +73,12 @@ class EkfSlam:
     def predict(self, odometry: np.ndarray) -> None:
         """Prediction (3.15, 3.16). odometry: (3,) (dx, dy, dtheta) in the previous pose frame
         (ignored by the move-forward model)."""
-        u = validation.odometry(odometry)
-        if self.motion.model == "odometry":
-            _ekf_kernels.predict_odometry(
-                self._mu, self._Sigma, self.dim, u, self.motion.coefficients
-            )
-        else:
-            _ekf_kernels.predict_move_forward(
-                self._mu, self._Sigma, self.dim, self.motion.step_length, self.motion.coefficients
-            )
+        _ekf_kernels.predict(self._mu, self._Sigma, self.dim, self.motion_config, odometry)
 
     def update(self, measurements: Measurements) -> None:
         """Sequential updates (3.17-3.19, Joseph form) with each measurement, after data
         association; new landmarks are appended."""
-        measurements = check_measurements(measurements)
+        measurements = validation.measurements(measurements)
         k = len(measurements)
         if k == 0:
             self._diagnostics = UpdateDiagnostics.empty()
@@ -186,11 +96,8 @@ class EkfSlam:
             measurements.ranges,
             measurements.bearings,
             targets,
-            self.association.code,
-            self.association.gate,
-            self.association.new_threshold,
-            self.association.replace_after,
-            self.measurement.coefficients,
+            *self.association_config.kernel_arguments,
+            self.measurement_config.coefficients,
             action,
             nis,
             associated,

@@ -15,97 +15,35 @@ import numpy as np
 
 from estimators import _fastslam_kernels as kernels
 from estimators import validation
-from estimators.association import NEW_LANDMARK, REJECTED, REPLACED
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
-from estimators.config import AssociationConfig, LandmarkLabels, MeasurementConfig, MotionConfig
-from estimators.ekf_slam import DEFAULTS as EKF_DEFAULTS
-from estimators.ekf_slam import check_measurements
+from estimators.config import LandmarkLabels, ParticleParameters
 from estimators.registry import register
 from estimators.resampling import SCHEMES
-
-DEFAULTS = dict(
-    EKF_DEFAULTS,
-    n_particles=100,
-    resample_threshold=0.5,
-    resampling="stratified",
-)
-
-
-def _arguments(scope: dict) -> dict:
-    """The keyword arguments of a subclass ``__init__`` from its ``locals()``."""
-    return {name: value for name, value in scope.items() if name in DEFAULTS}
-
 
 # from this many particles on, the kernels run on all of numba's threads
 PARALLEL_PARTICLES = 2048
 
 _NO_MOTION = (kernels.ODOMETRY, np.zeros(3), 0.0, np.zeros(6))
+_NO_MEASUREMENT = UpdateDiagnostics.empty()
 
 
-class ParticleSlam:
-    """The particle machinery of FastSLAM, parametrised like ``ekf`` plus:
-
-    Args:
-        n_particles: M.
-        resample_threshold: N_min as a fraction of M: resample when N_eff < N_min (5.5, 5.6);
-            0 never resamples, 1 resamples whenever the weights are not all equal.
-        resampling: ``"stratified"`` (default, as the thesis), ``"systematic"``,
-            ``"multinomial"`` or ``"residual"`` (``estimators.resampling``).
+class ParticleSlam(ParticleParameters):
+    """The particle machinery of FastSLAM; keyword parameters those of
+    :class:`~estimators.config.ParticleParameters` (``ekf``'s plus the particle set).
 
     ``reset(seed=...)`` seeds the filter's own ``numpy.random.Generator``: the same seed gives
-    identical results. Attributes ``poses`` (M, 3), ``landmark_means`` (M, C, 2),
-    ``landmark_covariances`` (M, C, 2, 2), ``landmark_counts`` (M,), ``landmark_tally``
-    (M, C, 3) and ``log_weights`` (M,) are the particle set itself (landmark i of particle k in
-    use for i < landmark_counts[k]; the tally counts its accepted and rejected measurements).
+    identical results, on any number of threads. Attributes ``poses`` (M, 3),
+    ``landmark_means`` (M, C, 2), ``landmark_covariances`` (M, C, 2, 2), ``landmark_counts``
+    (M,), ``landmark_tally`` (M, C, 3) and ``log_weights`` (M,) are the particle set itself
+    (landmark i of particle k in use for i < landmark_counts[k]; the tally counts its accepted
+    and rejected measurements); ``estimate`` keeps the map it computes until the next
+    ``update`` with measurements, so the set is changed through ``update`` only.
     """
 
-    def __init__(
-        self,
-        *,
-        n_particles: int,
-        resample_threshold: float,
-        resampling: str,
-        association: str,
-        motion_model: str,
-        motion_noise: float,
-        turn_noise: float,
-        drift_noise: float,
-        heading_noise: float,
-        step_length: float,
-        range_noise: float,
-        bearing_noise: float,
-        min_range_noise: float,
-        noise_reading: str,
-        gate_probability: float,
-        new_landmark_probability: float,
-        replace_after: int,
-    ) -> None:
-        self.n_particles = validation.positive_int("n_particles", n_particles)
-        self.resample_threshold = validation.fraction("resample_threshold", resample_threshold)
-        self.resampling = validation.choice("resampling", resampling, tuple(SCHEMES))
+    def __post_init__(self) -> None:
+        super().__post_init__()
         self._resample = SCHEMES[self.resampling]
-        self.motion = MotionConfig.build(
-            motion_model=motion_model,
-            step_length=step_length,
-            motion_noise=motion_noise,
-            turn_noise=turn_noise,
-            drift_noise=drift_noise,
-            heading_noise=heading_noise,
-            noise_reading=noise_reading,
-        )
-        self._motion_code = kernels.MOTION_CODES[self.motion.model]
-        self.measurement = MeasurementConfig.build(
-            range_noise=range_noise,
-            bearing_noise=bearing_noise,
-            min_range_noise=min_range_noise,
-            noise_reading=noise_reading,
-        )
-        self.association = AssociationConfig.build(
-            association=association,
-            gate_probability=gate_probability,
-            new_landmark_probability=new_landmark_probability,
-            replace_after=replace_after,
-        )
+        self._motion_code = kernels.MOTION_CODES[self.motion_config.model]
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -116,7 +54,6 @@ class ParticleSlam:
         m = self.n_particles
         capacity = 8
         self._rng = np.random.default_rng(seed)
-        self._normals = np.empty((m, 3))
         self.poses = np.zeros((m, 3))
         self.landmark_means = np.zeros((m, capacity, 2))
         self.landmark_covariances = np.zeros((m, capacity, 2, 2))
@@ -124,14 +61,28 @@ class ParticleSlam:
         self.landmark_tally = np.zeros((m, capacity, 3), dtype=np.int64)
         self.log_weights = np.full(m, -np.log(m))
         self._weights = np.full(m, 1.0 / m)
-        self._labels = LandmarkLabels(self.association.mode)
+        self._labels = LandmarkLabels(self.association_config.mode)
         self._largest = 0  # the most landmarks any particle holds
         self._last: tuple | None = None
-        self._diagnostics: UpdateDiagnostics | None = UpdateDiagnostics.empty()
+        self._diagnostics: UpdateDiagnostics | None = _NO_MEASUREMENT
+        self._map: tuple | None = None  # estimate's landmarks, until the next update
 
-    def _draw_normals(self) -> np.ndarray:
-        """Standard normals (M, 3) for one step's pose draws, in a reused buffer."""
-        return self._rng.standard_normal(out=self._normals)
+    def _particle_set(self) -> tuple[np.ndarray, ...]:
+        """The particle arrays in the kernels' order: poses, mu, Sigma, n_landmarks, tally,
+        log_w."""
+        return (
+            self.poses,
+            self.landmark_means,
+            self.landmark_covariances,
+            self.landmark_counts,
+            self.landmark_tally,
+            self.log_weights,
+        )
+
+    def _random_key(self) -> np.uint64:
+        """The key of one step's random streams (``estimators._random``): one 64-bit word of
+        the filter's generator (``integers`` would cost eight times as long)."""
+        return np.uint64(self._rng.bit_generator.random_raw())
 
     def _reserve(self, landmarks: int) -> None:
         """Grow the landmark capacity C to hold ``landmarks`` per particle."""
@@ -158,19 +109,33 @@ class ParticleSlam:
     def _measurement_update(self, measurements: Measurements, targets, outputs) -> None:
         raise NotImplementedError
 
-    def _kernel(self, serial, parallel, *args) -> None:
-        """Run a particle kernel: spread over numba's threads for large sets, where the work
-        outweighs the threads' start-up (``numba.set_num_threads(1)`` keeps it serial)."""
-        threads = numba.get_num_threads()
-        if self.n_particles >= PARALLEL_PARTICLES and threads > 1:
-            parallel(*args, threads)
+    def _kernel(self, kernel, parallel, *args) -> None:
+        """Run ``kernel(*args, first, stop)`` on all particles, or its twin ``parallel`` on
+        numba's threads for large sets, where the work outweighs the threads' start-up
+        (``numba.set_num_threads(1)`` keeps it serial)."""
+        if self.n_particles >= PARALLEL_PARTICLES and numba.get_num_threads() > 1:
+            parallel(*args, kernels.chunks(self.n_particles))
         else:
-            serial(*args, 0, self.n_particles)
+            kernel(*args, 0, self.n_particles)
+
+    def _sample_motion(self, u: np.ndarray) -> None:
+        """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for every particle; maps unchanged
+        (3.26, 3.27)."""
+        self._kernel(
+            kernels.sample_motion,
+            kernels.sample_motion_parallel,
+            self.poses,
+            self._motion_code,
+            u,
+            self.motion_config.step_length,
+            self.motion_config.coefficients,
+            self._random_key(),
+        )
 
     def update(self, measurements: Measurements) -> None:
         """Weight (and, for FastSLAM 2.0, first draw) the particles with the measurements,
         update their landmark EKFs, then resample if N_eff < N_min (5.5, 5.6)."""
-        measurements = check_measurements(measurements)
+        measurements = validation.measurements(measurements)
         k = len(measurements)
         targets = self._labels.targets(measurements.signatures)
         self._reserve(self._largest + k)
@@ -179,8 +144,9 @@ class ParticleSlam:
         slots = np.empty((self.n_particles, k), dtype=np.int64)
         self._measurement_update(measurements, targets, (action, nis, slots))
         if k == 0:
-            self._last, self._diagnostics = None, UpdateDiagnostics.empty()
+            self._last, self._diagnostics = None, _NO_MEASUREMENT
             return
+        self._map = None
         if self._labels.by_signature:
             self._largest = len(self._labels.ids)  # every particle maps the same landmarks
         else:
@@ -204,6 +170,7 @@ class ParticleSlam:
         self.landmark_tally = self.landmark_tally[index]
         self.log_weights = np.full(self.n_particles, -np.log(self.n_particles))
         self._weights = np.full(self.n_particles, 1.0 / self.n_particles)
+        self._map = None
 
     # -- outputs -------------------------------------------------------------------------------
 
@@ -218,26 +185,38 @@ class ParticleSlam:
         likely particle (``unknown``, where landmark labels differ between particles)."""
         self._settle()
         pose, pose_cov = kernels.weighted_pose(self.poses, self._weights)
-        if self._labels.by_signature:
-            n = len(self._labels.ids)
-            ids = np.array(self._labels.ids, dtype=np.int64)
-            landmarks, covs = kernels.landmark_mixture(
-                self.landmark_means, self.landmark_covariances, n, self._weights
-            )
-        else:
-            best = int(np.argmax(self._weights))
-            n = int(self.landmark_counts[best])
-            ids = np.arange(n, dtype=np.int64)
-            landmarks = self.landmark_means[best, :n].copy()
-            covs = self.landmark_covariances[best, :n].copy()
+        if self._map is None:
+            self._map = self._landmarks()
+        ids, landmarks, covs = self._map
         return SlamEstimate(
             pose=pose,
             pose_cov=pose_cov,
-            landmark_ids=ids,
-            landmarks=landmarks,
-            landmark_covs=covs,
+            landmark_ids=ids.copy(),
+            landmarks=landmarks.copy(),
+            landmark_covs=covs.copy(),
             particles=self.poses.copy(),
             weights=self._weights.copy(),
+        )
+
+    def _landmarks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(ids (n,), means (n, 2), covariances (n, 2, 2)) of the map estimate; they change
+        only when an update with measurements changes the landmarks or the weights."""
+        if self._labels.by_signature:
+            ids = np.array(self._labels.ids, dtype=np.int64)
+            arrays = (self.landmark_means, self.landmark_covariances, len(ids), self._weights)
+            if self.n_particles >= PARALLEL_PARTICLES:  # on any number of threads, alike
+                means, covs = kernels.landmark_mixture_parallel(
+                    *arrays, kernels.chunks(self.n_particles)
+                )
+            else:
+                means, covs = kernels.landmark_mixture(*arrays)
+            return ids, means, covs
+        best = int(np.argmax(self._weights))
+        n = int(self.landmark_counts[best])
+        return (
+            np.arange(n, dtype=np.int64),
+            self.landmark_means[best, :n],
+            self.landmark_covariances[best, :n],
         )
 
     def _settle(self) -> None:
@@ -246,19 +225,15 @@ class ParticleSlam:
     def diagnostics(self) -> UpdateDiagnostics:
         """The last update: weight-averaged NIS over the particles that updated a landmark with
         each measurement, rejection and new-landmark flags held by more than half the weight,
-        whether it resampled, and N_eff before resampling."""
+        whether it resampled, and N_eff before resampling (computed on the first call after
+        an update, in one compiled pass over the particles)."""
         if self._diagnostics is None:
             action, nis, weights, resampled, n_eff = self._last
-            updated = np.isfinite(nis)
-            mass = weights @ updated
-            with np.errstate(invalid="ignore", divide="ignore"):
-                mean_nis = np.where(
-                    mass > 0, (weights @ np.where(updated, nis, 0.0)) / mass, np.nan
-                )
+            mean_nis, rejected, new_landmark = kernels.update_summary(action, nis, weights)
             self._diagnostics = UpdateDiagnostics(
                 nis=mean_nis,
-                rejected=weights @ (action == REJECTED) > 0.5,
-                new_landmark=weights @ ((action == NEW_LANDMARK) | (action == REPLACED)) > 0.5,
+                rejected=rejected,
+                new_landmark=new_landmark,
                 resampled=bool(resampled),
                 n_eff=float(n_eff),
             )
@@ -269,43 +244,12 @@ class ParticleSlam:
 class FastSlam1(ParticleSlam):
     """FastSLAM 1.0 (thesis 3.2): each particle's pose is drawn from the motion model (3.25),
     its weight is the likelihood of the measurements (3.31, 3.32), its landmarks are updated by
-    EKFs (3.28-3.30); parameters as ``ekf`` plus those of :class:`ParticleSlam`."""
-
-    def __init__(
-        self,
-        *,
-        n_particles: int = DEFAULTS["n_particles"],
-        resample_threshold: float = DEFAULTS["resample_threshold"],
-        resampling: str = DEFAULTS["resampling"],
-        association: str = DEFAULTS["association"],
-        motion_model: str = DEFAULTS["motion_model"],
-        motion_noise: float = DEFAULTS["motion_noise"],
-        turn_noise: float = DEFAULTS["turn_noise"],
-        drift_noise: float = DEFAULTS["drift_noise"],
-        heading_noise: float = DEFAULTS["heading_noise"],
-        step_length: float = DEFAULTS["step_length"],
-        range_noise: float = DEFAULTS["range_noise"],
-        bearing_noise: float = DEFAULTS["bearing_noise"],
-        min_range_noise: float = DEFAULTS["min_range_noise"],
-        noise_reading: str = DEFAULTS["noise_reading"],
-        gate_probability: float = DEFAULTS["gate_probability"],
-        new_landmark_probability: float = DEFAULTS["new_landmark_probability"],
-        replace_after: int = DEFAULTS["replace_after"],
-    ) -> None:
-        super().__init__(**_arguments(locals()))
+    EKFs (3.28-3.30); parameters those of :class:`ParticleSlam`."""
 
     def predict(self, odometry: np.ndarray) -> None:
-        """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for every particle; maps unchanged
-        (3.26, 3.27). odometry: (3,) (dx, dy, dtheta), ignored by ``move_forward``."""
-        u = validation.odometry(odometry)
-        kernels.sample_motion(
-            self.poses,
-            self._motion_code,
-            u,
-            self.motion.step_length,
-            self.motion.coefficients,
-            self._draw_normals(),
-        )
+        """Draw every particle's pose from the motion model (3.25). odometry: (3,)
+        (dx, dy, dtheta), ignored by ``move_forward``."""
+        self._sample_motion(validation.odometry(odometry))
 
     def _measurement_update(self, measurements, targets, outputs) -> None:
         if len(measurements) == 0:
@@ -313,20 +257,12 @@ class FastSlam1(ParticleSlam):
         self._kernel(
             kernels.fastslam1_update,
             kernels.fastslam1_update_parallel,
-            self.poses,
-            self.landmark_means,
-            self.landmark_covariances,
-            self.landmark_counts,
-            self.landmark_tally,
-            self.log_weights,
+            *self._particle_set(),
             measurements.ranges,
             measurements.bearings,
             targets,
-            self.measurement.coefficients,
-            self.association.code,
-            self.association.gate,
-            self.association.new_threshold,
-            self.association.replace_after,
+            self.measurement_config.coefficients,
+            *self.association_config.kernel_arguments,
             *outputs,
         )
 
@@ -334,36 +270,13 @@ class FastSlam1(ParticleSlam):
 @register("fastslam2")
 class FastSlam2(ParticleSlam):
     """FastSLAM 2.0 (thesis 3.3): each particle's pose is drawn from the motion model refined by
-    the step's measurements (3.33-3.39), its weight uses L of (3.40, corrected); parameters as
-    ``ekf`` plus those of :class:`ParticleSlam`.
+    the step's measurements (3.33-3.39), its weight uses L of (3.40, corrected); parameters
+    those of :class:`ParticleSlam`.
 
     ``predict`` only records the motion: the pose is drawn in the following ``update``, where the
     measurements are known (or when the next ``predict`` or ``estimate`` comes first, from the
     motion model alone).
     """
-
-    def __init__(
-        self,
-        *,
-        n_particles: int = DEFAULTS["n_particles"],
-        resample_threshold: float = DEFAULTS["resample_threshold"],
-        resampling: str = DEFAULTS["resampling"],
-        association: str = DEFAULTS["association"],
-        motion_model: str = DEFAULTS["motion_model"],
-        motion_noise: float = DEFAULTS["motion_noise"],
-        turn_noise: float = DEFAULTS["turn_noise"],
-        drift_noise: float = DEFAULTS["drift_noise"],
-        heading_noise: float = DEFAULTS["heading_noise"],
-        step_length: float = DEFAULTS["step_length"],
-        range_noise: float = DEFAULTS["range_noise"],
-        bearing_noise: float = DEFAULTS["bearing_noise"],
-        min_range_noise: float = DEFAULTS["min_range_noise"],
-        noise_reading: str = DEFAULTS["noise_reading"],
-        gate_probability: float = DEFAULTS["gate_probability"],
-        new_landmark_probability: float = DEFAULTS["new_landmark_probability"],
-        replace_after: int = DEFAULTS["replace_after"],
-    ) -> None:
-        super().__init__(**_arguments(locals()))
 
     def reset(self, *, seed: int | None = None) -> None:
         super().reset(seed=seed)
@@ -378,14 +291,7 @@ class FastSlam2(ParticleSlam):
     def _settle(self) -> None:
         """Draw a pending motion from the motion model alone (no measurements came)."""
         if self._pending is not None:
-            kernels.sample_motion(
-                self.poses,
-                self._motion_code,
-                self._pending,
-                self.motion.step_length,
-                self.motion.coefficients,
-                self._draw_normals(),
-            )
+            self._sample_motion(self._pending)
             self._pending = None
 
     def _measurement_update(self, measurements, targets, outputs) -> None:
@@ -397,29 +303,21 @@ class FastSlam2(ParticleSlam):
             model, u, d, coefficients = _NO_MOTION
         else:
             model, u = self._motion_code, self._pending
-            d, coefficients = self.motion.step_length, self.motion.coefficients
+            d, coefficients = self.motion_config.step_length, self.motion_config.coefficients
         self._pending = None
         self._kernel(
             kernels.fastslam2_update,
             kernels.fastslam2_update_parallel,
-            self.poses,
-            self.landmark_means,
-            self.landmark_covariances,
-            self.landmark_counts,
-            self.landmark_tally,
-            self.log_weights,
+            *self._particle_set(),
             model,
             u,
             d,
             coefficients,
-            self._draw_normals(),
+            self._random_key(),
             measurements.ranges,
             measurements.bearings,
             targets,
-            self.measurement.coefficients,
-            self.association.code,
-            self.association.gate,
-            self.association.new_threshold,
-            self.association.replace_after,
+            self.measurement_config.coefficients,
+            *self.association_config.kernel_arguments,
             *outputs,
         )

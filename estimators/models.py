@@ -4,7 +4,8 @@ DESIGN.md corrected), and the noise models that turn the thesis' parameters into
 Each model exists twice, sharing one implementation:
 
 * scalar kernels (``*_kernel``), numba-compiled functions of floats returning tuples of floats,
-  which the filters' compiled update loops call without allocating;
+  which the filters' compiled update loops inline (``inline="always"``: no call, no reference
+  counting of array arguments, no allocation);
 * array functions (``measurement``, ``measurement_jacobians``, ...) on numpy arrays, the public
   API for users and tests, built on the kernels.
 
@@ -35,7 +36,60 @@ NOISE_READINGS = ("std", "variance")
 # scalar kernels
 
 
-@njit(cache=True)
+# a landmark closer than this to the predicted robot position carries no usable bearing
+MIN_PREDICTED_RANGE = 1e-6
+
+# atan on [0, 0.66]: t + t^3 P(t^2) / Q(t^2), Cephes' atan.c (Moshier 1992), relative error
+# about 1e-16; larger arguments are reduced with tan(pi/4), tan(3 pi/8) and their low-order bits
+_ATAN_P = (
+    -8.750608600031904122785e-01,
+    -1.615753718733365076637e01,
+    -7.500855792314704667340e01,
+    -1.228866684490136173410e02,
+    -6.485021904942025371773e01,
+)
+_ATAN_Q = (
+    2.485846490142306297962e01,
+    1.650270098316988542046e02,
+    4.328810604912902668951e02,
+    4.853903996359136964868e02,
+    1.945506571482613964425e02,
+)
+_TAN_3PI_8 = 2.41421356237309504880
+_PI_2_LOW = 6.123233995736765886130e-17  # pi/2 - float(pi/2)
+
+
+@njit(cache=True, inline="always")
+def _atan_of_non_negative(t):
+    """atan(t) for t >= 0 (Cephes' reduction and rational approximation)."""
+    if t > _TAN_3PI_8:
+        base, low, t = 0.5 * math.pi, _PI_2_LOW, -1.0 / t
+    elif t > 0.66:
+        base, low, t = 0.25 * math.pi, 0.5 * _PI_2_LOW, (t - 1.0) / (t + 1.0)
+    else:
+        base, low = 0.0, 0.0
+    z = t * t
+    p = (((_ATAN_P[0] * z + _ATAN_P[1]) * z + _ATAN_P[2]) * z + _ATAN_P[3]) * z + _ATAN_P[4]
+    q = ((((z + _ATAN_Q[0]) * z + _ATAN_Q[1]) * z + _ATAN_Q[2]) * z + _ATAN_Q[3]) * z + _ATAN_Q[4]
+    return base + (t * z * p / q + t + low)
+
+
+@njit(cache=True, inline="always")
+def atan2_kernel(y, x):
+    """atan2(y, x) within 2 ulp of ``math.atan2`` (signed zeros included), about twice as fast
+    in the compiled loops, where the range-bearing model is the hottest call: the ratio of the
+    smaller to the larger magnitude, its arctangent, then the octant."""
+    ax, ay = abs(x), abs(y)
+    if ax >= ay:
+        angle = _atan_of_non_negative(ay / ax) if ax > 0.0 else 0.0
+    else:
+        angle = 0.5 * math.pi - _atan_of_non_negative(ax / ay)
+    if math.copysign(1.0, x) < 0.0:
+        angle = math.pi - angle
+    return math.copysign(angle, y)
+
+
+@njit(cache=True, inline="always")
 def wrap_angle_kernel(angle):
     """``angle`` wrapped to (-pi, pi]; a branch for the common one-turn case, the (slower)
     modulo otherwise."""
@@ -48,7 +102,7 @@ def wrap_angle_kernel(angle):
     return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def range_bearing_kernel(x, y, theta, m_x, m_y):
     """h(x, m_i) of (4.4)-(4.6), corrected: r = |delta|, phi = atan2(delta_y, delta_x) - theta.
 
@@ -58,11 +112,11 @@ def range_bearing_kernel(x, y, theta, m_x, m_y):
     delta_y = m_y - y
     q = delta_x * delta_x + delta_y * delta_y
     r = math.sqrt(q)
-    phi = wrap_angle_kernel(math.atan2(delta_y, delta_x) - theta)
+    phi = wrap_angle_kernel(atan2_kernel(delta_y, delta_x) - theta)
     return r, phi, delta_x, delta_y, q
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def landmark_jacobian_kernel(delta_x, delta_y, r, q):
     """H_m of (4.7), corrected: [[dx/r, dy/r], [-dy/q, dx/q]], returned row-major as 4 floats.
 
@@ -73,7 +127,7 @@ def landmark_jacobian_kernel(delta_x, delta_y, r, q):
     return delta_x * inverse_r, delta_y * inverse_r, -delta_y * inverse_q, delta_x * inverse_q
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def inverse_range_bearing_kernel(x, y, theta, r, phi):
     """The inverse measurement model m = g^-1(x, z): the landmark seen at (r, phi) from pose x.
 
@@ -85,7 +139,30 @@ def inverse_range_bearing_kernel(x, y, theta, r, phi):
     return x + r * c, y + r * s, c, s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def innovation_kernel(x, y, theta, m_x, m_y, r, phi, coefficients):
+    """The innovation nu = z - h(x, m) of z = (r, phi) (bearing wrapped), H_m and the diagonal
+    of Q at the predicted range: (nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid);
+    ``valid`` is False for a landmark closer than ``MIN_PREDICTED_RANGE`` to the robot, which
+    gives no bearing."""
+    r_hat, phi_hat, delta_x, delta_y, q = range_bearing_kernel(x, y, theta, m_x, m_y)
+    if r_hat < MIN_PREDICTED_RANGE:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, False
+    var_r, var_phi = measurement_variances_kernel(r_hat, coefficients)
+    h11, h12, h21, h22 = landmark_jacobian_kernel(delta_x, delta_y, r_hat, q)
+    return r - r_hat, wrap_angle_kernel(phi - phi_hat), h11, h12, h21, h22, var_r, var_phi, True
+
+
+@njit(cache=True, inline="always")
+def new_landmark_covariance_kernel(r, c, s, var_r, var_phi):
+    """J_z Q J_z^T (2, 2) as (S00, S01, S11): the covariance a landmark seen at z = (r, phi)
+    inherits from the measurement noise Q = diag(var_r, var_phi), with J_z of
+    :func:`inverse_range_bearing_kernel` and (c, s) = (cos, sin)(theta + phi)."""
+    rs2 = r * r * var_phi
+    return c * c * var_r + s * s * rs2, c * s * (var_r - rs2), s * s * var_r + c * c * rs2
+
+
+@njit(cache=True, inline="always")
 def odometry_motion_kernel(x, y, theta, u_x, u_y, u_theta):
     """g(u, x) of the odometry model: the motion u = (dx, dy, dtheta), measured in the frame of
     the previous pose, composed onto the pose x.
@@ -105,7 +182,7 @@ def odometry_motion_kernel(x, y, theta, u_x, u_y, u_theta):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def move_forward_kernel(x, y, theta, d):
     """g(x) of the move-forward model (4.2), corrected: x' = x + (d cos theta, +d sin theta, 0).
 
@@ -116,7 +193,7 @@ def move_forward_kernel(x, y, theta, d):
     return x + d * c, y + d * s, theta, c, s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def measurement_variances_kernel(r, coefficients):
     """Diagonal of Q (5.4) for a measurement at measured range ``r``.
 
@@ -127,7 +204,7 @@ def measurement_variances_kernel(r, coefficients):
     return var_r, coefficients[3]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def odometry_variances_kernel(u_x, u_y, u_theta, coefficients):
     """Diagonal of the odometry noise covariance M (in the previous pose frame) for the motion u.
 

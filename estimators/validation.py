@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from estimators.base import Measurements
 from estimators.errors import MeasurementError, ParameterError
 
 
@@ -80,6 +81,15 @@ def odometry(value) -> np.ndarray:
         raise MeasurementError(f"odometry: expected 3 numbers (dx, dy, dtheta): {error}") from None
     if u.shape != (3,):
         raise MeasurementError(f"odometry: expected shape (3,) (dx, dy, dtheta), got {u.shape}")
-    if not np.isfinite(u).all():
+    if not all(map(math.isfinite, u.tolist())):  # three floats: faster than a numpy reduction
         raise MeasurementError(f"odometry: expected finite values, got {u}")
     return u
+
+
+def measurements(value) -> Measurements:
+    """``value`` if it is a :class:`~estimators.base.Measurements` (validated on construction)."""
+    if not isinstance(value, Measurements):
+        raise MeasurementError(
+            f"measurements: expected estimators.Measurements, got {type(value).__name__}"
+        )
+    return value

@@ -20,6 +20,7 @@ import numpy as np
 from estimators import Measurements, SlamEstimate
 from slam_env import viz
 from slam_env.experiments import EstimatorSpec, RunOptions, ScenarioSource, monte_carlo
+from slam_env.se2 import wrap_angle
 
 DEFAULT_FILE = "rerun_inspection.rrd"
 
@@ -46,8 +47,9 @@ class OdometryMapper:
         dx, dy, dtheta = odometry
         x, y, theta = self.pose
         cos, sin = np.cos(theta), np.sin(theta)
-        self.pose = np.array([x + cos * dx - sin * dy, y + sin * dx + cos * dy, theta + dtheta])
-        self.pose[2] = np.angle(np.exp(1j * self.pose[2]))
+        self.pose = np.array(
+            [x + cos * dx - sin * dy, y + sin * dx + cos * dy, wrap_angle(theta + dtheta)]
+        )
         spread = self.motion_noise * np.abs([np.hypot(dx, dy), np.hypot(dx, dy), dtheta])
         self.pose_cov = self.pose_cov + np.diag(spread**2)
 

@@ -9,6 +9,7 @@ dataclass field's metadata.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 from collections.abc import Iterator, Mapping
@@ -273,8 +274,9 @@ def _is_scalar(value: Any) -> bool:
     )
 
 
-def _check_estimator_parameter(name: str, parameter: str, value: Any, default: Any) -> str | None:
-    """Why ``value`` does not fit estimator ``name``'s ``parameter`` (None when it fits)."""
+def _check_estimator_parameter(name: str, value: Any, default: Any) -> str | None:
+    """Why ``value`` does not fit an estimator ``name`` parameter whose default is ``default``
+    (None when it fits)."""
     import inspect
 
     if default is inspect.Parameter.empty or default is None:
@@ -292,10 +294,53 @@ def _check_estimator_parameter(name: str, parameter: str, value: Any, default: A
     return f"a value of the type of its default {default!r} (estimator {name!r})"
 
 
+def _check_estimator_values(
+    name: str, table: dict[str, Any], accepted: Mapping[str, Any], key: str, context: Context
+) -> None:
+    """Build estimator ``name`` from ``table`` (its own validation checks every value and their
+    combinations) and turn what it refuses into a ScenarioError naming ``key.<parameter>``
+    where the estimator's message starts with a parameter of the table, else ``key``.
+
+    A table that leaves out a parameter without a default cannot build the estimator alone
+    (the experiment supplies the rest) and is left to the experiment."""
+    import inspect
+
+    if any(
+        default is inspect.Parameter.empty and parameter not in table
+        for parameter, default in accepted.items()
+    ):
+        return
+    # The types are part of the cache key: True == 1 == 1.0 would share an entry.
+    problem = _estimator_problem(
+        name, tuple((parameter, type(value), value) for parameter, value in sorted(table.items()))
+    )
+    if problem is None:
+        return
+    parameter, separator, rest = problem.partition(":")
+    if separator and parameter.strip() in table:
+        raise context.invalid(join(key, parameter.strip()), f"{rest.strip()} (estimator {name!r})")
+    raise context.invalid(key, f"estimator {name!r} refuses these values: {problem}")
+
+
+@functools.lru_cache(maxsize=64)
+def _estimator_problem(name: str, items: tuple[tuple[str, type, Any], ...]) -> str | None:
+    """Why ``estimators.make(name, **params)`` fails (its EstimatorError's message), or None;
+    ``items`` are ``(parameter, type, value)``. Cached: scenarios are loaded often (every env,
+    every worker task) and their tables are few; the estimator built is dropped at once."""
+    import estimators
+
+    try:
+        estimators.make(name, **{parameter: value for parameter, _type, value in items})
+    except estimators.EstimatorError as error:
+        return str(error)
+    return None
+
+
 @dataclasses.dataclass(frozen=True)
 class EstimatorTables:
     """``[estimators.<name>]`` tables of scalar parameter values, checked against
-    ``estimators.parameters(name)`` for every registered estimator name."""
+    ``estimators.parameters(name)`` for every registered estimator name, then by building the
+    estimator from the table (its own validation: ranges, choices, combinations)."""
 
     def describe(self) -> str:
         return "a table of [estimators.<name>] tables"
@@ -335,12 +380,11 @@ class EstimatorTables:
                         "a scalar (number, string or boolean)",
                         parameter_value,
                     )
-                mismatch = _check_estimator_parameter(
-                    name, parameter, parameter_value, accepted[parameter]
-                )
+                mismatch = _check_estimator_parameter(name, parameter_value, accepted[parameter])
                 if mismatch:
                     raise context.fail(parameter_key, mismatch, parameter_value)
                 parameters[parameter] = parameter_value
+            _check_estimator_values(name, parameters, accepted, table_key, context)
             tables[name] = FrozenMap(parameters)
         return FrozenMap(tables)
 

@@ -195,6 +195,12 @@ class Sensor:
     unidentified_rate: float = option(
         _PROBABILITY, 0.0, doc="probability that a detection reports signature -1"
     )
+    motion_compensation: bool = option(
+        Flag(),
+        True,
+        doc="report detections in the robot frame at the end of the step (the commanded "
+        "motion since the camera frame compensated), not at the frame",
+    )
 
     @property
     def fov(self) -> float:

@@ -10,6 +10,7 @@ from slam_env.errors import (
     ExperimentError,
     InvalidActionError,
     LogParseError,
+    OutputPathError,
     SlamEnvError,
 )
 from slam_env.pilot import autopilot
@@ -31,6 +32,7 @@ __all__ = [
     "ExperimentError",
     "InvalidActionError",
     "LogParseError",
+    "OutputPathError",
     "SlamEnvError",
     "__version__",
     "autopilot",

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
@@ -17,10 +18,11 @@ import scenarios
 from scenarios import Scenario
 from scenarios.schema import PAN_LIMIT_DEG
 from slam_env import render
-from slam_env.errors import EnvArgumentError, InvalidActionError
-from slam_env.field import FieldGeometry, MarkerTracker, wrap_angle
+from slam_env.errors import EnvArgumentError, InvalidActionError, SlamEnvError
+from slam_env.field import FieldGeometry, MarkerTracker
 from slam_env.physics import World
-from slam_env.sensors import Camera, HeadSchedule, NoiseSource, Odometer
+from slam_env.se2 import wrap_angle
+from slam_env.sensors import Camera, HeadSchedule, NoiseSource, Odometer, twist_motion
 
 #: Relative slack on the action bounds, so that float32 actions at a bound are accepted (and
 #: clipped) rather than rejected for the rounding of the bound to float32.
@@ -28,13 +30,16 @@ _ACTION_SLACK = 1e-6
 
 
 def resolve_scenario(
-    scenario: str | Path | Scenario, overrides: Mapping[str, Any] | None = None
+    scenario: str | os.PathLike[str] | Scenario,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    error: type[SlamEnvError] = EnvArgumentError,
 ) -> Scenario:
     """A :class:`~scenarios.Scenario` from a shipped name, a TOML path or a scenario, with the
-    dotted ``overrides`` applied."""
+    dotted ``overrides`` applied; anything else raises ``error`` (the caller's layer)."""
     if not isinstance(scenario, Scenario):
-        if not isinstance(scenario, str | Path):
-            raise EnvArgumentError(
+        if not isinstance(scenario, str | os.PathLike):
+            raise error(
                 f"scenario: expected a scenario name, a path to a TOML file or a "
                 f"scenarios.Scenario, got {scenario!r}"
             )
@@ -51,7 +56,7 @@ class AiboFieldEnv(gym.Env):
     A Sony AIBO ERS-210 walks a RoboCup field (the Gutmann & Fox set-up of de Bos, 2011,
     ch. 4) while its head swings the camera from side to side; its vision system reports the
     range and bearing of six two-band coloured poles, and its odometry the gait motion it
-    commanded. The world is a pymunk simulation: the robot is a 0.3 m x 0.15 m, 1.5 kg box that
+    walked. The world is a pymunk simulation: the robot is a 0.3 m x 0.15 m, 1.5 kg box that
     walls and poles stop, so bumps change the true motion (which the odometry does not see).
     Everything else (step length, camera rate, noise, detection probability, mirror-twin
     misidentification, the route of the scripted pilot) comes from the scenario
@@ -75,15 +80,27 @@ class AiboFieldEnv(gym.Env):
     | key | shape, dtype | meaning |
     | --- | --- | --- |
     | ``odometry`` | (3,) float64 | measured (dx, dy [m], dtheta [rad]), previous pose's frame |
-    | ``range`` | (K,) float64 | measured range [m] |
-    | ``bearing`` | (K,) float64 | measured bearing [rad], robot frame at the camera frame |
+    | ``range`` | (K,) float64 | measured range [m] from the robot at the end of the step |
+    | ``bearing`` | (K,) float64 | measured bearing [rad], robot frame at the end of the step |
     | ``signature`` | (K,) int64 | the pole id the vision system reports, -1 = unidentified |
     | ``valid`` | (K,) int8 | 1 where the slot holds a detection |
     | ``head_pan`` | (1,) float64 | head pan angle [rad] at the end of the step |
 
-    Bearings are wrapped to (-pi, pi]. Slots fill in camera-frame order; empty slots hold
-    range 0, bearing 0, signature -1, valid 0. The reset observation has zero odometry and
-    the detections of the camera frame at time 0.
+    Bearings are wrapped to (-pi, pi], head angle accounted for. Slots fill in camera-frame
+    order; empty slots hold range 0, bearing 0, signature -1, valid 0. The reset observation has
+    zero odometry and the detections of the camera frame at time 0.
+
+    Motion compensation: a step holds several camera frames where ``sensor.frame_rate * dt`` >
+    1 (10 or 11 in ``gutmann``). Each detection is made in its frame (visibility, field of
+    view, range limit and noise from the robot's true pose then), then the vision system
+    re-expresses it in the robot frame at the end of the step using the gait's commanded
+    motion between the frame and the step end (what the odometry integrates, without its slip
+    noise; the physics truth differs from it only by bumps). Range and bearing are therefore
+    relative to ``info["pose"]`` up to the vision noise and bumps, as the estimators assume.
+    ``sensor.motion_compensation = false`` reports them relative to the frame's pose
+    (``info["detection_pose"]``) instead, for studying the effect. The odometry is the gait
+    motion walked over the step: the previous command for one physics substep (the body's
+    lag), then this step's.
 
     ## Info
 
@@ -91,10 +108,12 @@ class AiboFieldEnv(gym.Env):
     the step; ``time`` [s]; ``marker``, the index of the marked point reached this step (-1 if
     none; see ``slam_env.field.MarkerTracker``); ``true_signature`` (K,) the id of the pole each
     detection really saw (-1 in empty slots); ``detection_pose`` (K, 3) the true robot pose at
-    each detection's camera frame and ``detection_pan`` (K,) the head pan then [rad] (0 in
-    empty slots, like the observation's empty slots: select with ``valid``. Not NaN, because
-    ``gymnasium.utils.env_checker.check_env`` compares infos with ``np.allclose``, for which
-    NaN never equals NaN).
+    each detection's camera frame (where the camera was, not the pose the measurement is
+    relative to, which is ``pose`` unless motion compensation is off), ``detection_pan`` (K,)
+    the head pan then [rad] and ``detection_time`` (K,) that frame's time [s], in
+    ``(time - dt, time]`` (0 in empty slots, like the observation's empty slots: select with
+    ``valid``. Not NaN, because ``gymnasium.utils.env_checker.check_env`` compares infos with
+    ``np.allclose``, for which NaN never equals NaN).
 
     ## Rewards
 
@@ -127,7 +146,8 @@ class AiboFieldEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version; detections reported at the end of the step (motion compensation),
+      odometry with the gait's one-substep lag, ``info["detection_time"]``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -156,6 +176,7 @@ class AiboFieldEnv(gym.Env):
         self._substeps = scenario.physics.substeps
         self._substep = scenario.substep
         self._substeps_per_frame = scenario.substeps_per_frame
+        self._compensate = scenario.sensor.motion_compensation
         gait = scenario.gait
         self._limits = (gait.max_forward, gait.max_sideways, gait.max_turn)
         self._slack_limits = tuple(limit * (1.0 + _ACTION_SLACK) for limit in self._limits)
@@ -181,6 +202,7 @@ class AiboFieldEnv(gym.Env):
         self._noise: NoiseSource | None = None
         self._step_index = 0
         self._substep_index = 0
+        self._previous_command = (0.0, 0.0, 0.0)
         self._last_slots: tuple[np.ndarray, ...] | None = None
         self._pan = 0.0
         self._background: render.FieldPicture | None = None
@@ -200,34 +222,47 @@ class AiboFieldEnv(gym.Env):
         self._camera.dropped = 0
         self._step_index = 0
         self._substep_index = 0
+        self._previous_command = (0.0, 0.0, 0.0)
         self._camera.begin_step()
         x, y, theta = self._world.pose()
         self._pan = self._head.pan(0.0)
-        self._camera.capture(x, y, theta, self._pan, self._noise)
+        self._camera.capture(x, y, theta, self._pan, 0.0, self._noise)
         return self._emit(np.zeros(3), x, y, theta)
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if self._noise is None:
             raise EnvArgumentError("step: call reset() before the first step")
-        forward, sideways, turn = self._gait_command(action)
+        command = self._gait_command(action)
+        forward, sideways, turn = command
         world, camera, head, noise = self._world, self._camera, self._head, self._noise
         world.command(forward, sideways, turn)
         camera.begin_step()
         substep, per_frame = self._substep, self._substeps_per_frame
+        compensate = self._compensate
         index = self._substep_index
-        pose = None
-        for _ in range(self._substeps):
+        pose = pan = None
+        # Substeps after this one to the end of the step: the gait walks the command through
+        # them (the first substep walked the previous one, the lag), so a frame's motion to
+        # the step end is the command held for that long.
+        for remaining in range(self._substeps - 1, -1, -1):
             world.advance(substep)
             index += 1
             if index % per_frame == 0:
                 pose = world.pose()
-                camera.capture(*pose, head.pan(index * substep), noise)
+                motion = None
+                if compensate and remaining:
+                    motion = twist_motion(forward, sideways, turn, remaining * substep)
+                frame_time = index * substep
+                pan = head.pan(frame_time)
+                camera.capture(*pose, pan, frame_time, noise, motion)
             else:
                 pose = None
         self._substep_index = index
         self._step_index += 1
-        self._pan = head.pan(index * substep)
-        odometry = self._odometer.measure(forward, sideways, turn, noise)
+        # A frame at the step end has the pose and pan of the step end.
+        self._pan = pan if pose is not None else head.pan(index * substep)
+        odometry = self._odometer.measure(self._previous_command, command, noise)
+        self._previous_command = command
         observation, info = self._emit(odometry, *(pose or world.pose()))
         return observation, 0.0, False, False, info
 
@@ -277,7 +312,7 @@ class AiboFieldEnv(gym.Env):
         self, odometry: np.ndarray, x: float, y: float, theta: float
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         slots = self._camera.slots()
-        ranges, bearings, signatures, valid, true_signatures, poses, pans = slots
+        ranges, bearings, signatures, valid, true_signatures, poses, pans, times = slots
         self._last_slots = slots
         observation = {
             "odometry": odometry,
@@ -294,6 +329,7 @@ class AiboFieldEnv(gym.Env):
             "true_signature": true_signatures,
             "detection_pose": poses,
             "detection_pan": pans,
+            "detection_time": times,
         }
         return observation, info
 
@@ -313,9 +349,27 @@ class AiboFieldEnv(gym.Env):
             camera_axis=theta + self._pan,
             fov=self.scenario.sensor.fov,
             max_range=self.scenario.sensor.max_range,
-            slots=self._last_slots,
+            rays=self._rays((x, y, theta)),
             occluders=self._world.occluder_outlines(),
         )
+
+    def _rays(
+        self, end_pose: tuple[float, float, float]
+    ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """The last step's detections as rays from the camera at its frame to where the
+        measured range and bearing put the pole, seen from the pose they are relative to (the
+        step's end pose when motion-compensated, else the frame's pose)."""
+        if self._last_slots is None:
+            return []
+        ranges, bearings, _, valid, _, poses, _, _ = self._last_slots
+        rays = []
+        for index in np.flatnonzero(valid).tolist():
+            frame_x, frame_y, frame_theta = poses[index].tolist()
+            x, y, theta = end_pose if self._compensate else (frame_x, frame_y, frame_theta)
+            direction = theta + bearings[index]
+            tip = (x + ranges[index] * math.cos(direction), y + ranges[index] * math.sin(direction))
+            rays.append(((frame_x, frame_y), tip))
+        return rays
 
 
 def make_env(

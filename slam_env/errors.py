@@ -68,3 +68,9 @@ class UnknownParameterError(ExperimentError):
 class VizError(SlamEnvError, ValueError):
     """Something that cannot be logged to Rerun as asked (a history that does not fit its
     dataset, a bad estimator name, an unknown pole colour)."""
+
+
+class OutputPathError(SlamEnvError):
+    """An output path that cannot be written: a directory where a file is expected (or the
+    reverse), a parent that is not a directory, a directory without write permission. Checked
+    before any work starts; the message names the path and what was expected."""

@@ -1,5 +1,6 @@
-"""Field geometry: the poles (ids, colours, positions, mirror twins), the marked points and when
-they count as reached, and the angle convention.
+"""Field geometry: the poles (ids, colours, positions, mirror twins) and the marked points and
+when they count as reached. The angle convention (``wrap_angle``, ``wrap_angles``) lives in
+:mod:`slam_env.se2` and is re-exported here.
 
 Pole signatures of the shipped scenarios (field frame: origin at the centre, x along the long
 side; colour codes as in the Gutmann log: 0 green, 1 magenta, 2 yellow, 3 blue):
@@ -22,31 +23,28 @@ import numpy as np
 
 from scenarios import Scenario
 from scenarios.schema import COLORS
+from slam_env.se2 import wrap_angle, wrap_angles
+
+__all__ = [
+    "COLOR_CODES",
+    "COLOR_RGB",
+    "FieldGeometry",
+    "MarkerTracker",
+    "wrap_angle",
+    "wrap_angles",
+]
 
 #: Gutmann log colour code of each band colour.
 COLOR_CODES = {color: code for code, color in enumerate(COLORS)}
 
-#: Display colour (RGB) of each band colour.
+#: Display colour (RGB) of each band colour, in the rendered picture and the Rerun viewer alike;
+#: pure enough to be found in a screenshot of the viewer.
 COLOR_RGB = {
-    "green": (40, 220, 60),
-    "magenta": (235, 40, 200),
-    "yellow": (250, 220, 30),
-    "blue": (40, 160, 255),
+    "green": (0, 200, 60),
+    "magenta": (255, 40, 200),
+    "yellow": (255, 225, 0),
+    "blue": (40, 170, 255),
 }
-
-_TWO_PI = 2.0 * math.pi
-
-
-def wrap_angle(angle: float) -> float:
-    """``angle`` [rad] wrapped to (-pi, pi]."""
-    wrapped = math.remainder(angle, _TWO_PI)
-    return math.pi if wrapped == -math.pi else wrapped
-
-
-def wrap_angles(angles: np.ndarray) -> np.ndarray:
-    """Element-wise :func:`wrap_angle` of an array [rad]."""
-    wrapped = np.remainder(angles + math.pi, _TWO_PI) - math.pi
-    return np.where(wrapped == -math.pi, math.pi, wrapped)
 
 
 class FieldGeometry:

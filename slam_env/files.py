@@ -1,4 +1,5 @@
-"""Atomic writes: a file appears complete under its final name or not at all."""
+"""Atomic writes: a file appears complete under its final name or not at all; and the checks
+that let a command refuse an output path it could not write before it starts any work."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+from slam_env.errors import OutputPathError
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -22,13 +25,16 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
     ``suffix`` is the temporary file's suffix, for writers that insist on one (numpy appends
     ``.npz`` to names without it); it defaults to ``path``'s own suffix.
     """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, temporary = tempfile.mkstemp(
-        dir=target.parent,
-        prefix=f".{target.name}.",
-        suffix=target.suffix if suffix is None else suffix,
-    )
+    target = check_output_file(path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        descriptor, temporary = tempfile.mkstemp(
+            dir=target.parent,
+            prefix=f".{target.name}.",
+            suffix=target.suffix if suffix is None else suffix,
+        )
+    except OSError as error:
+        raise OutputPathError(f"{target}: cannot be written: {error.strerror or error}") from None
     os.close(descriptor)
     temporary_path = Path(temporary)
     # mkstemp creates the file private (0600); a finished file gets the usual umask mode.
@@ -52,3 +58,73 @@ def write_text(path: str | os.PathLike[str], text: str) -> None:
 
 def write_json(path: str | os.PathLike[str], value: Any) -> None:
     write_text(path, json.dumps(value, indent=2, allow_nan=False) + "\n")
+
+
+def check_output_file(path: str | os.PathLike[str], *, flag: str | None = None) -> Path:
+    """``path`` as a ``Path`` if :func:`atomic_path` can write a file there: it is not a
+    directory, and its parent directory exists, or can be created, and is writable. Creates
+    nothing.
+
+    Raises:
+        OutputPathError: naming ``path`` (after ``flag``, the option that gave it, if any)
+            and what was expected.
+    """
+    target = Path(path)
+    where = _where(target, flag)
+    if _is_directory(target, where):
+        raise OutputPathError(f"{where}: is a directory; expected the path of a file to write")
+    _check_writable_directory(target.parent, where, "the file")
+    return target
+
+
+def check_output_directory(path: str | os.PathLike[str], *, flag: str | None = None) -> Path:
+    """``path`` as a ``Path`` if files can be written inside it: it is a writable directory,
+    or it does not exist and can be created. Creates nothing.
+
+    Raises:
+        OutputPathError: naming ``path`` (after ``flag``, if any) and what was expected.
+    """
+    target = Path(path)
+    where = _where(target, flag)
+    if _exists(target, where) and not _is_directory(target, where):
+        raise OutputPathError(
+            f"{where}: is a file; expected a directory (an existing one, or one to create)"
+        )
+    _check_writable_directory(target, where, "the directory")
+    return target
+
+
+def _where(path: Path, flag: str | None) -> str:
+    return f"{flag} {path}" if flag else str(path)
+
+
+def _exists(path: Path, where: str) -> bool:
+    try:
+        return path.exists()
+    except OSError as error:
+        raise OutputPathError(f"{where}: cannot be inspected: {error.strerror or error}") from None
+
+
+def _is_directory(path: Path, where: str) -> bool:
+    try:
+        return path.is_dir()
+    except OSError as error:
+        raise OutputPathError(f"{where}: cannot be inspected: {error.strerror or error}") from None
+
+
+def _check_writable_directory(directory: Path, where: str, what: str) -> None:
+    """Raise unless ``directory`` is, or can be created as, a writable directory: its nearest
+    existing ancestor must be a directory, writable (and searchable) by this process."""
+    existing = directory
+    while not _exists(existing, where):
+        existing = existing.parent
+    if not _is_directory(existing, where):
+        raise OutputPathError(
+            f"{where}: {existing} is not a directory; expected {what} to be inside a directory"
+        )
+    # access() also answers EROFS (a read-only file system) for root, whom modes do not stop.
+    if not os.access(existing, os.W_OK | os.X_OK):
+        created = "" if existing == directory else f" (to create {directory} in)"
+        raise OutputPathError(
+            f"{where}: cannot write in directory {existing}{created}: it is not writable"
+        )

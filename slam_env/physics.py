@@ -137,10 +137,14 @@ class World:
 
         pymunk moves bodies with the velocities the joints left at the end of the previous
         substep, so the velocity set now is walked during the next substep: the command is
-        turned into the field frame at that substep's mid-heading (1.5 turns ahead), which
+        turned into the field frame at that substep's mid-heading (the heading after this
+        substep's turn, at the body's present turn rate, plus half the commanded turn), which
         walks the gait's arc to second order. A changed command thus takes effect one substep
-        later (the body's inertia)."""
-        heading = lib.cpBodyGetAngle(self._cp_robot) + 1.5 * self._turn * duration
+        later (the body's inertia); ``slam_env.sensors.gait_step_motion`` is the motion walked
+        over a step."""
+        robot = self._cp_robot
+        turning = lib.cpBodyGetAngularVelocity(robot) + 0.5 * self._turn
+        heading = lib.cpBodyGetAngle(robot) + turning * duration
         cos_heading, sin_heading = math.cos(heading), math.sin(heading)
         forward, sideways = self._forward, self._sideways
         lib.cpBodySetVelocity(

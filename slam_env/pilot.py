@@ -27,7 +27,7 @@ import numpy as np
 
 from scenarios import Scenario
 from scenarios.schema import LoopRoute
-from slam_env.field import wrap_angle
+from slam_env.se2 import wrap_angle
 
 Pilot = Callable[[Mapping[str, Any]], np.ndarray]
 

@@ -132,7 +132,7 @@ def draw_state(
     camera_axis: float,
     fov: float,
     max_range: float,
-    slots: tuple[np.ndarray, ...] | None,
+    rays: list[tuple[tuple[float, float], tuple[float, float]]],
     occluders: list[tuple[str, object]],
 ) -> np.ndarray:
     """``background`` (from :func:`field_picture`) with the dynamic state drawn on a copy:
@@ -143,7 +143,8 @@ def draw_state(
         pose: the robot's (x, y, theta).
         camera_axis: direction of the camera axis in the field frame [rad].
         fov: horizontal field of view [rad]; ``max_range`` [m] the length of its edges.
-        slots: the camera slots of ``slam_env.sensors.Camera.slots`` or None.
+        rays: the detections as (camera position, where the measurement puts the pole),
+            each (x, y) in the field frame [m].
         occluders: as ``slam_env.physics.World.occluder_outlines``.
     """
     image = background.image.copy()
@@ -158,16 +159,8 @@ def draw_state(
     for edge in (camera_axis - fov / 2, camera_axis + fov / 2):
         tip = (x + max_range * math.cos(edge), y + max_range * math.sin(edge))
         _line(image, origin, _to_pixels(geometry, *tip), FIELD_OF_VIEW)
-    if slots is not None:
-        ranges, bearings, _, valid, _, poses, _ = slots
-        for index in np.flatnonzero(valid).tolist():
-            px, py, ptheta = poses[index].tolist()
-            direction = ptheta + bearings[index]
-            tip = (
-                px + ranges[index] * math.cos(direction),
-                py + ranges[index] * math.sin(direction),
-            )
-            _line(image, _to_pixels(geometry, px, py), _to_pixels(geometry, *tip), RAY)
+    for start, tip in rays:
+        _line(image, _to_pixels(geometry, *start), _to_pixels(geometry, *tip), RAY)
     image[background.poles] = background.image[background.poles]
     _polygon(image, [_to_pixels(geometry, cx, cy) for cx, cy in robot_corners], ROBOT)
     nose = (x + 0.12 * math.cos(theta), y + 0.12 * math.sin(theta))

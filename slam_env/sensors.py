@@ -1,10 +1,18 @@
 """The AIBO's sensors: the head's pan schedule, the camera's pole detections (field of view,
 range, occlusion, detection probability, noise, mirror-twin misidentification, unidentified
-poles) and the odometry (the commanded gait motion with slip noise).
+poles) and the odometry (the gait motion walked, with slip noise).
 
 All randomness comes from one ``numpy.random.Generator`` through :class:`NoiseSource`.
-The camera sits at the robot's centre; a detection's range and bearing are relative to the
-robot's pose at that camera frame (bearing in the body frame, head pan accounted for).
+The camera sits at the robot's centre. A detection is measured in its camera frame, relative
+to the robot's true pose then; with motion compensation (``sensor.motion_compensation``, the
+default) the vision system then re-expresses it in the robot frame at the end of the motion
+step, using the gait motion it commanded between the frame and the step end (what the
+odometry integrates, not the physics truth), as a real robot's software stamps percepts to
+its current pose.
+
+The gait moves the body one physics substep late (the control body's lag, see
+:mod:`slam_env.physics`): the first substep of a step still walks the previous command.
+:func:`gait_step_motion` is that executed motion, which the odometry reports.
 """
 
 from __future__ import annotations
@@ -14,8 +22,9 @@ import math
 import numpy as np
 
 from scenarios import Scenario
-from slam_env.field import FieldGeometry, wrap_angle
+from slam_env.field import FieldGeometry
 from slam_env.physics import World
+from slam_env.se2 import wrap_angle
 
 #: How many standard deviations of noise the observation bounds leave room for; measurements
 #: beyond them (probability below 1e-22) are clipped to the bounds.
@@ -64,6 +73,60 @@ class HeadSchedule:
         return self.amplitude * math.sin(self._angular_frequency * time + self._phase)
 
 
+def twist_motion(
+    forward: float, sideways: float, turn: float, duration: float
+) -> tuple[float, float, float]:
+    """The exact SE(2) motion (dx [m], dy [m], dtheta [rad]), in the start frame, of the body
+    twist (forward, sideways [m/s], turn [rad/s]) held for ``duration`` [s]: the chord of the
+    arc, ``duration * sinc(half) * R(half) (forward, sideways)`` with half the turned angle,
+    a form without cancellation at small angles."""
+    half = 0.5 * turn * duration
+    if half == 0.0:
+        return forward * duration, sideways * duration, 0.0
+    cos_half, sin_half = math.cos(half), math.sin(half)
+    scale = duration * sin_half / half
+    return (
+        scale * (cos_half * forward - sin_half * sideways),
+        scale * (sin_half * forward + cos_half * sideways),
+        2.0 * half,
+    )
+
+
+def gait_step_motion(
+    previous: tuple[float, float, float],
+    command: tuple[float, float, float],
+    duration: float,
+    lag: float,
+) -> tuple[float, float, float]:
+    """(dx, dy, dtheta) the gait walks in a step of ``duration`` [s] when ``command`` follows
+    ``previous``: ``previous`` for the first ``lag`` seconds (one physics substep), then
+    ``command``, composed on SE(2), in the frame of the step's start pose.
+
+    :func:`twist_motion` twice and their composition, written out: this runs every step."""
+    forward, sideways, turn = command
+    rest = duration - lag
+    half = 0.5 * turn * rest
+    if half == 0.0:
+        bx, by = forward * rest, sideways * rest
+    else:
+        cos_half, sin_half = math.cos(half), math.sin(half)
+        scale = rest * sin_half / half
+        bx = scale * (cos_half * forward - sin_half * sideways)
+        by = scale * (sin_half * forward + cos_half * sideways)
+    forward, sideways, turn = previous
+    first_half = 0.5 * turn * lag
+    if first_half == 0.0:
+        return forward * lag + bx, sideways * lag + by, 2.0 * half
+    cos_half, sin_half = math.cos(first_half), math.sin(first_half)
+    scale = lag * sin_half / first_half
+    ax = scale * (cos_half * forward - sin_half * sideways)
+    ay = scale * (sin_half * forward + cos_half * sideways)
+    # The rotation of the first part, from the half angle without more trigonometry.
+    cos_a = cos_half * cos_half - sin_half * sin_half
+    sin_a = 2.0 * sin_half * cos_half
+    return ax + cos_a * bx - sin_a * by, ay + sin_a * bx + cos_a * by, 2.0 * (first_half + half)
+
+
 class Camera:
     """Pole detections of the camera frames of one motion step, in K fixed slots.
 
@@ -76,6 +139,13 @@ class Camera:
     with probability ``misidentification_rate`` (poles without a twin keep theirs), -1 with
     probability ``unidentified_rate``, else the pole's id. Slots fill in frame order, within a
     frame in pole order; detections beyond K in one step are dropped (``dropped`` counts them).
+
+    Motion compensation: :meth:`capture` may get ``motion`` = (dx, dy, dtheta), the robot's
+    own account of its motion from the frame to the end of the step in the frame's body
+    coordinates; the measured point ``p = r (cos phi, sin phi)`` is then reported as seen from
+    the step-end pose: ``r' = |p - d|``, ``phi' = wrap(atan2(p - d) - dtheta)`` with
+    ``d = (dx, dy)`` (``r'`` clipped to ``[0, range_limit]`` like ``r``). The noise is drawn in
+    the frame, where the vision system makes its error.
     """
 
     def __init__(self, scenario: Scenario, geometry: FieldGeometry, world: World) -> None:
@@ -108,8 +178,19 @@ class Camera:
     def begin_step(self) -> None:
         self._detections = []
 
-    def capture(self, x: float, y: float, theta: float, pan: float, noise: NoiseSource) -> None:
-        """Detect poles in one camera frame taken at robot pose (x, y, theta), head ``pan``."""
+    def capture(
+        self,
+        x: float,
+        y: float,
+        theta: float,
+        pan: float,
+        time: float,
+        noise: NoiseSource,
+        motion: tuple[float, float, float] | None = None,
+    ) -> None:
+        """Detect poles in one camera frame taken at ``time`` [s] at robot pose (x, y, theta),
+        head ``pan``; ``motion``: None, or the (dx, dy, dtheta) to compensate (class
+        docstring)."""
         axis = theta + pan
         cos_axis, sin_axis = math.cos(axis), math.sin(axis)
         tan_squared, max_range_squared = self._tan_half_fov_squared, self._max_range_squared
@@ -139,6 +220,14 @@ class Camera:
             elif measured_range > self.range_limit:
                 measured_range = self.range_limit
             bearing = math.atan2(dy, dx) - theta + self._bearing_std * noise.normal()
+            if motion is not None:
+                moved_x, moved_y, turned = motion
+                seen_x = measured_range * math.cos(bearing) - moved_x
+                seen_y = measured_range * math.sin(bearing) - moved_y
+                measured_range = math.sqrt(seen_x * seen_x + seen_y * seen_y)
+                if measured_range > self.range_limit:
+                    measured_range = self.range_limit
+                bearing = math.atan2(seen_y, seen_x) - turned
             label = noise.uniform()
             if label < self._misidentified and twin >= 0:
                 signature = twin
@@ -157,6 +246,7 @@ class Camera:
                         y,
                         wrap_angle(theta),
                         pan,
+                        time,
                     )
                 )
             else:
@@ -164,11 +254,12 @@ class Camera:
 
     def slots(self) -> tuple[np.ndarray, ...]:
         """The step's detections as (range (K,), bearing (K,), signature (K,) int64,
-        valid (K,) int8, true_signature (K,) int64, detection_pose (K, 3), detection_pan (K,)),
-        empty slots holding 0, 0, -1, 0, -1, 0, 0.
+        valid (K,) int8, true_signature (K,) int64, detection_pose (K, 3), detection_pan (K,),
+        detection_time (K,)), empty slots holding 0, 0, -1, 0, -1, 0, 0, 0.
 
-        Empty slots of ``detection_pose`` and ``detection_pan`` hold 0, not NaN: Gymnasium's
-        ``check_env`` compares infos with ``np.allclose``, for which NaN never equals NaN."""
+        Empty slots of ``detection_pose``, ``detection_pan`` and ``detection_time`` hold 0, not
+        NaN: Gymnasium's ``check_env`` compares infos with ``np.allclose``, for which NaN never
+        equals NaN."""
         capacity = self.capacity
         ranges = np.zeros(capacity)
         bearings = np.zeros(capacity)
@@ -177,6 +268,7 @@ class Camera:
         true_signatures = self._empty_signature.copy()
         poses = np.zeros((capacity, 3))
         pans = np.zeros(capacity)
+        times = np.zeros(capacity)
         count = len(self._detections)
         if count:
             columns = list(zip(*self._detections, strict=True))
@@ -189,20 +281,23 @@ class Camera:
             poses[:count, 1] = columns[5]
             poses[:count, 2] = columns[6]
             pans[:count] = columns[7]
-        return ranges, bearings, signatures, valid, true_signatures, poses, pans
+            times[:count] = columns[8]
+        return ranges, bearings, signatures, valid, true_signatures, poses, pans, times
 
 
 class Odometer:
-    """Odometry: the commanded body twist (forward, sideways, turn) held over a step of ``dt``
-    and integrated exactly on SE(2), plus slip noise with standard deviations
+    """Odometry: the gait motion executed over a step of ``dt``, :func:`gait_step_motion` (the
+    previous command for the first physics substep, the body's lag, then the step's command,
+    each integrated exactly on SE(2)), plus slip noise with standard deviations
     ``translation_std_fraction * |d|`` on dx and dy and
     ``rotation_std_fraction * |dtheta| + rotation_std_per_meter * |d|`` on dtheta, where ``d`` is
-    the commanded translation. Reported as (dx, dy, dtheta) in the frame of the previous pose,
+    the executed translation. Reported as (dx, dy, dtheta) in the frame of the previous pose,
     clipped to :attr:`limits` (``BOUND_SIGMAS`` standard deviations beyond the largest step)."""
 
     def __init__(self, scenario: Scenario) -> None:
         odometry, gait = scenario.odometry, scenario.gait
         self._dt = scenario.dt
+        self._lag = scenario.substep
         self._translation = odometry.translation_std_fraction
         self._rotation = odometry.rotation_std_fraction
         self._rotation_per_meter = odometry.rotation_std_per_meter
@@ -213,21 +308,21 @@ class Odometer:
         turn_limit += BOUND_SIGMAS * self._rotation_per_meter * largest_step
         self.limits = (translation_limit, translation_limit, min(turn_limit, math.pi))
 
-    def commanded(self, forward: float, sideways: float, turn: float) -> tuple[float, ...]:
-        """The noise-free (dx, dy, dtheta) of the command over one step."""
-        dtheta = turn * self._dt
-        if abs(dtheta) < 1e-9:
-            return forward * self._dt, sideways * self._dt, dtheta
-        sin_d, one_minus_cos = math.sin(dtheta), 1.0 - math.cos(dtheta)
-        dx = (forward * sin_d - sideways * one_minus_cos) / turn
-        dy = (forward * one_minus_cos + sideways * sin_d) / turn
-        return dx, dy, dtheta
+    def executed(
+        self, previous: tuple[float, float, float], command: tuple[float, float, float]
+    ) -> tuple[float, float, float]:
+        """The noise-free (dx, dy, dtheta) of a step of ``command`` after ``previous``."""
+        return gait_step_motion(previous, command, self._dt, self._lag)
 
     def measure(
-        self, forward: float, sideways: float, turn: float, noise: NoiseSource
+        self,
+        previous: tuple[float, float, float],
+        command: tuple[float, float, float],
+        noise: NoiseSource,
     ) -> np.ndarray:
-        """(3,) measured odometry of one step of the command."""
-        dx, dy, dtheta = self.commanded(forward, sideways, turn)
+        """(3,) measured odometry of a step of ``command`` (forward, sideways, turn) after a
+        step of ``previous``."""
+        dx, dy, dtheta = gait_step_motion(previous, command, self._dt, self._lag)
         distance = math.sqrt(dx * dx + dy * dy)
         translation_std = self._translation * distance
         rotation_std = self._rotation * abs(dtheta) + self._rotation_per_meter * distance

@@ -43,6 +43,7 @@ import re
 import sys
 import zlib
 from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import gymnasium
@@ -53,18 +54,21 @@ import rerun.blueprint as rrb
 
 from estimators import Measurements
 from slam_env import files
+from slam_env.cli.arguments import add_rerun_args as add_rerun_args  # viz.add_rerun_args
+from slam_env.cli.arguments import rerun_requested
 from slam_env.errors import VizError
-from slam_env.evaluation import (
-    GroundTruth,
+from slam_env.evaluation import GroundTruth, chi2_band, evaluate, pose_nees
+from slam_env.experiments.loop import strided_particles
+from slam_env.experiments.runs import DEFAULT_OPTIONS, matching_for
+from slam_env.field import COLOR_RGB, FieldGeometry
+from slam_env.se2 import (
     apply_to_poses,
     apply_to_positions,
-    chi2_band,
-    evaluate,
+    integrate_odometry,
     inverse_of_pose,
-    pose_nees,
-    wrap_angle,
+    rotation,
+    wrap_angles,
 )
-from slam_env.experiments.runs import DEFAULT_OPTIONS, matching_for
 
 APPLICATION_ID = "slam_env"
 SIGMA_SCALE = 2.0
@@ -74,17 +78,12 @@ STEP = "step"
 SIM_TIME = "sim_time"
 
 POLE_COLORS: dict[str, tuple[int, int, int]] = {
-    "pink": (255, 40, 200),
-    "magenta": (255, 40, 200),
-    "blue": (40, 170, 255),
-    "skyblue": (40, 170, 255),
-    "sky-blue": (40, 170, 255),
-    "sky_blue": (40, 170, 255),
-    "cyan": (40, 170, 255),
-    "yellow": (255, 225, 0),
-    "green": (0, 200, 60),
+    **COLOR_RGB,
+    "pink": COLOR_RGB["magenta"],
+    **dict.fromkeys(("skyblue", "sky-blue", "sky_blue", "cyan"), COLOR_RGB["blue"]),
 }
-"""Display colours of the poles' band names; pure enough to be found in a screenshot."""
+"""Display colours of the poles' band names (``slam_env.field.COLOR_RGB``, and common other
+names of those colours for layouts made by hand)."""
 
 RAY_COLORS = {
     "correct": (100, 200, 100),
@@ -197,23 +196,6 @@ def fov_cones(
     return np.concatenate([apex, arc, apex], axis=1)
 
 
-def integrate_odometry(start: np.ndarray, odometry: np.ndarray) -> np.ndarray:
-    """Dead reckoning: (T, 3) poses from ``start`` (3,) composing odometry (T, 3), each row
-    (dx, dy, dtheta) in the frame of the previous pose; row 0 (the reset pair) moves nothing."""
-    odometry = np.asarray(odometry, dtype=np.float64)
-    headings = start[2] + np.cumsum(odometry[:, 2])
-    before = np.concatenate([[start[2]], headings[:-1]])
-    cos, sin = np.cos(before), np.sin(before)
-    steps = np.stack(
-        [cos * odometry[:, 0] - sin * odometry[:, 1], sin * odometry[:, 0] + cos * odometry[:, 1]],
-        axis=-1,
-    )
-    poses = np.empty((odometry.shape[0], 3))
-    poses[:, :2] = start[:2] + np.cumsum(steps, axis=0)
-    poses[:, 2] = wrap_angle(headings)
-    return poses
-
-
 def ray_classes(signatures: np.ndarray, true_signatures: np.ndarray) -> np.ndarray:
     """Class names (keys of :data:`RAY_COLORS`) of detections with reported and true signatures
     of the same shape; a true signature of -1 on a detection means the truth is unknown."""
@@ -244,9 +226,8 @@ def _segments(positions: np.ndarray, previous: np.ndarray) -> np.ndarray:
 
 def _rotate_covariances(covariances: np.ndarray, phi: float) -> np.ndarray:
     """(..., 2, 2) covariances of positions rotated by ``phi``: R Sigma R^T."""
-    c, s = np.cos(phi), np.sin(phi)
-    rotation = np.array([[c, -s], [s, c]])
-    return rotation @ covariances @ rotation.T
+    turn = rotation(phi)
+    return turn @ covariances @ turn.T
 
 
 # --------------------------------------------------------------------------------------------
@@ -276,16 +257,15 @@ class FieldLayout:
 
     @classmethod
     def from_scenario(cls, scenario: Any) -> FieldLayout:
-        field = scenario.field
-        poles = tuple(field.poles)
+        field, geometry = scenario.field, FieldGeometry(scenario)
         return cls(
             length=float(field.length),
             width=float(field.width),
-            pole_ids=np.array([pole.id for pole in poles], dtype=np.int64),
-            pole_positions=np.array([pole.position for pole in poles], dtype=np.float64),
-            pole_colors=tuple((str(pole.colors[0]), str(pole.colors[1])) for pole in poles),
-            pole_radius=np.array([pole.radius for pole in poles], dtype=np.float64),
-            marked_points=np.array(field.marked_points, dtype=np.float64).reshape(-1, 2),
+            pole_ids=geometry.pole_ids,
+            pole_positions=geometry.pole_positions,
+            pole_colors=geometry.pole_colors,
+            pole_radius=geometry.pole_radii,
+            marked_points=geometry.marked_points,
             field_of_view=float(np.deg2rad(scenario.sensor.fov_deg)),
             reach=float(min(scenario.sensor.max_range, 0.5 * field.length)),
             robot_size=(float(scenario.robot.length), float(scenario.robot.width)),
@@ -625,16 +605,23 @@ def _log_truth_styles(recording) -> None:
     _log_pose_track_styles(recording, "field/dead_reckoning", DEAD_RECKONING_COLOR, 20.0)
 
 
-def _send_rays(recording, index: _Index, observations, infos) -> None:
-    """Observation rows: a ray per valid detection from the true pose at its camera frame to
-    where the measured range and bearing put the pole; none where that pose is unknown."""
+def _send_rays(recording, index: _Index, observations, infos, *, at_step_end: bool) -> None:
+    """Observation rows: a ray per valid detection from the camera (the true pose at its
+    frame) to where the measured range and bearing put the pole, measured from the step's
+    end pose when the detections are expressed there (``at_step_end``), else from the frame's
+    pose; none where those poses are unknown."""
     valid = np.asarray(observations["valid"]).astype(bool)
     detection_pose = np.asarray(infos["detection_pose"], dtype=np.float64)
-    drawn = valid & np.isfinite(detection_pose).all(axis=-1)
-    origins = detection_pose[drawn]
-    angles = origins[:, 2] + np.asarray(observations["bearing"], dtype=np.float64)[drawn]
+    if at_step_end:
+        step_pose = np.asarray(infos["pose"], dtype=np.float64)[:, None, :]
+        reference = np.broadcast_to(step_pose, detection_pose.shape)
+    else:
+        reference = detection_pose
+    drawn = valid & np.isfinite(detection_pose).all(axis=-1) & np.isfinite(reference).all(axis=-1)
+    origins, reference = detection_pose[drawn], reference[drawn]
+    angles = reference[:, 2] + np.asarray(observations["bearing"], dtype=np.float64)[drawn]
     ranges = np.asarray(observations["range"], dtype=np.float64)[drawn]
-    ends = origins[:, :2] + ranges[:, None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    ends = reference[:, :2] + ranges[:, None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
     codes = _ray_codes(
         np.asarray(observations["signature"])[drawn], np.asarray(infos["true_signature"])[drawn]
     )
@@ -901,6 +888,7 @@ class _Episode:
     layout: FieldLayout
     index: _Index
     truth: GroundTruth
+    detections_at_step_end: bool
 
     @classmethod
     def of(cls, dataset: Any, steps: int | None = None) -> _Episode:
@@ -915,7 +903,8 @@ class _Episode:
             infos=infos,
             layout=dataset_layout(dataset),
             index=_Index.of(np.arange(steps), infos["time"]),
-            truth=GroundTruth(infos["pose"], dataset.landmark_ids, dataset.landmark_positions),
+            truth=GroundTruth.from_dataset(dataset, steps),
+            detections_at_step_end=dataset.detections_at_step_end,
         )
 
 
@@ -975,7 +964,7 @@ def _log_episode(recording, episode: _Episode) -> None:
     _log_truth_styles(recording)
     poses = np.asarray(infos["pose"], dtype=np.float64)
     _send_truth(recording, index, layout, poses, _previous(poses), observations["head_pan"][:, 0])
-    _send_rays(recording, index, observations, infos)
+    _send_rays(recording, index, observations, infos, at_step_end=episode.detections_at_step_end)
     reckoned = integrate_odometry(_start_pose(poses), observations["odometry"])
     _send_pose_track(recording, "field/dead_reckoning", index, reckoned, _previous(reckoned))
     rows, texts = _marker_texts(infos["marker"], layout)
@@ -1121,30 +1110,8 @@ def log_comparison(
 
 
 # --------------------------------------------------------------------------------------------
-# Command line: Rerun's own convention
-
-
-_RERUN_SINKS = ("save", "connect", "serve", "stdout", "spawn")
-
-
-def add_rerun_args(parser: argparse.ArgumentParser) -> None:
-    """Add Rerun's script flags (``rr.script_add_args``: ``--save FILE.rrd``, ``--connect``,
-    ``--url``, ``--serve``, ``--stdout``, ``--headless``) and ``--spawn`` to ``parser``, in
-    their own help group. Without any of them nothing is logged and nothing is paid."""
-    group = parser.add_argument_group(
-        "Rerun viewer",
-        "log the run to Rerun (nothing is logged unless one of these is given; "
-        "open a saved file with `rerun FILE.rrd`)",
-    )
-    rr.script_add_args(group)
-    group.add_argument(
-        "--spawn", action="store_true", help="Start a native Rerun Viewer and log to it"
-    )
-
-
-def rerun_requested(args: argparse.Namespace) -> bool:
-    """Whether any Rerun sink was asked for on the command line."""
-    return any(getattr(args, flag, None) for flag in _RERUN_SINKS)
+# Command line: Rerun's own convention (the flags, ``add_rerun_args`` and ``rerun_requested``,
+# live in slam_env.cli.arguments so that building a parser imports no rerun)
 
 
 @contextlib.contextmanager
@@ -1176,6 +1143,22 @@ def rerun_session(
         yield recording
         recording.flush()
         rr.script_teardown(setup)  # with --serve: keeps serving until Ctrl-C
+
+
+@contextlib.contextmanager
+def file_recording(
+    path: str | Path, *, application_id: str = APPLICATION_ID
+) -> Iterator[rr.RecordingStream]:
+    """A recording that saves to the ``.rrd`` file ``path``, flushed and closed at the end (for
+    code that logs without a command line, such as the benchmarks; commands use
+    :func:`rerun_session`, whose ``--save`` is atomic)."""
+    recording = rr.RecordingStream(application_id)
+    recording.save(path)
+    try:
+        yield recording
+        recording.flush()
+    finally:
+        recording.disconnect()
 
 
 # --------------------------------------------------------------------------------------------
@@ -1224,6 +1207,7 @@ class RerunLogger(gymnasium.Wrapper):
         self._max_particles = int(max_particles)
         self._send_blueprint = send_blueprint
         self._layout = FieldLayout.from_scenario(env.unwrapped.scenario)
+        self._detections_at_step_end = env.unwrapped.scenario.sensor.motion_compensation
         self._field_logged = False
         self._step = 0
         self._previous_pose = np.full(3, np.nan)
@@ -1277,7 +1261,11 @@ class RerunLogger(gymnasium.Wrapper):
             recording,
             index,
             {key: np.asarray(value)[None] for key, value in observation.items()},
-            {key: np.asarray(info[key])[None] for key in ("detection_pose", "true_signature")},
+            {
+                key: np.asarray(info[key])[None]
+                for key in ("pose", "detection_pose", "true_signature")
+            },
+            at_step_end=self._detections_at_step_end,
         )
         marker = int(info["marker"])
         if marker >= 0:
@@ -1308,7 +1296,7 @@ class RerunLogger(gymnasium.Wrapper):
             index,
             name,
             np.array([np.hypot(error[0], error[1])]),
-            wrap_angle(error[2:3]),
+            wrap_angles(error[2:3]),
             np.array([np.nan]),
             pose_nees(row.poses, row.pose_covs, true_pose[None]),
         )
@@ -1331,23 +1319,13 @@ class _EstimateRow:
 
     @classmethod
     def of(cls, estimate: Any, max_particles: int) -> _EstimateRow:
-        particles = weights = None
-        if max_particles and estimate.particles is not None:
-            particles = np.asarray(estimate.particles, dtype=np.float64)
-            weights = None if estimate.weights is None else np.asarray(estimate.weights)
-            if particles.shape[0] > max_particles:
-                chosen = np.linspace(0, particles.shape[0] - 1, max_particles).round()
-                chosen = chosen.astype(np.intp)
-                particles = particles[chosen]
-                weights = None if weights is None else weights[chosen]
-            particles = particles[None]
-            weights = None if weights is None else weights[None]
+        particles, weights = strided_particles(estimate, max_particles)
         return cls(
             poses=np.asarray(estimate.pose, dtype=np.float64)[None],
             pose_covs=np.asarray(estimate.pose_cov, dtype=np.float64)[None],
             landmark_ids=np.asarray(estimate.landmark_ids, dtype=np.int64),
             landmarks=np.asarray(estimate.landmarks, dtype=np.float64).reshape(1, -1, 2),
             landmark_covs=np.asarray(estimate.landmark_covs, dtype=np.float64).reshape(1, -1, 2, 2),
-            particles=particles,
-            weights=weights,
+            particles=None if particles is None else particles[None],
+            weights=None if weights is None else weights[None],
         )

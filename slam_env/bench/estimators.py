@@ -68,7 +68,7 @@ def run(quick: bool) -> Iterator[Figure]:
                 estimators.make("fastslam2", **large),
                 odometry[short],
                 measurements[short],
-                1 if quick else 2,
+                repeats,
             )
         n_obs = sum(len(m) for m in measurements[short])
         prefix = f"estimators/fastslam2/{SCENARIO}/M={LARGE_M}/threads={threads}"

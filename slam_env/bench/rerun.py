@@ -17,8 +17,6 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-import rerun as rr
-
 from slam_env import viz
 from slam_env.bench import Figure
 from slam_env.dataset import record
@@ -44,14 +42,11 @@ def _compare(dataset, options: RunOptions, *, histories: bool) -> tuple[float, o
 
 
 def _log(comparison, options: RunOptions, path: Path) -> float:
-    recording = rr.RecordingStream(viz.APPLICATION_ID)
-    recording.save(path)
-    start = time.perf_counter()
-    viz.log_comparison(comparison, options=options, recording=recording)
-    recording.flush()
-    elapsed = time.perf_counter() - start
-    recording.disconnect()
-    return elapsed
+    with viz.file_recording(path) as recording:
+        start = time.perf_counter()
+        viz.log_comparison(comparison, options=options, recording=recording)
+        recording.flush()
+        return time.perf_counter() - start
 
 
 def run(quick: bool = False) -> Iterator[Figure]:

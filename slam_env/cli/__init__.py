@@ -39,6 +39,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (SlamEnvError, estimators.EstimatorError, scenarios.ScenarioError) as error:
         print(f"slam-env {args.verb}: error: {error}", file=sys.stderr)
         return 2
+    except OSError as error:
+        # What the checks before the work could not foresee (a disk that fills up, a file
+        # removed meanwhile) is still one line naming the path, not a traceback.
+        print(f"slam-env {args.verb}: error: {_describe(error)}", file=sys.stderr)
+        return 2
+
+
+def _describe(error: OSError) -> str:
+    """``PATH: strerror`` (the path the system call failed on, if it named one)."""
+    reason = error.strerror or str(error)
+    return f"{error.filename}: {reason}" if error.filename is not None else reason
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from slam_env import bench, files
+from slam_env.cli.arguments import check_output_files
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,6 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    check_output_files(args, "json")
     figures = []
     for name in args.names or list(bench.BENCHMARKS):
         for figure in bench.run(name, quick=args.quick):

@@ -4,13 +4,17 @@ log into a dataset): the dataset verbs. The file format is described in docs/dat
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-import tomllib
-from typing import Any
+from collections.abc import Callable
 
 import scenarios
-from slam_env import dataset, viz
+from slam_env import dataset
+from slam_env.cli.arguments import (
+    add_rerun_args,
+    add_settings_argument,
+    check_output_files,
+    print_and_log,
+)
 from slam_env.dataset import gutmann_log, mrclam
 
 
@@ -26,18 +30,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     generate.add_argument("--seed", required=True, type=int, metavar="N", help="episode seed")
     generate.add_argument("--output", required=True, metavar="FILE", help="dataset to write")
-    generate.add_argument(
+    add_settings_argument(
+        generate,
         "--set",
-        action="append",
-        default=[],
-        type=_override,
-        metavar="KEY=VALUE",
         dest="overrides",
-        help="a scenario override, e.g. sensor.misidentification_rate=0.1 (repeatable; "
-        "VALUE is a TOML value, or else the text itself); the dataset embeds the result",
+        help="a scenario override, e.g. sensor.misidentification_rate=0.1 (repeatable; VALUE is a "
+        "number, true/false, another TOML value, or else the text itself); the dataset embeds "
+        "the result",
     )
     generate.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    viz.add_rerun_args(generate)
+    add_rerun_args(generate)
     generate.set_defaults(func=_generate)
 
     importer = subparsers.add_parser(
@@ -103,17 +105,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gutmann_parser.set_defaults(func=_import_gutmann)
 
 
-def _override(text: str) -> tuple[str, Any]:
-    key, separator, value = text.partition("=")
-    if not separator or not key.strip():
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
-    try:
-        parsed = tomllib.loads(f"value = {value}")["value"]
-    except tomllib.TOMLDecodeError:
-        parsed = value.strip()
-    return key.strip(), parsed
-
-
 def _indices(text: str) -> list[int]:
     try:
         return [int(item) for item in text.split(",")]
@@ -127,69 +118,89 @@ def _generate(args: argparse.Namespace) -> int:
     scenario = scenarios.load(args.scenario)
     if args.overrides:
         scenario = scenario.with_overrides(dict(args.overrides))
+    check_output_files(args, "output", "save")
     started = time.perf_counter()
-    recorded = dataset.record(scenario, args.seed, progress=not args.quiet and sys.stderr.isatty())
+    recorded = dataset.record(scenario, args.seed, progress=False if args.quiet else None)
     elapsed = time.perf_counter() - started
     path = recorded.save(args.output)
-    with viz.rerun_session(args) as recording:
-        if recording is not None:
-            viz.log_dataset(recorded, recording=recording, send_blueprint=True)
-        if not args.quiet:
-            print(f"{recorded.describe()}; recorded in {elapsed:.2f} s")
-            print(f"wrote {path}")
+    summary = f"{recorded.describe()}; recorded in {elapsed:.2f} s\nwrote {path}"
+    print_and_log(
+        args,
+        "" if args.quiet else summary,
+        lambda viz, recording: viz.log_dataset(recorded, recording=recording, send_blueprint=True),
+    )
     return 0
 
 
 def _import_mrclam(args: argparse.Namespace) -> int:
-    started = time.perf_counter()
-    imported = mrclam.import_mrclam(
-        args.directory,
-        args.robot,
-        dt=args.dt,
-        max_gap=args.max_gap,
-        max_detections=args.max_detections,
+    return _import(
+        args,
+        lambda: mrclam.import_mrclam(
+            args.directory,
+            args.robot,
+            dt=args.dt,
+            max_gap=args.max_gap,
+            max_detections=args.max_detections,
+        ),
+        _mrclam_counts,
     )
-    elapsed = time.perf_counter() - started
-    path = imported.save(args.output)
-    if not args.quiet:
-        counts = imported.source["measurements"]
-        print(imported.describe())
-        print(
-            f"robot {args.robot}: {len(imported)} steps, {counts['imported']} landmark "
-            f"observations imported of {counts['total']} measurements; excluded robot "
-            f"barcodes {counts['robot_barcodes_total']} {_per_code(counts['robot_barcodes'])}; "
-            f"unknown barcodes {counts['unknown_barcodes_total']} "
-            f"{_per_code(counts['unknown_barcodes'])}; dropped before start "
-            f"{counts['before_start']}, after end {counts['after_end']}, over the cap "
-            f"{counts['overflow']}; import {elapsed:.2f} s"
-        )
-        print(f"wrote {path}")
-    return 0
 
 
 def _import_gutmann(args: argparse.Namespace) -> int:
-    started = time.perf_counter()
-    imported = gutmann_log.import_gutmann(
-        args.log,
-        scenario=args.scenario,
-        mark_sequence=args.mark_sequence,
-        mapping=args.mapping,
-        dt=args.dt,
+    return _import(
+        args,
+        lambda: gutmann_log.import_gutmann(
+            args.log,
+            scenario=args.scenario,
+            mark_sequence=args.mark_sequence,
+            mapping=args.mapping,
+            dt=args.dt,
+        ),
+        _gutmann_counts,
     )
+
+
+def _import(
+    args: argparse.Namespace,
+    importer: Callable[[], dataset.Dataset],
+    counts: Callable[[dataset.Dataset], str],
+) -> int:
+    """Run ``importer``, save its dataset to ``--output`` and, unless ``--quiet``, say what
+    was imported (``counts`` of it) and how long it took."""
+    check_output_files(args, "output")
+    started = time.perf_counter()
+    imported = importer()
     elapsed = time.perf_counter() - started
     path = imported.save(args.output)
     if not args.quiet:
-        source = imported.source
-        unidentified = source["unidentified_colour_pairs"]
         print(imported.describe())
-        print(
-            f"{source['obs_lines']} steps, {source['detections']} detections "
-            f"({sum(unidentified.values())} of unknown colour pairs {_per_code(unidentified)}), "
-            f"{source['marks']} marks ({source['repeated_marks']} repeated); "
-            f"import {elapsed:.2f} s"
-        )
+        print(f"{counts(imported)}; import {elapsed:.2f} s")
         print(f"wrote {path}")
     return 0
+
+
+def _mrclam_counts(imported: dataset.Dataset) -> str:
+    source = imported.source
+    counts = source["measurements"]
+    return (
+        f"robot {source['robot']}: {len(imported)} steps, {counts['imported']} landmark "
+        f"observations imported of {counts['total']} measurements; excluded robot "
+        f"barcodes {counts['robot_barcodes_total']} {_per_code(counts['robot_barcodes'])}; "
+        f"unknown barcodes {counts['unknown_barcodes_total']} "
+        f"{_per_code(counts['unknown_barcodes'])}; dropped before start "
+        f"{counts['before_start']}, after end {counts['after_end']}, over the cap "
+        f"{counts['overflow']}"
+    )
+
+
+def _gutmann_counts(imported: dataset.Dataset) -> str:
+    source = imported.source
+    unidentified = source["unidentified_colour_pairs"]
+    return (
+        f"{source['obs_lines']} steps, {source['detections']} detections "
+        f"({sum(unidentified.values())} of unknown colour pairs {_per_code(unidentified)}), "
+        f"{source['marks']} marks ({source['repeated_marks']} repeated)"
+    )
 
 
 def _per_code(counts: dict[str, int]) -> str:

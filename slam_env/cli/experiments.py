@@ -6,14 +6,21 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Sequence
-from typing import Any
 
-from slam_env import files, viz
+from slam_env import files
+from slam_env.cli.arguments import (
+    add_rerun_args,
+    add_settings_argument,
+    check_output_files,
+    parse_value,
+    positive_int,
+    print_and_log,
+    rerun_requested,
+)
 from slam_env.errors import ExperimentError
-from slam_env.evaluation import ALIGNMENTS, MATCHINGS, GroundTruth, evaluate
+from slam_env.evaluation import ALIGNMENTS, MATCHINGS
 from slam_env.experiments import montecarlo, reproduce
-from slam_env.experiments.runs import EstimatorSpec, RunOptions, matching_for
+from slam_env.experiments.runs import EstimatorSpec, RunOptions
 from slam_env.experiments.sources import DatasetSource, ScenarioSource
 
 DEFAULT_ESTIMATORS = "ekf,fastslam1,fastslam2,dead_reckoning"
@@ -35,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     _add_evaluation_arguments(run)
     run.add_argument("--json", metavar="FILE", help="also write the result row as JSON")
-    viz.add_rerun_args(run)
+    add_rerun_args(run)
     run.set_defaults(func=_run)
 
     compare = subparsers.add_parser(
@@ -52,7 +59,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_execution_arguments(compare)
     _add_evaluation_arguments(compare)
     compare.add_argument("--json", metavar="FILE", help="also write the table as JSON")
-    viz.add_rerun_args(compare)
+    add_rerun_args(compare)
     compare.set_defaults(func=_compare)
 
     sweep = subparsers.add_parser(
@@ -76,13 +83,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="comma-separated values (int, float, true/false or text)",
     )
     _add_estimators_argument(sweep, default="ekf,fastslam1,fastslam2")
-    sweep.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        dest="params",
-        help="another parameter held fixed (repeatable)",
+    add_settings_argument(
+        sweep, "--set", dest="params", help="another parameter held fixed (repeatable)"
     )
     _add_seeds_argument(sweep)
     _add_execution_arguments(sweep)
@@ -101,7 +103,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     rep.add_argument("--output", required=True, metavar="DIR", help="report directory")
     rep.add_argument(
         "--seeds",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         metavar="N",
         help=f"Monte Carlo runs per point (default {reproduce.DEFAULT_SEEDS}, "
@@ -110,7 +112,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     rep.add_argument(
         "--quick",
         action="store_true",
-        help=f"a small smoke version: {reproduce.QUICK_STEPS} steps per run, "
+        help=f"a small smoke version: {reproduce.QUICK_STEPS} motion steps per run, "
         "two values per parameter",
     )
     _add_execution_arguments(rep)
@@ -131,22 +133,23 @@ def _add_source_arguments(parser: argparse.ArgumentParser) -> None:
         help="a dataset file (slam-env generate / import): the same data for every seed",
     )
     parser.add_argument(
-        "--max-steps", type=_positive_int, metavar="N", help="use only the first N motion steps"
+        "--max-steps", type=positive_int, metavar="N", help="use only the first N motion steps"
     )
 
 
 def _add_param_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
+    add_settings_argument(
+        parser,
         "--param",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
         dest="params",
-        help="an estimator parameter on top of the data's tuned defaults (repeatable)",
+        help="an estimator parameter on top of the data's tuned defaults (repeatable; VALUE is a "
+        "number, true/false, or else the text itself)",
     )
 
 
-def _add_estimators_argument(parser, default: str = DEFAULT_ESTIMATORS) -> None:
+def _add_estimators_argument(
+    parser: argparse.ArgumentParser, default: str = DEFAULT_ESTIMATORS
+) -> None:
     parser.add_argument(
         "--estimators",
         default=default,
@@ -158,7 +161,7 @@ def _add_estimators_argument(parser, default: str = DEFAULT_ESTIMATORS) -> None:
 def _add_seeds_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seeds",
-        type=_positive_int,
+        type=positive_int,
         default=DEFAULT_SEEDS,
         metavar="N",
         help=f"Monte Carlo runs: seeds 0..N-1 (default {DEFAULT_SEEDS})",
@@ -174,7 +177,7 @@ def _add_execution_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--workers",
-        type=_positive_int,
+        type=positive_int,
         metavar="N",
         help="local worker processes (default: one per CPU; 1 = this process)",
     )
@@ -197,36 +200,6 @@ def _add_evaluation_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
-    return value
-
-
-def parse_value(text: str) -> int | float | bool | str:
-    """A parameter value from the command line: int, float, true/false, or the text itself."""
-    lowered = text.strip().lower()
-    if lowered in ("true", "false"):
-        return lowered == "true"
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text.strip()
-
-
-def parse_params(items: Sequence[str]) -> dict[str, Any]:
-    params: dict[str, Any] = {}
-    for item in items:
-        key, separator, value = item.partition("=")
-        if not separator or not key.strip():
-            raise ExperimentError(f"--param {item!r}: expected KEY=VALUE")
-        params[key.strip()] = parse_value(value)
-    return params
-
-
 def _names(text: str) -> list[str]:
     names = [name.strip() for name in text.split(",") if name.strip()]
     if not names:
@@ -234,7 +207,7 @@ def _names(text: str) -> list[str]:
     return names
 
 
-def _source(args: argparse.Namespace):
+def _source(args: argparse.Namespace) -> ScenarioSource | DatasetSource:
     if args.dataset:
         if args.max_steps:
             raise ExperimentError("--max-steps: only with --scenario")
@@ -250,14 +223,15 @@ def _options(args: argparse.Namespace) -> RunOptions:
 
 
 def _run(args: argparse.Namespace) -> int:
-    spec = EstimatorSpec(args.estimator, parse_params(args.params))
+    check_output_files(args, "json", "save")
+    spec = EstimatorSpec(args.estimator, dict(args.params))
     comparison = montecarlo.monte_carlo(
         _source(args),
         [spec],
         [args.seed],
         options=_options(args),
         workers=1,
-        histories=viz.rerun_requested(args),
+        histories=rerun_requested(args),
     )
     result, row = comparison.runs[0], comparison.rows[0]
     _show(args, comparison, format_run(result))
@@ -269,8 +243,8 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    params = parse_params(args.params)
-    specs = [EstimatorSpec(name, params) for name in _names(args.estimators)]
+    check_output_files(args, "json", "save")
+    specs = [EstimatorSpec(name, dict(args.params)) for name in _names(args.estimators)]
     comparison = montecarlo.monte_carlo(
         _source(args),
         specs,
@@ -278,7 +252,7 @@ def _compare(args: argparse.Namespace) -> int:
         options=_options(args),
         scheduler=args.scheduler,
         workers=args.workers,
-        histories=viz.rerun_requested(args),
+        histories=rerun_requested(args),
     )
     _show(args, comparison, format_comparison(comparison))
     if args.json:
@@ -286,33 +260,21 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
-def _show(args: argparse.Namespace, comparison, text: str) -> None:
+def _show(args: argparse.Namespace, comparison: montecarlo.Comparison, text: str) -> None:
     """Print ``text``; with a Rerun flag, also log the first seed's dataset and every
     estimator's run on it, evaluated as the printed numbers were."""
-    if not viz.rerun_requested(args):
-        print(text)
-        return
-    dataset, histories = comparison.dataset, comparison.histories
-    params = {row.estimator: row.params for row in comparison.rows}
-    evaluations = {
-        label: evaluate(
-            history,
-            GroundTruth.from_dataset(dataset),
-            alignment=args.align,
-            matching=matching_for(params[label], args.matching),
-        )
-        for label, history in histories.items()
-    }
-    blueprint = viz.default_blueprint(viz.dataset_layout(dataset), list(histories))
-    with viz.rerun_session(args, blueprint=blueprint) as recording:
-        viz.log_runs(dataset, histories, evaluations=evaluations, recording=recording)
-        print(text)
+    options = _options(args)
+    print_and_log(
+        args,
+        text,
+        lambda viz, recording: viz.log_comparison(comparison, options=options, recording=recording),
+    )
 
 
 def _sweep(args: argparse.Namespace) -> int:
+    check_output_files(args, "json", "plot")
     values = [parse_value(v) for v in args.values.split(",") if v.strip()]
-    params = parse_params(args.params)
-    specs = [EstimatorSpec(name, params) for name in _names(args.estimators)]
+    specs = [EstimatorSpec(name, dict(args.params)) for name in _names(args.estimators)]
     if args.plot:
         reproduce.require_matplotlib()
     result = montecarlo.sweep(
@@ -337,6 +299,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
+    files.check_output_directory(args.output, flag="--output")
     report = reproduce.reproduce(
         args.output,
         seeds=args.seeds,
@@ -351,29 +314,40 @@ def _reproduce(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------ printing
 
 
-def _m(value: float, digits: int = 3) -> str:
+def _number(value: float, digits: int = 3) -> str:
+    """``value`` with ``digits`` decimals, "-" where it is undefined (NaN, None)."""
     return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def motion_steps(pairs: int) -> int:
+    """The motion steps of a run over ``pairs`` ``(observation, info)`` pairs: all but the
+    reset pair, as ``--max-steps`` counts them."""
+    return max(0, pairs - 1)
 
 
 def format_run(result) -> str:
     metrics = result.metrics
     per_step = 1e3 * result.runtime_s / max(1, result.steps)
     lines = [
-        f"{result.estimator} on {result.source}, seed {result.seed}: {result.steps} steps, "
-        f"{metrics['evaluated_steps']} with a true pose"
+        f"{result.estimator} on {result.source}, seed {result.seed}: "
+        f"{motion_steps(result.steps)} motion steps; {metrics['evaluated_steps']} of "
+        f"{result.steps} poses with a true pose"
         + (f" (truth aligned: {metrics['alignment']})" if metrics["alignment"] != "none" else ""),
-        f"  robot position error  mean {_m(metrics['robot_error_mean'])} m   "
-        f"rmse {_m(metrics['robot_error_rmse'])} m   final {_m(metrics['robot_error_final'])} m",
-        f"  heading error         mean {_m(math.degrees(metrics['heading_error_mean']), 2)} deg"
-        f"   rmse {_m(math.degrees(metrics['heading_error_rmse']), 2)} deg",
-        f"  landmark error (end)  mean {_m(metrics['landmark_error_mean'])} m   "
-        f"rmse {_m(metrics['landmark_error_rmse'])} m   ({metrics['landmarks_matched']} "
+        f"  robot position error  mean {_number(metrics['robot_error_mean'])} m   "
+        f"rmse {_number(metrics['robot_error_rmse'])} m   "
+        f"final {_number(metrics['robot_error_final'])} m",
+        f"  heading error         "
+        f"mean {_number(math.degrees(metrics['heading_error_mean']), 2)} deg   "
+        f"rmse {_number(math.degrees(metrics['heading_error_rmse']), 2)} deg",
+        f"  landmark error (end)  mean {_number(metrics['landmark_error_mean'])} m   "
+        f"rmse {_number(metrics['landmark_error_rmse'])} m   ({metrics['landmarks_matched']} "
         f"matched, {metrics['landmarks_missing']} missing, {metrics['landmarks_spurious']} "
         "spurious)",
-        f"  pose NEES             mean {_m(metrics['nees_mean'], 2)}   (3 for a consistent "
-        f"filter; 95% band of the mean {_m(metrics['nees_lower'], 2)}..."
-        f"{_m(metrics['nees_upper'], 2)} if steps were independent)",
-        f"  NIS                   mean {_m(metrics['nis_mean'], 2)}   (2 for a consistent filter)",
+        f"  pose NEES             mean {_number(metrics['nees_mean'], 2)}   (3 for a consistent "
+        f"filter; 95% band of the mean {_number(metrics['nees_lower'], 2)}..."
+        f"{_number(metrics['nees_upper'], 2)} if steps were independent)",
+        f"  NIS                   mean {_number(metrics['nis_mean'], 2)}   "
+        "(2 for a consistent filter)",
         f"  runtime               {result.runtime_s:.3f} s ({per_step:.3f} ms per step)",
     ]
     return "\n".join(lines)
@@ -381,9 +355,9 @@ def format_run(result) -> str:
 
 def format_comparison(comparison) -> str:
     rows = comparison.rows
-    steps = rows[0].steps if rows else 0
+    steps = motion_steps(rows[0].steps) if rows else 0
     header = (
-        f"{comparison.source}: {len(comparison.seeds)} seed(s), {steps} steps per run, "
+        f"{comparison.source}: {len(comparison.seeds)} seed(s), {steps} motion steps per run, "
         f"{comparison.wall_s:.1f} s wall"
     )
     width = max(12, *(len(row.estimator) for row in rows))
@@ -394,9 +368,10 @@ def format_comparison(comparison) -> str:
     ]
     for row in rows:
         lines.append(
-            f"{row.estimator:{width}}  {_m(row.robot_error_mean):>8} {_m(row.robot_error_std):>8}"
-            f"  {_m(row.landmark_error_mean):>9} {_m(row.landmark_error_std):>8}  "
-            f"{_m(row.runtime_s, 2):>9}"
+            f"{row.estimator:{width}}  "
+            f"{_number(row.robot_error_mean):>8} {_number(row.robot_error_std):>8}  "
+            f"{_number(row.landmark_error_mean):>9} {_number(row.landmark_error_std):>8}  "
+            f"{_number(row.runtime_s, 2):>9}"
         )
     notes = sorted({row.alignment for row in rows if row.alignment != "none"})
     if notes:
@@ -405,17 +380,19 @@ def format_comparison(comparison) -> str:
 
 
 def format_sweep(result) -> str:
+    rows = [row for name in result.estimators for _value, row in result.rows_of(name)]
+    steps = motion_steps(rows[0].steps) if rows else 0
     lines = [
         f"{result.source}: {result.parameter} swept, {len(result.seeds)} seed(s), "
-        f"{result.wall_s:.1f} s wall",
+        f"{steps} motion steps per run, {result.wall_s:.1f} s wall",
         f"{'estimator':<16} {result.parameter:>14}  {'robot mean':>10} {'std':>7}  "
         f"{'landmark mean':>13} {'std':>7}  {'s/run':>7}",
     ]
     for name in result.estimators:
         for value, row in result.rows_of(name):
             lines.append(
-                f"{name:<16} {value!s:>14}  {_m(row.robot_error_mean):>10} "
-                f"{_m(row.robot_error_std):>7}  {_m(row.landmark_error_mean):>13} "
-                f"{_m(row.landmark_error_std):>7}  {_m(row.runtime_s, 2):>7}"
+                f"{name:<16} {value!s:>14}  {_number(row.robot_error_mean):>10} "
+                f"{_number(row.robot_error_std):>7}  {_number(row.landmark_error_mean):>13} "
+                f"{_number(row.landmark_error_std):>7}  {_number(row.runtime_s, 2):>7}"
             )
     return "\n".join(lines)

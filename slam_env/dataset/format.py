@@ -356,6 +356,17 @@ class Dataset:
         )
 
     @property
+    def detections_at_step_end(self) -> bool:
+        """Whether each detection's range and bearing are relative to the robot's pose at the
+        end of its step (``infos["pose"]``), as the estimators assume, rather than to its
+        camera frame's pose (``infos["detection_pose"]``): motion-compensated simulations and
+        MRCLAM imports, and the Gutmann log, whose observation lines are steps of their own."""
+        scenario = self.scenario
+        if scenario is not None:
+            return bool(scenario.sensor.motion_compensation)
+        return bool(self._metadata["source"].get("motion_compensation", True))
+
+    @property
     def scenario(self) -> Any:
         """The ``scenarios.Scenario`` rebuilt from the embedded text, or None."""
         embedded = self._metadata["scenario"]
@@ -414,6 +425,31 @@ def _member_info(name: str) -> zipfile.ZipInfo:
     return info
 
 
+def read_input(path: Path, what: str = "file", *, limit: int | None = None) -> bytes:
+    """The bytes of the input file ``path`` (the first ``limit`` of them, if given), or a
+    DatasetError naming it: ``<path>: no such <what>`` or ``<path>: cannot read: <why>``."""
+    try:
+        with path.open("rb") as handle:
+            return handle.read() if limit is None else handle.read(limit)
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: no such {what}") from None
+    except OSError as error:
+        raise DatasetError(f"{path}: cannot read: {error.strerror or error}") from None
+
+
+_IMPORT_HINT = (
+    "a recorded log must be converted into a dataset first: "
+    "`slam-env import gutmann LOG --output FILE.npz` (a Gutmann AIBO log) or "
+    "`slam-env import mrclam DIR --robot N --output FILE.npz` (a UTIAS MRCLAM directory)"
+)
+_TEXT_BYTES = frozenset(range(0x20, 0x7F)) | {0x09, 0x0A, 0x0D}
+
+
+def _looks_like_text(head: bytes) -> bool:
+    """Whether the first bytes of a file are plain ASCII text (a log, not a binary file)."""
+    return all(byte in _TEXT_BYTES for byte in head)
+
+
 def load(path: str | os.PathLike[str]) -> Dataset:
     """Read and validate a dataset file written by :meth:`Dataset.save`.
 
@@ -424,13 +460,11 @@ def load(path: str | os.PathLike[str]) -> Dataset:
         DatasetVersionError: written in a format version newer than this slam-env reads.
     """
     path = Path(path)
-    try:
-        with path.open("rb") as handle:
-            head = handle.read(8)
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: no such dataset file") from None
-    except OSError as error:
-        raise DatasetError(f"{path}: cannot read: {error.strerror or error}") from None
+    if path.is_dir():
+        raise DatasetFormatError(
+            f"{path}: is a directory, not a slam-env dataset file; {_IMPORT_HINT}"
+        )
+    head = read_input(path, "dataset file", limit=8)
     if not head:
         raise DatasetFormatError(f"{path}: is empty, not a slam-env dataset")
     if head.startswith(_NPY_MAGIC):
@@ -438,9 +472,10 @@ def load(path: str | os.PathLike[str]) -> Dataset:
             f"{path}: is a single .npy array, not a slam-env dataset (an .npz archive)"
         )
     if not head.startswith(_ZIP_MAGIC):
+        hint = f"; it looks like text: {_IMPORT_HINT}" if _looks_like_text(head) else ""
         raise DatasetFormatError(
             f"{path}: is not a slam-env dataset: not an .npz (zip) archive "
-            f"(it starts with {head[:4]!r})"
+            f"(it starts with {head[:4]!r}){hint}"
         )
     try:
         archive = zipfile.ZipFile(path)

@@ -52,11 +52,14 @@ from typing import Any
 
 import numpy as np
 
-from slam_env.dataset.format import Dataset
-from slam_env.dataset.kinematics import relative_motion, wrap_angle
+from slam_env.dataset.format import Dataset, read_input
+from slam_env.dataset.logs import DetectionSlots, check_step_length, log_dataset
 from slam_env.errors import DatasetError, LogParseError
+from slam_env.field import COLOR_CODES
+from slam_env.se2 import relative_motion, wrap_angles
 
-COLOUR_CODES = {0: "green", 1: "magenta", 2: "yellow", 3: "blue"}
+COLOUR_CODES = {code: color for color, code in COLOR_CODES.items()}
+"""Colour code in the log -> band colour (0 green, 1 magenta, 2 yellow, 3 blue)."""
 READER_LANDMARKS: dict[tuple[int, int], tuple[float, float]] = {
     (3, 1): (-1.5, -1.0),  # cyan:magenta
     (1, 3): (-1.5, 1.0),  # magenta:cyan
@@ -68,7 +71,6 @@ READER_LANDMARKS: dict[tuple[int, int], tuple[float, float]] = {
 """Colour pair (c1, c2) -> pole position [m] as the UvA course reader has it (its band order
 and y sign are uncertain; see ``mapping``)."""
 MAPPINGS = ("reader", "reader_flipped", "colours")
-COLOUR_SYNONYMS = {"pink": "magenta", "cyan": "blue", "skyblue": "blue", "sky-blue": "blue"}
 POSITION_TOLERANCE = 0.01  # [m] a reader position must match a scenario pole this closely
 
 _NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
@@ -103,16 +105,12 @@ def import_gutmann(
         LogParseError: a malformed line (file and line number), or a log without ``obs:``.
         DatasetError: the file is missing, or an argument does not fit the scenario.
     """
-    import scenarios
+    from slam_env.env import resolve_scenario
 
     log = Path(path)
-    field_scenario = (
-        scenario if isinstance(scenario, scenarios.Scenario) else scenarios.load(scenario)
-    )
+    field_scenario = resolve_scenario(scenario, error=DatasetError)
     field = field_scenario.field
-    step = field_scenario.dt if dt is None else dt
-    if not (isinstance(step, int | float) and np.isfinite(step) and step > 0):
-        raise DatasetError(f"dt: expected a positive number of seconds, got {step!r}")
+    step_length = check_step_length(field_scenario.dt if dt is None else dt)
     points = np.asarray(field.marked_points, dtype=np.float64).reshape(-1, 2)
     if mark_sequence is not None:
         sequence = list(mark_sequence)
@@ -130,12 +128,7 @@ def import_gutmann(
         )
     signature_of = _signatures(field.poles, mapping)
 
-    try:
-        data = log.read_bytes()
-    except FileNotFoundError:
-        raise DatasetError(f"{log}: no such log file") from None
-    except OSError as error:
-        raise DatasetError(f"{log}: cannot read: {error.strerror or error}") from None
+    data = read_input(log, "log file")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as error:
@@ -145,23 +138,14 @@ def import_gutmann(
         raise LogParseError(log, None, "no 'obs:' lines: not a Gutmann AIBO log")
 
     steps = len(parsed["frames"])
-    width = max((len(d) for d in parsed["detections"]), default=0)
-    ranges = np.zeros((steps, width))
-    bearings = np.zeros((steps, width))
-    signatures = np.full((steps, width), -1, dtype=np.int64)
-    valid = np.zeros((steps, width), dtype=np.int8)
+    detections = [detection for frame in parsed["detections"] for detection in frame]
+    slots = DetectionSlots.in_order([len(frame) for frame in parsed["detections"]])
+    signatures = np.array([signature_of.get(pair, -1) for pair, _, _ in detections], np.int64)
     unidentified: dict[str, int] = {}
-    for index, detections in enumerate(parsed["detections"]):
-        for slot, (pair, distance, bearing) in enumerate(detections):
-            ranges[index, slot] = distance
-            bearings[index, slot] = bearing
-            valid[index, slot] = 1
-            signature = signature_of.get(pair, -1)
-            signatures[index, slot] = signature
-            if signature < 0:
-                key = f"{pair[0]}:{pair[1]}"
-                unidentified[key] = unidentified.get(key, 0) + 1
-    bearings = np.where(valid == 1, wrap_angle(bearings), 0.0)
+    for (pair, _, _), signature in zip(detections, signatures, strict=True):
+        if signature < 0:
+            key = f"{pair[0]}:{pair[1]}"
+            unidentified[key] = unidentified.get(key, 0) + 1
 
     cumulative = np.asarray(parsed["poses"])
     odometry_poses = np.column_stack((cumulative[:, :2], np.unwrap(cumulative[:, 2])))
@@ -180,7 +164,7 @@ def import_gutmann(
         "file": {"name": log.name, "sha256": hashlib.sha256(data).hexdigest()},
         "lines": parsed["lines"],
         "obs_lines": steps,
-        "detections": int(np.count_nonzero(valid)),
+        "detections": len(detections),
         "unidentified_colour_pairs": unidentified,
         "marks": len(parsed["marks"]),
         "repeated_marks": parsed["repeated_marks"],
@@ -190,35 +174,29 @@ def import_gutmann(
         "pole_of_colour_pair": {f"{a}:{b}": s for (a, b), s in sorted(signature_of.items())},
         "scenario": field_scenario.name,
     }
-    return Dataset.from_episode(
+    return log_dataset(
         kind="gutmann",
         name=f"Gutmann AIBO log {log.name}",
-        observations={
-            "odometry": relative_motion(odometry_poses),
-            "range": ranges,
-            "bearing": bearings,
-            "signature": signatures,
-            "valid": valid,
-            "head_pan": np.full((steps, 1), np.nan),
-        },
-        infos={
-            "pose": poses,
-            "time": np.arange(steps) * float(step),
-            "marker": markers,
-            "true_signature": signatures.copy(),
-            "detection_pose": np.where(valid[..., None] == 1, np.nan, np.zeros((steps, width, 3))),
-            "detection_pan": np.where(valid == 1, np.nan, 0.0),
-        },
+        slots=slots,
+        ranges=[distance for _, distance, _ in detections],
+        bearings=[bearing for _, _, bearing in detections],
+        signatures=signatures,
+        detection_poses=np.full((len(detections), 3), np.nan),
+        detection_pans=np.full(len(detections), np.nan),
+        odometry=relative_motion(odometry_poses),
+        head_pan=np.full((steps, 1), np.nan),
+        poses=poses,
+        times=np.arange(steps) * step_length,
+        markers=markers,
         actions=np.full((steps, 3), np.nan),
         landmark_ids=ids,
         landmark_positions=np.asarray([position_of[i] for i in ids.tolist()], dtype=np.float64),
-        dt=float(step),
+        dt=step_length,
         ground_truth={
             "pose": "sparse",
             "heading": False,
             "landmarks": True,
             "detection_pose": False,
-            "true_signature": "measured",
             "time": "nominal",
         },
         scenario=field_scenario,
@@ -226,7 +204,7 @@ def import_gutmann(
         source=source,
         extras={
             "frame": np.asarray(parsed["frames"], dtype=np.int64),
-            "odometry_pose": np.column_stack((cumulative[:, :2], wrap_angle(cumulative[:, 2]))),
+            "odometry_pose": np.column_stack((cumulative[:, :2], wrap_angles(cumulative[:, 2]))),
         },
     )
 
@@ -236,15 +214,7 @@ def _signatures(poles: Sequence[Any], mapping: str) -> dict[tuple[int, int], int
     if mapping not in MAPPINGS:
         raise DatasetError(f"mapping: expected one of {', '.join(MAPPINGS)}, got {mapping!r}")
     if mapping == "colours":
-        by_colours = {
-            tuple(COLOUR_SYNONYMS.get(c.lower(), c.lower()) for c in p.colors): p.id for p in poles
-        }
-        names = {name: code for code, name in COLOUR_CODES.items()}
-        return {
-            (names[top], names[bottom]): int(pole)
-            for (top, bottom), pole in by_colours.items()
-            if top in names and bottom in names
-        }
+        return {tuple(COLOR_CODES[color] for color in p.colors): int(p.id) for p in poles}
     positions = np.asarray([p.position for p in poles], dtype=np.float64).reshape(-1, 2)
     result = {}
     for pair, (x, y) in READER_LANDMARKS.items():

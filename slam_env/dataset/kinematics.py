@@ -1,5 +1,6 @@
-"""Planar kinematics the importers share: angle wrapping, exact unicycle integration of
-piecewise-constant velocity commands, relative motion between poses, interpolation of poses.
+"""Planar kinematics the importers share: exact unicycle integration of piecewise-constant
+velocity commands and interpolation of poses (angle wrapping and the relative motion between
+poses are :mod:`slam_env.se2`'s).
 
 Poses are (x [m], y [m], theta [rad]) with theta counter-clockwise from x.
 """
@@ -8,10 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """``angle`` wrapped to (-pi, pi], any shape."""
-    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), 2.0 * np.pi)
+from slam_env.se2 import wrap_angles
 
 
 def unicycle_arc(
@@ -64,25 +62,6 @@ def integrate_commands(
     return poses, distance[index] + v[index] * remaining
 
 
-def relative_motion(poses: np.ndarray) -> np.ndarray:
-    """Per-step odometry of a pose sequence.
-
-    Args:
-        poses: (T, 3) cumulative poses (theta may be unwrapped).
-
-    Returns:
-        (T, 3): row 0 zero, row k the motion from pose k-1 to pose k as (dx, dy, dtheta) in
-        the frame of pose k-1, dtheta wrapped to (-pi, pi].
-    """
-    motion = np.zeros_like(poses, dtype=np.float64)
-    delta = np.diff(poses, axis=0)
-    cos, sin = np.cos(poses[:-1, 2]), np.sin(poses[:-1, 2])
-    motion[1:, 0] = cos * delta[:, 0] + sin * delta[:, 1]
-    motion[1:, 1] = -sin * delta[:, 0] + cos * delta[:, 1]
-    motion[1:, 2] = wrap_angle(delta[:, 2])
-    return motion
-
-
 def interpolate_poses(
     times: np.ndarray, poses: np.ndarray, query: np.ndarray, max_gap: float
 ) -> np.ndarray:
@@ -104,7 +83,7 @@ def interpolate_poses(
     heading = np.unwrap(poses[:, 2])
     result[:, 0] = np.interp(query, times, poses[:, 0])
     result[:, 1] = np.interp(query, times, poses[:, 1])
-    result[:, 2] = wrap_angle(np.interp(query, times, heading))
+    result[:, 2] = wrap_angles(np.interp(query, times, heading))
     after = np.clip(np.searchsorted(times, query, side="left"), 0, times.shape[0] - 1)
     before = np.clip(after - 1, 0, None)
     exact = times[after] == query

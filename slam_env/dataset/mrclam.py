@@ -15,8 +15,12 @@ What the importer does (docs/dataset.md has the full account):
   match no subject are dropped and reported per barcode in the metadata. A measurement at time
   t belongs to the step k with ``t0 + (k-1) dt < t <= t0 + k dt`` (t = t0: the reset pair);
   K is the largest number of measurements in a step (or ``max_detections``, the overflow
-  counted). Signatures are the landmark subject ids (6-20); bearings are in the robot frame.
-  The camera is fixed, so ``head_pan`` and ``detection_pan`` are 0.
+  counted). Signatures are the landmark subject ids (6-20). Motion compensation (default):
+  each measurement's range and bearing, made in the robot frame at its own time t, are
+  re-expressed in the robot frame at its step's end, with the motion the integrated commands
+  give between t and the step end (as the simulator does between a camera frame and the step
+  end); ``motion_compensation=False`` keeps them as recorded. The camera is fixed, so
+  ``head_pan`` and ``detection_pan`` are 0.
 - **Ground truth.** Vicon poses linearly interpolated to the step times (heading on the
   circle) and to each measurement's own time (``detection_pose``; 0 in empty slots, as the
   env has it); NaN before the first and after the last Vicon sample (robot 1's stops at about
@@ -35,20 +39,17 @@ from typing import Any
 import numpy as np
 
 from slam_env.dataset.format import Dataset
-from slam_env.dataset.kinematics import (
-    integrate_commands,
-    interpolate_poses,
-    relative_motion,
-    wrap_angle,
-)
+from slam_env.dataset.kinematics import integrate_commands, interpolate_poses
+from slam_env.dataset.logs import DetectionSlots, check_step_length, log_dataset
 from slam_env.dataset.tables import Table, read_table
 from slam_env.errors import DatasetError, LogParseError
+from slam_env.se2 import relative_motion
 
 DEFAULT_DT = 0.1
 """[s] Step length: the camera delivers a frame about every 0.24 s, so a step holds at most
 one frame's measurements in almost all cases, and a measurement is at most 0.1 s older than
 the step end it is reported at (at the robots' 0.086 m/s and at most 0.57 rad/s, 9 mm and
-0.057 rad)."""
+0.057 rad, which the motion compensation takes out)."""
 DEFAULT_MAX_GAP = 0.5
 """[s] Longest Vicon gap interpolated across (regular gaps are at most 0.33 s)."""
 ROBOT_SUBJECTS = frozenset(range(1, 6))
@@ -73,6 +74,7 @@ def import_mrclam(
     dt: float = DEFAULT_DT,
     max_gap: float = DEFAULT_MAX_GAP,
     max_detections: int | None = None,
+    motion_compensation: bool = True,
 ) -> Dataset:
     """Import robot ``robot`` (1-5) of the MRCLAM directory ``directory``.
 
@@ -84,6 +86,9 @@ def import_mrclam(
         max_gap: [s] Vicon gaps longer than this are not interpolated across (NaN truth).
         max_detections: cap on detection slots per step (None: as many as the busiest step
             needs); measurements beyond it are dropped and counted as ``overflow``.
+        motion_compensation: re-express each measurement in the robot frame at the end of
+            its step (the commanded motion since the measurement compensated); False: as
+            recorded, in the robot frame at the measurement's own time.
 
     Raises:
         DatasetError: a missing file or a bad argument; LogParseError (file, line) for a
@@ -94,8 +99,7 @@ def import_mrclam(
         raise DatasetError(f"{root}: not a directory (expected an MRCLAM dataset directory)")
     if isinstance(robot, bool) or not isinstance(robot, int | np.integer) or robot < 1:
         raise DatasetError(f"robot: expected a robot number 1-5, got {robot!r}")
-    if not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
-        raise DatasetError(f"dt: expected a positive number of seconds, got {dt!r}")
+    dt = check_step_length(dt)
     if not (isinstance(max_gap, int | float) and max_gap > 0):
         raise DatasetError(f"max_gap: expected a positive number of seconds, got {max_gap!r}")
     if max_detections is not None and (
@@ -105,6 +109,10 @@ def import_mrclam(
     ):
         raise DatasetError(
             f"max_detections: expected None or an integer >= 1, got {max_detections!r}"
+        )
+    if not isinstance(motion_compensation, bool):
+        raise DatasetError(
+            f"motion_compensation: expected True or False, got {motion_compensation!r}"
         )
 
     barcodes = read_table(root / "Barcodes.dat", ("subject", "barcode"), (0, 1))
@@ -148,36 +156,30 @@ def import_mrclam(
     binned = _bin_measurements(
         measurements, subject_of_barcode, landmark_subjects, start, dt, motion_steps
     )
-    slots = binned["slots"]
-    width = int(slots.max() + 1) if slots.size else 0
+    width = int(binned["slots"].max() + 1) if binned["slots"].size else 0
     overflow = 0
     if max_detections is not None:
-        kept = slots < max_detections
+        kept = binned["slots"] < max_detections
         overflow = int(np.count_nonzero(~kept))
         binned = {key: value[kept] for key, value in binned.items() if key != "counts"} | {
             "counts": binned["counts"]
         }
-        slots = binned["slots"]
         width = max_detections
-    steps = binned["steps"]
-    shape = (step_times.shape[0], width)
-    ranges = np.zeros(shape)
-    bearings = np.zeros(shape)
-    signatures = np.full(shape, -1, dtype=np.int64)
-    valid = np.zeros(shape, dtype=np.int8)
-    measured_at = np.full(shape, np.nan)
-    detection_poses = np.zeros((*shape, 3))
-    ranges[steps, slots] = binned["range"]
-    bearings[steps, slots] = wrap_angle(binned["bearing"])
-    signatures[steps, slots] = binned["subject"]
-    valid[steps, slots] = 1
-    measured_at[steps, slots] = binned["time"]
-    detection_poses[steps, slots] = interpolate_poses(
-        truth_times, truth.values[:, 1:4], binned["time"], max_gap
-    )
+    slots = DetectionSlots(step_times.shape[0], width, binned["steps"], binned["slots"])
+    ranges, bearings = binned["range"], binned["bearing"]
+    if motion_compensation:
+        # Measurements at their step's end stay as they are (bit for bit).
+        early = binned["time"] < step_times[binned["steps"]]
+        measured_from, _ = integrate_commands(
+            command_times, odometry.column(1), odometry.column(2), binned["time"][early]
+        )
+        ranges, bearings = ranges.copy(), bearings.copy()
+        ranges[early], bearings[early] = compensate_motion(
+            ranges[early], bearings[early], measured_from, command_poses[binned["steps"][early]]
+        )
 
     has_truth = np.isfinite(true_poses).all(axis=1)
-    counts = binned["counts"] | {"overflow": overflow, "imported": int(steps.shape[0])}
+    counts = binned["counts"] | {"overflow": overflow, "imported": int(binned["steps"].shape[0])}
     source = {
         "importer": "mrclam",
         "dataset": "UTIAS Multi-Robot Cooperative Localization and Mapping (MRCLAM)",
@@ -185,9 +187,10 @@ def import_mrclam(
         "directory": str(root),
         "robot": int(robot),
         "start_time_unix": float(start),
-        "dt": float(dt),
+        "dt": dt,
         "max_gap": float(max_gap),
         "max_detections": max_detections,
+        "motion_compensation": motion_compensation,
         "odometry_records": int(odometry.values.shape[0]),
         "ground_truth_records": int(truth.values.shape[0]),
         "ground_truth_time_range": [float(truth_times[0]), float(truth_times[-1])]
@@ -201,25 +204,22 @@ def import_mrclam(
             for table in (barcodes, landmark_table, odometry, measurements, truth)
         },
     }
-    return Dataset.from_episode(
+    return log_dataset(
         kind="mrclam",
         name=f"MRCLAM {root.name} robot {robot}",
-        observations={
-            "odometry": relative_motion(command_poses),
-            "range": ranges,
-            "bearing": bearings,
-            "signature": signatures,
-            "valid": valid,
-            "head_pan": np.zeros((step_times.shape[0], 1)),
-        },
-        infos={
-            "pose": true_poses,
-            "time": step_times,
-            "marker": np.full(step_times.shape[0], -1, dtype=np.int64),
-            "true_signature": signatures.copy(),
-            "detection_pose": detection_poses,
-            "detection_pan": np.zeros(shape),
-        },
+        slots=slots,
+        ranges=ranges,
+        bearings=bearings,
+        signatures=binned["subject"],
+        detection_poses=interpolate_poses(
+            truth_times, truth.values[:, 1:4], binned["time"], max_gap
+        ),
+        detection_pans=np.zeros(binned["time"].shape),
+        odometry=relative_motion(command_poses),
+        head_pan=np.zeros((step_times.shape[0], 1)),
+        poses=true_poses,
+        times=step_times,
+        markers=np.full(step_times.shape[0], -1, dtype=np.int64),
         actions=actions,
         landmark_ids=np.asarray(sorted(landmark_subjects), dtype=np.int64),
         landmark_positions=positions,
@@ -229,13 +229,40 @@ def import_mrclam(
             "heading": True,
             "landmarks": True,
             "detection_pose": True,
-            "true_signature": "measured",
             "time": "recorded",
         },
         estimator_defaults=estimator_defaults(dt),
         source=source,
-        extras={"measurement_time": measured_at, "landmark_position_std": position_std},
+        extras={
+            "measurement_time": slots.spread(binned["time"], np.nan),
+            "landmark_position_std": position_std,
+        },
     )
+
+
+def compensate_motion(
+    ranges: np.ndarray, bearings: np.ndarray, seen_from: np.ndarray, reported_at: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Range-bearing measurements moved from the robot frame they were made in to another.
+
+    Args:
+        ranges, bearings: (N,) measured in the robot frame at the poses ``seen_from`` (N, 3).
+        reported_at: (N, 3) the poses to express them at, in the same frame as ``seen_from``
+            (here both from the integrated commands).
+
+    Returns:
+        (ranges (N,), bearings (N,)) of the same points seen from ``reported_at`` (bearings
+        not wrapped).
+    """
+    x, y, theta = seen_from.T
+    cos, sin = np.cos(theta), np.sin(theta)
+    moved_x, moved_y = reported_at[:, 0] - x, reported_at[:, 1] - y
+    # The motion in the measurement's robot frame, then the point relative to the new pose.
+    forward = cos * moved_x + sin * moved_y
+    left = -sin * moved_x + cos * moved_y
+    seen_x = ranges * np.cos(bearings) - forward
+    seen_y = ranges * np.sin(bearings) - left
+    return np.hypot(seen_x, seen_y), np.arctan2(seen_y, seen_x) - (reported_at[:, 2] - theta)
 
 
 def estimator_defaults(dt: float) -> dict[str, dict[str, Any]]:

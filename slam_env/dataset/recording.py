@@ -5,19 +5,17 @@
 from __future__ import annotations
 
 import importlib.metadata
-import os
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
+from slam_env import ENV_ID
 from slam_env.dataset.format import Dataset, software_versions
 from slam_env.errors import DatasetError
+from slam_env.progress import progress_bar
 
-ENV_ID = "slam_env/AiboField-v0"
 
-
-def record(scenario: Any, seed: int, *, progress: bool = False) -> Dataset:
+def record(scenario: Any, seed: int, *, progress: bool | None = False) -> Dataset:
     """Run the env on ``scenario`` with ``seed`` under ``slam_env.autopilot`` for the
     scenario's ``max_episode_steps`` (or until the episode ends) and return the episode.
 
@@ -25,7 +23,7 @@ def record(scenario: Any, seed: int, *, progress: bool = False) -> Dataset:
         scenario: a scenario name, a path to a TOML file, or a ``scenarios.Scenario``.
         seed: integer >= 0, passed to ``env.reset(seed=seed)``; the same seed gives a
             bit-identical dataset.
-        progress: show a tqdm progress bar (on stderr).
+        progress: show a tqdm progress bar on stderr (None: where stderr is a terminal).
 
     Returns:
         A dataset with ``len(ds) = steps + 1`` pairs (the reset pair first), full ground
@@ -33,19 +31,12 @@ def record(scenario: Any, seed: int, *, progress: bool = False) -> Dataset:
     """
     import gymnasium
 
-    import scenarios
     import slam_env
+    from slam_env.env import resolve_scenario
 
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise DatasetError(f"seed: expected an integer >= 0, got {seed!r}")
-    if isinstance(scenario, scenarios.Scenario):
-        chosen = scenario
-    elif isinstance(scenario, str | os.PathLike):
-        chosen = scenarios.load(scenario)
-    else:
-        raise DatasetError(
-            f"scenario: expected a name, a path or a scenarios.Scenario, got {scenario!r}"
-        )
+    chosen = resolve_scenario(scenario, error=DatasetError)
 
     env = gymnasium.make(ENV_ID, scenario=chosen)
     try:
@@ -55,12 +46,8 @@ def record(scenario: Any, seed: int, *, progress: bool = False) -> Dataset:
         infos = {key: [np.asarray(value)] for key, value in info.items()}
         info_types = {key: _info_type(value) for key, value in info.items()}
         actions = []
-        with tqdm(
-            total=chosen.max_episode_steps,
-            disable=not progress,
-            unit="step",
-            desc=f"{chosen.name} seed {seed}",
-            leave=False,
+        with progress_bar(
+            chosen.max_episode_steps, f"{chosen.name} seed {seed}", "step", progress, leave=False
         ) as bar:
             for _ in range(chosen.max_episode_steps):
                 action = np.asarray(pilot(info), dtype=np.float64)

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from slam_env.errors import DatasetError, LogParseError
+from slam_env.dataset.format import read_input
+from slam_env.errors import LogParseError
 
 
 @dataclass(frozen=True)
@@ -57,12 +58,7 @@ def read_table(path: Path, names: tuple[str, ...], integer_columns: tuple[int, .
     Columns listed in ``integer_columns`` must hold integral values. Raises DatasetError when
     the file is missing or unreadable, LogParseError (file, line) for a malformed line.
     """
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: no such file") from None
-    except OSError as error:
-        raise DatasetError(f"{path}: cannot read: {error.strerror or error}") from None
+    data = read_input(path)
     try:
         text = data.decode("ascii")
     except UnicodeDecodeError as error:

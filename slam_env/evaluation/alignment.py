@@ -1,48 +1,11 @@
-"""SE(2) frames: expressing ground truth in the estimator's map frame, and Umeyama alignment.
-
-A transform is a (3,) array ``(tx, ty, phi)`` acting on positions as ``p' = R(phi) p + t`` and
-on headings as ``theta' = theta + phi``.
-"""
+"""SE(2) Umeyama alignment of ground truth to estimates (an explicit option of the evaluation;
+the transforms it returns act as those of :mod:`slam_env.se2`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from slam_env.errors import EvaluationError
-
-
-def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
-    """Angles wrapped to (-pi, pi]."""
-    wrapped = np.mod(np.asarray(angle, dtype=np.float64) + np.pi, 2.0 * np.pi) - np.pi
-    return np.where(wrapped == -np.pi, np.pi, wrapped)
-
-
-def rotation(phi: float) -> np.ndarray:
-    """(2, 2) counter-clockwise rotation by ``phi`` [rad]."""
-    c, s = np.cos(phi), np.sin(phi)
-    return np.array([[c, -s], [s, c]])
-
-
-def apply_to_positions(transform: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """``positions`` (..., 2) mapped by ``transform`` (3,); NaN stays NaN."""
-    return positions @ rotation(transform[2]).T + transform[:2]
-
-
-def apply_to_poses(transform: np.ndarray, poses: np.ndarray) -> np.ndarray:
-    """``poses`` (..., 3) mapped by ``transform`` (3,), headings wrapped; NaN stays NaN."""
-    mapped = np.empty_like(poses, dtype=np.float64)
-    mapped[..., :2] = apply_to_positions(transform, poses[..., :2])
-    mapped[..., 2] = wrap_angle(poses[..., 2] + transform[2])
-    return mapped
-
-
-def inverse_of_pose(pose: np.ndarray) -> np.ndarray:
-    """The transform that maps the frame in which ``pose`` (3,) is given into the frame of that
-    pose: ``pose`` itself becomes (0, 0, 0). This is how ground truth enters the estimator's map
-    frame, which is the robot's true pose at reset (thesis 2.1)."""
-    x, y, theta = pose
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([-(c * x + s * y), s * x - c * y, -theta])
 
 
 def umeyama_se2(source: np.ndarray, target: np.ndarray) -> np.ndarray:

@@ -10,10 +10,9 @@ chi-square with 2 degrees of freedom.
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import chi2
 
 from slam_env.errors import EvaluationError
-from slam_env.evaluation.alignment import wrap_angle
+from slam_env.se2 import wrap_angles
 
 
 def nees(errors: np.ndarray, covariances: np.ndarray) -> np.ndarray:
@@ -52,7 +51,7 @@ def pose_nees(poses: np.ndarray, pose_covs: np.ndarray, true_poses: np.ndarray) 
     """(T,) pose NEES (3 degrees of freedom) of ``poses`` (T, 3) with covariances
     ``pose_covs`` (T, 3, 3) against ``true_poses`` (T, 3) in the same frame."""
     errors = np.asarray(poses, dtype=np.float64) - true_poses
-    errors[:, 2] = wrap_angle(errors[:, 2])
+    errors[:, 2] = wrap_angles(errors[:, 2])
     return nees(errors, pose_covs)
 
 
@@ -64,6 +63,10 @@ def chi2_band(dof: int, samples: int = 1, confidence: float = 0.95) -> tuple[flo
             f"chi2_band: expected dof >= 1, samples >= 1 and 0 < confidence < 1, got {dof}, "
             f"{samples} and {confidence}"
         )
+    # Imported here: scipy.stats takes about a second to import, which every command-line start
+    # would pay through this package's import.
+    from scipy.stats import chi2
+
     tail = (1.0 - confidence) / 2.0
     lower, upper = chi2.ppf([tail, 1.0 - tail], dof * samples) / samples
     return float(lower), float(upper)

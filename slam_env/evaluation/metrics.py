@@ -23,14 +23,9 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from slam_env.errors import EvaluationError
-from slam_env.evaluation.alignment import (
-    apply_to_poses,
-    apply_to_positions,
-    inverse_of_pose,
-    umeyama_se2,
-    wrap_angle,
-)
+from slam_env.evaluation.alignment import umeyama_se2
 from slam_env.evaluation.consistency import chi2_band, pose_nees
+from slam_env.se2 import apply_to_poses, apply_to_positions, inverse_of_pose, wrap_angles
 
 ALIGNMENTS = ("none", "trajectory", "landmarks")
 """``none``: truth in the frame of the initial true pose; ``trajectory``: Umeyama on the robot
@@ -73,9 +68,11 @@ class GroundTruth:
         object.__setattr__(self, "landmark_positions", positions)
 
     @classmethod
-    def from_dataset(cls, dataset: Any) -> GroundTruth:
-        """The ground truth of a ``slam_env.dataset.Dataset``."""
-        return cls(dataset.infos["pose"], dataset.landmark_ids, dataset.landmark_positions)
+    def from_dataset(cls, dataset: Any, steps: int | None = None) -> GroundTruth:
+        """The ground truth of a ``slam_env.dataset.Dataset``, or of its first ``steps`` pairs
+        (the part a shorter run covered)."""
+        poses = dataset.infos["pose"] if steps is None else dataset.infos["pose"][:steps]
+        return cls(poses, dataset.landmark_ids, dataset.landmark_positions)
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,7 +131,7 @@ class Evaluation:
     @property
     def robot_error(self) -> float:
         """The thesis' robot number: the mean position error over the evaluated steps [m]."""
-        return _nanmean(self.position_error)
+        return finite_mean(self.position_error)
 
     @property
     def landmark_error_final(self) -> float:
@@ -162,7 +159,7 @@ class Evaluation:
             "heading_error_final": float(headings[-1]) if headings.size else np.nan,
             "landmark_error_mean": _mean(final_landmarks),
             "landmark_error_rmse": _rmse(final_landmarks),
-            "landmark_error_time_mean": _nanmean(self.landmark_error_per_step),
+            "landmark_error_time_mean": finite_mean(self.landmark_error_per_step),
             "landmarks_matched": int(final_landmarks.size),
             "landmarks_missing": int(self.missing[-1]) if self.missing.size else 0,
             "landmarks_spurious": int(self.spurious[-1]) if self.spurious.size else 0,
@@ -221,7 +218,7 @@ def evaluate(
     true_landmarks = apply_to_positions(transform, truth.landmark_positions)
 
     position_error = np.linalg.norm(poses[:, :2] - true_poses[:, :2], axis=1)
-    heading_error = wrap_angle(poses[:, 2] - true_poses[:, 2])
+    heading_error = wrap_angles(poses[:, 2] - true_poses[:, 2])
     if matching == "identity":
         matched = _match_by_identity(labels, landmarks, truth.landmark_ids)
     else:
@@ -342,6 +339,7 @@ def _rmse(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(values**2))) if values.size else np.nan
 
 
-def _nanmean(values: np.ndarray) -> float:
+def finite_mean(values: np.ndarray) -> float:
+    """The mean of the finite values (NaN if there are none)."""
     finite = values[np.isfinite(values)]
     return float(finite.mean()) if finite.size else np.nan

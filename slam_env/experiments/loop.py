@@ -176,6 +176,23 @@ class History:
         return recorder.finish()
 
 
+def strided_particles(
+    estimate: SlamEstimate, max_particles: int
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """A fixed, evenly strided subset of at most ``max_particles`` of the estimate's particles,
+    as copies: (k, 3) poses and (k,) weights (None where the estimate has none); (None, None)
+    for an estimate without particles or ``max_particles`` 0."""
+    if not max_particles or estimate.particles is None:
+        return None, None
+    particles = np.asarray(estimate.particles, dtype=np.float64)
+    weights = None if estimate.weights is None else np.asarray(estimate.weights, np.float64)
+    count = particles.shape[0]
+    if count > max_particles:  # indexing copies
+        chosen = np.linspace(0, count - 1, max_particles).round().astype(np.intp)
+        return particles[chosen], None if weights is None else weights[chosen]
+    return particles.copy(), None if weights is None else weights.copy()
+
+
 class HistoryRecorder:
     """Accumulates estimates step by step (for loops that drive the estimator themselves, such
     as a live env); :meth:`finish` turns them into a :class:`History`."""
@@ -203,20 +220,9 @@ class HistoryRecorder:
         self._landmark_covs.append(np.array(estimate.landmark_covs, dtype=np.float64))
         self._runtime.append(seconds)
         self._diagnostics.append(diagnostics)
-        if self._max_particles and estimate.particles is not None:
-            particles = np.asarray(estimate.particles)
-            count = particles.shape[0]
-            if count > self._max_particles:
-                chosen = np.linspace(0, count - 1, self._max_particles).round().astype(np.intp)
-                particles = particles[chosen]
-                weights = None if estimate.weights is None else np.asarray(estimate.weights)[chosen]
-            else:
-                weights = estimate.weights
-            self._particles.append(np.array(particles, dtype=np.float64))
-            self._weights.append(None if weights is None else np.array(weights, dtype=np.float64))
-        else:
-            self._particles.append(None)
-            self._weights.append(None)
+        particles, weights = strided_particles(estimate, self._max_particles)
+        self._particles.append(particles)
+        self._weights.append(weights)
 
     def finish(self) -> History:
         steps = len(self._poses)

@@ -18,15 +18,16 @@ import concurrent.futures
 import concurrent.futures.process
 import contextlib
 import dataclasses
+import functools
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from slam_env.errors import ExperimentError, UnknownParameterError
+from slam_env.evaluation import finite_mean
 from slam_env.experiments.executors import InProcessExecutor, executor_for
 from slam_env.experiments.loop import History
 from slam_env.experiments.runs import (
@@ -34,12 +35,13 @@ from slam_env.experiments.runs import (
     EstimatorSpec,
     RunOptions,
     RunResult,
-    _json_number,
     as_spec,
+    json_number,
     replay_of,
     run_on_dataset,
 )
 from slam_env.experiments.sources import Source, as_source
+from slam_env.progress import progress_bar
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -78,22 +80,22 @@ class Row:
             name=first.name,
             params=dict(first.params),
             runs=len(runs),
-            robot_error_mean=_mean(stat("robot_error_mean")),
+            robot_error_mean=finite_mean(stat("robot_error_mean")),
             robot_error_std=_std(stat("robot_error_mean")),
-            landmark_error_mean=_mean(stat("landmark_error_mean")),
+            landmark_error_mean=finite_mean(stat("landmark_error_mean")),
             landmark_error_std=_std(stat("landmark_error_mean")),
-            heading_error_mean=_mean(stat("heading_error_mean")),
-            runtime_s=_mean(np.array([run.runtime_s for run in runs])),
+            heading_error_mean=finite_mean(stat("heading_error_mean")),
+            runtime_s=finite_mean(np.array([run.runtime_s for run in runs])),
             steps=first.steps,
-            nees_mean=_mean(stat("nees_mean")),
-            nis_mean=_mean(stat("nis_mean")),
-            landmarks_missing=_mean(stat("landmarks_missing")),
-            landmarks_spurious=_mean(stat("landmarks_spurious")),
+            nees_mean=finite_mean(stat("nees_mean")),
+            nis_mean=finite_mean(stat("nis_mean")),
+            landmarks_missing=finite_mean(stat("landmarks_missing")),
+            landmarks_spurious=finite_mean(stat("landmarks_spurious")),
             alignment=",".join(alignments),
         )
 
     def to_dict(self) -> dict[str, Any]:
-        return {key: _json_number(value) for key, value in dataclasses.asdict(self).items()}
+        return {key: json_number(value) for key, value in dataclasses.asdict(self).items()}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -231,18 +233,15 @@ def monte_carlo(
     else:
         context = executor_for(scheduler, workers)
     with context as (pool, slots):
-        outputs = _execute(
-            pool,
-            slots,
-            source,
-            seeds,
-            resolved,
-            options,
-            histories,
-            max_particles,
-            progress,
-            description,
+        tasks = [
+            (seed, [resolved[i] for i in configs])
+            for seed, configs in plan(seeds, len(resolved), slots)
+        ]
+        run_task = functools.partial(
+            run_group, source, options=options, max_particles=max_particles
         )
+        kept_seed = seeds[0] if histories else None
+        outputs = _execute(pool, tasks, run_task, kept_seed, progress, description)
     # Outputs come in task order, seed-major, so each configuration's runs are in seed order.
     runs_by_config: dict[str, list[RunResult]] = {spec.title: [] for spec, _ in resolved}
     kept: dict[str, History] = {}
@@ -318,6 +317,7 @@ def run_group(
     source: Source,
     seed: int,
     configs: Sequence[tuple[EstimatorSpec, dict[str, Any]]],
+    *,
     options: RunOptions,
     keep: bool,
     max_particles: int,
@@ -371,37 +371,27 @@ def plan(seeds: Sequence[int], configs: int, slots: int) -> list[tuple[int, tupl
 
 
 def _execute(
-    executor,
-    slots,
-    source,
-    seeds,
-    resolved,
-    options,
-    histories,
-    max_particles,
-    progress,
-    description,
-):
-    """Each task's output, in task order (seed-major)."""
-    tasks = plan(seeds, len(resolved), slots)
-    # The first seed's tasks run here when their histories and dataset are wanted: those need
-    # not travel back, and this process would only be waiting otherwise.
-    kept = [histories and seed == seeds[0] for seed, _configs in tasks]
+    executor: concurrent.futures.Executor,
+    tasks: Sequence[tuple[int, list[tuple[EstimatorSpec, dict[str, Any]]]]],
+    run_task: Callable[..., Any],
+    kept_seed: int | None,
+    progress: bool | None,
+    description: str,
+) -> list[Any]:
+    """``run_task(seed, configs, keep)`` for each task (seed, configs), outputs in task order;
+    ``keep`` (histories and dataset) for the tasks of ``kept_seed``."""
+    # The kept seed's tasks run here: their histories and dataset need not travel back, and
+    # this process would only be waiting otherwise.
+    kept = [seed == kept_seed for seed, _configs in tasks]
     here = InProcessExecutor()
     outputs: list[Any] = [None] * len(tasks)
-    total = len(seeds) * len(resolved)
-    with tqdm(total=total, desc=description, unit="run", disable=_no_bar(progress)) as bar:
+    total = sum(len(configs) for _seed, configs in tasks)
+    with progress_bar(total, description, "run", progress) as bar:
         futures = {}
         for index in sorted(range(len(tasks)), key=lambda i: kept[i]):
             seed, configs = tasks[index]
             future = (here if kept[index] else executor).submit(
-                run_group,
-                source,
-                seed,
-                [resolved[i] for i in configs],
-                options,
-                kept[index],
-                max_particles,
+                run_task, seed, configs, keep=kept[index]
             )
             futures[future] = index
         for future in concurrent.futures.as_completed(futures):
@@ -417,10 +407,6 @@ def _execute(
     return outputs
 
 
-def _no_bar(progress: bool | None) -> bool | None:
-    return None if progress is None else not progress
-
-
 def _seed_list(seeds: int | Sequence[int]) -> list[int]:
     if isinstance(seeds, int | np.integer):
         if seeds < 1:
@@ -430,11 +416,6 @@ def _seed_list(seeds: int | Sequence[int]) -> list[int]:
     if not seeds or len(set(seeds)) != len(seeds):
         raise ExperimentError(f"seeds: expected distinct integers, got {seeds}")
     return seeds
-
-
-def _mean(values: np.ndarray) -> float:
-    finite = values[np.isfinite(values)]
-    return float(finite.mean()) if finite.size else math.nan
 
 
 def _std(values: np.ndarray) -> float:

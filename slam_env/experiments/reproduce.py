@@ -396,10 +396,18 @@ def reproduce(
     progress: bool | None = None,
 ) -> Report:
     """Run the thesis' chapter 5 and write ``output``/report.md with its figures and
-    ``output``/results.json with every number."""
+    ``output``/results.json with every number (``output`` is created if missing).
+
+    Raises:
+        OutputPathError: before any run, if ``output`` is not a directory that can be
+            created or written in, or one of the files of :func:`output_names` in it cannot
+            be written.
+    """
+    output = files.check_output_directory(output)
+    for name in output_names():
+        files.check_output_file(output / name)
     plt = require_matplotlib()
     seeds = seeds or (QUICK_SEEDS if quick else DEFAULT_SEEDS)
-    output = Path(output)
     start = time.perf_counter()
     comparisons: dict[str, Comparison] = {}
     layouts: dict[str, dict[str, list[tuple[str, float, str]]]] = {}
@@ -428,7 +436,18 @@ def reproduce(
     return report
 
 
+def output_names() -> list[str]:
+    """The files :func:`reproduce` writes into its output directory."""
+    numbers = [experiment.figure for experiment in EXPERIMENTS]
+    numbers += [number for dataset in DATASETS for number in dataset.figures]
+    return ["report.md", "results.json", *(_figure_file(number) for number in numbers)]
+
+
 # ------------------------------------------------------------------------------ figures
+
+
+def _figure_file(number: str) -> str:
+    return f"figure_{number.replace('.', '_')}.png"
 
 
 def plot_sweep(result: Sweep, path: str | Path) -> None:
@@ -478,7 +497,7 @@ def _draw_figures(plt, report: Report) -> dict[str, str]:
                     axis.set_xscale("log")
                 axis.legend(fontsize="small")
         figure.suptitle(f"Figure {experiment.figure}: {experiment.title}")
-        names[experiment.figure] = f"figure_{experiment.figure.replace('.', '_')}.png"
+        names[experiment.figure] = _figure_file(experiment.figure)
         _save(plt, figure, report.output / names[experiment.figure])
     for dataset in DATASETS:
         comparison = report.comparisons[dataset.key]
@@ -512,7 +531,7 @@ def _draw_figures(plt, report: Report) -> dict[str, str]:
             axis.set_ylabel("position error [mm]")
             axis.grid(alpha=0.3)
             axis.legend(fontsize="small")
-            names[figure_number] = f"figure_{figure_number.replace('.', '_')}.png"
+            names[figure_number] = _figure_file(figure_number)
             _save(plt, figure, report.output / names[figure_number])
     return names
 
@@ -534,7 +553,8 @@ def _mm(value: float | None) -> str:
     return "n.a." if value is None or not math.isfinite(value) else f"{1e3 * value:.0f}"
 
 
-def _thesis(value: float | None) -> str:
+def _thesis_number(value: float | None) -> str:
+    """A number of the thesis' tables as printed there, "n.a." where it has none."""
     return "n.a." if value is None else f"{value:g}"
 
 
@@ -557,7 +577,7 @@ def _final_table(report: Report, dataset: ThesisDataset) -> list[str]:
                 f"{1e3 * row.robot_error_mean / thesis[0]:.2f}, "
                 f"{1e3 * row.landmark_error_mean / thesis[2]:.2f}"
             )
-            cells = [_thesis(value) for value in thesis]
+            cells = [_thesis_number(value) for value in thesis]
         else:
             ratio, cells = "", ["", "", "", ""]
         lines.append(
@@ -612,7 +632,7 @@ def _markdown(report: Report, figures: Mapping[str, str], quick: bool) -> str:
 
     today = datetime.date.today().isoformat()
     first = report.comparisons[DATASETS[0].key]
-    steps = {d.key: _rows(report, d)["ekf"].steps for d in DATASETS}
+    steps = {d.key: _rows(report, d)["ekf"].steps - 1 for d in DATASETS}  # less the reset pair
     lines = [
         "# de Bos (2011), chapter 5, reproduced with slam-env",
         "",
@@ -627,7 +647,7 @@ def _markdown(report: Report, figures: Mapping[str, str], quick: bool) -> str:
     ]
     if quick:
         lines += [
-            f"**Quick smoke version**: {QUICK_STEPS} steps per run and two values per "
+            f"**Quick smoke version**: {QUICK_STEPS} motion steps per run and two values per "
             "parameter; the numbers mean nothing beyond showing that the pipeline works.",
             "",
         ]
@@ -653,10 +673,10 @@ def _markdown(report: Report, figures: Mapping[str, str], quick: bool) -> str:
         "parameters come from the scenario. The final tables use the scenario's tuned values "
         "(its `[estimators.*]` tables, standing for the thesis' 5.2 tables).",
         "",
-        f"Our datasets: `thesis_synthetic` ({steps['synthetic']} steps per run) and `gutmann` "
-        f"({steps['gutmann']} steps): simulations of the thesis' synthetic dataset and of the "
-        "Gutmann recording (the original log is not available), with ground truth at every "
-        "step.",
+        f"Our datasets: `thesis_synthetic` ({steps['synthetic']} motion steps per run) and "
+        f"`gutmann` ({steps['gutmann']} motion steps): simulations of the thesis' synthetic "
+        "dataset and of the Gutmann recording (the original log is not available), with ground "
+        "truth at every step.",
         "",
         "## Final results (thesis 5.2)",
         "",

@@ -144,12 +144,12 @@ class RunResult:
             "source": self.source,
             "seed": self.seed,
             "steps": self.steps,
-            "runtime_s": _json_number(self.runtime_s),
-            "metrics": {key: _json_number(value) for key, value in self.metrics.items()},
+            "runtime_s": json_number(self.runtime_s),
+            "metrics": {key: json_number(value) for key, value in self.metrics.items()},
         }
         if series:
             data["series"] = {
-                key: [_json_number(v) for v in values.tolist()]
+                key: [json_number(v) for v in values.tolist()]
                 for key, values in self.series.items()
             }
         return data
@@ -164,8 +164,8 @@ class RunResult:
                 source=data["source"],
                 seed=data["seed"],
                 steps=int(data["steps"]),
-                runtime_s=_from_json_number(data["runtime_s"]),
-                metrics={k: _from_json_number(v) for k, v in data["metrics"].items()},
+                runtime_s=_fromjson_number(data["runtime_s"]),
+                metrics={k: _fromjson_number(v) for k, v in data["metrics"].items()},
                 series={
                     key: np.array(values, dtype=np.float64).reshape(-1)
                     for key, values in data.get("series", {}).items()
@@ -236,12 +236,9 @@ def run_on_dataset(
     steps = len(replay)
     _warm_up(spec, params, replay)
     history = History.collect(spec.build(params), replay, seed=seed, max_particles=max_particles)
-    truth = GroundTruth(
-        dataset.infos["pose"][:steps], dataset.landmark_ids, dataset.landmark_positions
-    )
     evaluation = evaluate(
         history,
-        truth,
+        GroundTruth.from_dataset(dataset, steps),
         alignment=options.alignment,
         matching=matching_for(params, options.matching),
         gate=options.gate,
@@ -313,7 +310,8 @@ def _plain(params: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def _json_number(value: Any) -> Any:
+def json_number(value: Any) -> Any:
+    """A number as JSON holds it: a Python scalar, None for NaN and infinities."""
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
@@ -321,5 +319,5 @@ def _json_number(value: Any) -> Any:
     return value
 
 
-def _from_json_number(value: Any) -> Any:
+def _fromjson_number(value: Any) -> Any:
     return math.nan if value is None else value

@@ -9,8 +9,10 @@ import pytest
 from estimator_stream import run, simulate
 
 import estimators
+from estimators import _fastslam_kernels as kernels
 from estimators import models
-from estimators.config import AssociationConfig
+from estimators.association import NEW_LANDMARK, REJECTED, REPLACED
+from estimators.config import MapParameters
 
 MEASUREMENT = models.measurement_coefficients(0.1, 0.05, 0.01, "std")
 ODOMETRY = models.odometry_coefficients(0.1, 0.1, 0.1, "std")
@@ -189,46 +191,127 @@ def test_fastslam2_predict_twice_draws_the_first_motion():
 
 
 def test_association_config_validates_thresholds():
-    config = AssociationConfig.build(
-        association="gated",
-        gate_probability=0.99,
-        new_landmark_probability=0.999,
-        replace_after=3,
-    )
+    config = MapParameters(
+        association="gated", gate_probability=0.99, new_landmark_probability=0.999
+    ).association_config
     assert config.gate == pytest.approx(9.2103, abs=1e-3)
     assert config.new_threshold == pytest.approx(13.8155, abs=1e-3)
     with pytest.raises(estimators.ParameterError, match="new_landmark_probability"):
-        AssociationConfig.build(
-            association="unknown",
-            gate_probability=0.99,
-            new_landmark_probability=0.9,
-            replace_after=3,
-        )
+        MapParameters(association="unknown", gate_probability=0.99, new_landmark_probability=0.9)
     with pytest.raises(estimators.ParameterError, match="replace_after"):
-        AssociationConfig.build(
-            association="gated",
-            gate_probability=0.99,
-            new_landmark_probability=0.999,
-            replace_after=-1,
-        )
+        MapParameters(association="gated", replace_after=-1)
 
 
-@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
-def test_parallel_kernels_give_the_serial_result(name, monkeypatch):
-    """Large particle sets run on numba's threads in blocks; the particles are independent,
-    so the result is bit-identical to the serial loop."""
+def drive_on_threads(name: str, threads: int, stream, monkeypatch, **params):
+    """A run with the large-set code paths (particle chunks of 16 on ``threads`` threads) on a
+    small set; returns (the run, the final particle set)."""
     import numba
 
     from estimators import fastslam
 
-    stream = simulate(60, seed=8)
-    serial = run(estimators.make(name, n_particles=64), stream, seed=3)
     monkeypatch.setattr(fastslam, "PARALLEL_PARTICLES", 16)
-    threads = numba.get_num_threads()
-    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    monkeypatch.setattr(kernels, "CHUNK", 16)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
-        parallel = run(estimators.make(name, n_particles=64), stream, seed=3)
+        slam = estimators.make(name, n_particles=64, **params)
+        result = run(slam, stream, seed=3)
     finally:
-        numba.set_num_threads(threads)
-    assert np.array_equal(serial.poses, parallel.poses)
-    assert np.array_equal(serial.final.landmarks, parallel.final.landmarks)
+        numba.set_num_threads(previous)
+        monkeypatch.undo()
+    return result, (slam.poses, slam.landmark_means, slam.landmark_covariances, slam.weights)
+
+
+@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
+@pytest.mark.parametrize("association", ["gated", "unknown"])
+def test_parallel_kernels_give_the_same_bits_on_any_number_of_threads(
+    name, association, monkeypatch
+):
+    """Large particle sets run in chunks on numba's threads. The particles are independent and
+    draw from streams of their own, so the particle set is bit-identical to the serial loop's;
+    the chunked sums of the estimate (landmark mixture) are bit-identical on 1 and 2
+    threads."""
+    stream = simulate(60, seed=8)
+    slam = estimators.make(name, n_particles=64, association=association)
+    serial = run(slam, stream, seed=3)
+    serial_set = (slam.poses, slam.landmark_means, slam.landmark_covariances, slam.weights)
+    one, one_set = drive_on_threads(name, 1, stream, monkeypatch, association=association)
+    two, two_set = drive_on_threads(name, 2, stream, monkeypatch, association=association)
+    for serial_array, one_array, two_array in zip(serial_set, one_set, two_set, strict=True):
+        assert np.array_equal(serial_array, two_array)
+        assert np.array_equal(one_array, two_array)
+    assert np.array_equal(one.poses, two.poses)
+    assert np.array_equal(one.final.landmarks, two.final.landmarks)
+    assert np.array_equal(one.final.landmark_covs, two.final.landmark_covs)
+    np.testing.assert_allclose(serial.final.landmarks, two.final.landmarks, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
+@pytest.mark.parametrize("association", ["gated", "unknown"])
+def test_diagnostics_are_the_weighted_particle_decisions(name, association):
+    """diagnostics() against its definition in numpy, from the update's per-particle outputs:
+    the weight-averaged NIS of the particles that updated, and the flags held by more than
+    half the weight."""
+    stream = simulate(120, seed=6, misidentification_rate=0.1)
+    slam = estimators.make(name, n_particles=50, association=association)
+    slam.reset(seed=2)
+    checked = 0
+    for t, measurements in enumerate(stream.measurements):
+        if t:
+            slam.predict(stream.odometry[t])
+        slam.update(measurements)
+        d = slam.diagnostics()
+        if not len(measurements):
+            assert d.nis.shape == (0,) and d.n_eff is None
+            continue
+        action, nis, weights, resampled, n_eff = slam._last
+        updated = np.isfinite(nis)
+        mass = weights @ updated
+        with np.errstate(invalid="ignore", divide="ignore"):
+            expected = np.where(mass > 0, (weights @ np.where(updated, nis, 0.0)) / mass, np.nan)
+        np.testing.assert_allclose(d.nis, expected, rtol=1e-12)
+        assert np.array_equal(d.rejected, weights @ (action == REJECTED) > 0.5)
+        new = (action == NEW_LANDMARK) | (action == REPLACED)
+        assert np.array_equal(d.new_landmark, weights @ new > 0.5)
+        assert (d.resampled, d.n_eff) == (resampled, n_eff)
+        assert slam.diagnostics() is d  # computed once per update
+        checked += 1
+    assert checked > 20
+
+
+@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
+def test_estimate_keeps_its_map_until_an_update_changes_it(name):
+    """Between updates with measurements the landmarks and weights stand still, so estimate()
+    reuses its map; what it returns are copies."""
+    stream = simulate(60, seed=1)
+    slam = estimators.make(name, n_particles=40)
+    slam.reset(seed=4)
+    for t, measurements in enumerate(stream.measurements):
+        if t:
+            slam.predict(stream.odometry[t])
+        slam.update(measurements)
+        estimate = slam.estimate()
+        n = len(estimate.landmark_ids)
+        means, covs = kernels.landmark_mixture(
+            slam.landmark_means, slam.landmark_covariances, n, slam.weights
+        )
+        assert np.array_equal(estimate.landmarks, means)
+        assert np.array_equal(estimate.landmark_covs, covs)
+        estimate.landmarks[:] = np.nan
+        estimate.landmark_covs[:] = np.nan
+        assert np.array_equal(slam.estimate().landmarks, means)
+
+
+def test_the_estimators_share_one_parameter_list():
+    """Each parameter is declared once (estimators.config): fastslam1 and fastslam2 take ekf's
+    parameters plus the particle set's, dead reckoning the motion model's, all with the same
+    defaults."""
+    motion = estimators.parameters("dead_reckoning")
+    mapping = estimators.parameters("ekf")
+    particles = estimators.parameters("fastslam1")
+    assert motion.items() <= mapping.items() <= particles.items()
+    assert set(particles) - set(mapping) == {"n_particles", "resample_threshold", "resampling"}
+    assert estimators.parameters("fastslam2") == particles
+    slam = estimators.make("fastslam2", n_particles=7, range_noise=0.2, motion_model="odometry")
+    assert (slam.n_particles, slam.range_noise) == (7, 0.2)
+    assert "n_particles=7" in repr(slam)

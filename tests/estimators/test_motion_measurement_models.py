@@ -10,6 +10,8 @@ import pytest
 
 from estimators import models
 
+_TAN_3PI_8 = math.tan(3 * math.pi / 8)
+
 RNG = np.random.default_rng(20260101)
 POSES = [np.array([x, y, t]) for x, y, t in RNG.uniform([-1.5, -1, -3], [1.5, 1, 3], (6, 3))]
 LANDMARKS = [np.array(p) for p in RNG.uniform([-2, -2], [2, 2], (6, 2))]
@@ -54,6 +56,21 @@ def test_bearing_uses_atan2_in_all_quadrants():
     pose = np.zeros(3)
     for landmark, bearing in [((1, 1), 45), ((-1, 1), 135), ((-1, -1), -135), ((1, -1), -45)]:
         assert models.measurement(pose, landmark)[1] == pytest.approx(math.radians(bearing))
+
+
+def test_atan2_kernel_matches_the_library_atan2():
+    """The kernels' own atan2 is within 2 ulp of math.atan2 in every octant, over magnitudes
+    from 1e-9 to 1e9, on the axes and with signed zeros."""
+    y = RNG.normal(size=20_000) * np.exp(RNG.uniform(-20, 20, 20_000))
+    x = RNG.normal(size=20_000) * np.exp(RNG.uniform(-20, 20, 20_000))
+    specials = [(0.0, 1.0), (0.0, -1.0), (-0.0, -1.0), (-0.0, 1.0), (1.0, 0.0), (-1.0, 0.0),
+                (0.0, 0.0), (-0.0, -0.0), (1.0, 1.0), (-1.0, -1.0), (1e-300, 1.0), (1.0, 1e-300),
+                (3.0, 3.0 * _TAN_3PI_8), (0.66, 1.0), (1.0, 0.66)]  # fmt: skip
+    for a, b in [*zip(y.tolist(), x.tolist(), strict=True), *specials]:
+        expected = math.atan2(a, b)
+        got = models.atan2_kernel(a, b)
+        assert abs(got - expected) <= 2 * math.ulp(expected), (a, b)
+        assert math.copysign(1.0, got) == math.copysign(1.0, expected), (a, b)
 
 
 @pytest.mark.parametrize("pose", POSES)

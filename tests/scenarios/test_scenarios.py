@@ -180,6 +180,23 @@ BAD_FILES = {
         BASE + "\n[estimators.nonexistent_estimator]\nn_particles = 10\n",
         r"estimators\.nonexistent_estimator: unknown estimator",
     ),
+    "no particles": (
+        _edit(r"^n_particles = 100$", "n_particles = 0"),
+        r"estimators\.fastslam1\.n_particles: expected an integer >= 1, got 0 "
+        r"\(estimator 'fastslam1'\)",
+    ),
+    "unknown association": (
+        _edit(r'(\[estimators\.fastslam2\][^\[]*)association = "gated"', r'\1association = "nope"'),
+        r"estimators\.fastslam2\.association: expected one of 'known', 'gated', 'unknown', "
+        r"got 'nope'",
+    ),
+    "contradicting estimator values": (
+        _edit(
+            r"^\[estimators\.ekf\]$",
+            "[estimators.ekf]\ngate_probability = 0.99\nnew_landmark_probability = 0.9",
+        ),
+        r"estimators\.ekf\.new_landmark_probability: expected at least gate_probability",
+    ),
 }
 
 
@@ -203,7 +220,13 @@ def test_unknown_name_and_missing_file():
 
 
 def _fake_estimator(*, n_particles: int = 100, range_noise: float = 0.15, association="known"):
-    raise AssertionError("never built")
+    """A plug-in that validates as the built-ins do: one message names its parameter, the
+    other does not."""
+    if range_noise > 10:
+        raise estimators.ParameterError(f"range_noise: expected at most 10, got {range_noise}")
+    if association == "known" and n_particles == 13:
+        raise estimators.ParameterError("13 particles bring bad luck with known association")
+    return object()
 
 
 def test_estimator_tables_are_checked_against_the_registry(monkeypatch):
@@ -220,10 +243,42 @@ def test_estimator_tables_are_checked_against_the_registry(monkeypatch):
         "n_particles = 10.5": r"fake_for_scenarios\.n_particles: expected a value of the type",
         "sigma = 1.0": r"fake_for_scenarios\.sigma: estimator 'fake_for_scenarios' has no",
         "n_particles = [1, 2]": r"fake_for_scenarios\.n_particles: expected a scalar",
+        "range_noise = 11.0": r"fake_for_scenarios\.range_noise: expected at most 10, got 11",
+        "n_particles = 13": r"estimators\.fake_for_scenarios: estimator 'fake_for_scenarios' "
+        r"refuses these values: 13 particles bring bad luck",
     }
     for line, expected in cases.items():
         with pytest.raises(ScenarioError, match=expected):
             scenarios.loads(BASE + f"\n[estimators.fake_for_scenarios]\n{line}\n")
+
+
+@pytest.mark.parametrize(
+    "name", [name for name in estimators.names() if "motion_noise" in estimators.parameters(name)]
+)
+def test_every_estimators_own_validation_runs_at_load(name):
+    text = BASE + f"\n[estimators.{name}]\nmotion_noise = -0.5\n"
+    text = re.sub(rf"^\[estimators\.{name}\]$(.|\n)*?(?=^\[|\Z)", "", text, count=1, flags=re.M)
+    with pytest.raises(ScenarioError, match=rf"<string>: estimators\.{name}\.motion_noise: "):
+        scenarios.loads(text)
+
+
+def test_an_estimator_table_is_built_once_however_often_it_is_loaded(monkeypatch):
+    built = []
+
+    def counting(*, n_particles: int = 100):
+        built.append({"n_particles": n_particles})
+        return object()
+
+    monkeypatch.setitem(estimators.registry._factories, "counting_for_scenarios", counting)
+    text = BASE + "\n[estimators.counting_for_scenarios]\nn_particles = 7\n"
+    first = scenarios.loads(text)
+    assert scenarios.loads(text) == first
+    assert first.with_overrides({"sensor.misidentification_rate": 0.1}).estimators == (
+        first.estimators
+    )
+    assert built == [{"n_particles": 7}]
+    scenarios.loads(text.replace("n_particles = 7", "n_particles = 8"))
+    assert built == [{"n_particles": 7}, {"n_particles": 8}]
 
 
 def _dotted_keys(cls: type, prefix: str = "") -> list[str]:

@@ -57,6 +57,11 @@ def test_scenario_argument_takes_names_paths_and_scenarios(tmp_path):
         gym.make(slam_env.ENV_ID, scenario="atlantis")
     with pytest.raises(scenarios.ScenarioError, match=r"sensor\.fov_deg"):
         gym.make(slam_env.ENV_ID, overrides={"sensor.fov_deg": 0.0})
+    with pytest.raises(scenarios.ScenarioError, match=r"sensor\.motion_compensation"):
+        gym.make(slam_env.ENV_ID, overrides={"sensor.motion_compensation": "yes"})
+    plain = gym.make(slam_env.ENV_ID, overrides={"sensor.motion_compensation": False})
+    assert plain.unwrapped.scenario.sensor.motion_compensation is False
+    assert "motion_compensation = false" in plain.unwrapped.scenario.text
     with pytest.raises(EnvArgumentError, match="scenario: expected"):
         AiboFieldEnv(scenario=42)
     with pytest.raises(EnvArgumentError, match="render_mode"):
@@ -86,9 +91,14 @@ def test_observation_and_info_follow_the_contract(name):
             "true_signature",
             "detection_pose",
             "detection_pan",
+            "detection_time",
         }
         assert info["pose"].shape == (3,) and -math.pi < info["pose"][2] <= math.pi
         assert info["detection_pose"].shape == (capacity, 3)
+        assert info["detection_pan"].shape == info["detection_time"].shape == (capacity,)
+        frames = info["detection_time"][observation["valid"] == 1]
+        assert np.all((frames > info["time"] - env.unwrapped.scenario.dt) | (step == 0))
+        assert np.all(frames <= info["time"] + 1e-12)
         assert info["time"] == pytest.approx(step * env.unwrapped.scenario.dt)
         assert isinstance(info["marker"], int)
         observation, reward, terminated, truncated, info = env.step(pilot(info))

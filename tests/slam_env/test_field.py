@@ -1,36 +1,12 @@
-"""Field geometry: angle wrapping, the pole table and marked points."""
+"""Field geometry: the pole table and marked points."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
 
 import scenarios
-from slam_env.field import COLOR_CODES, FieldGeometry, MarkerTracker, wrap_angle, wrap_angles
-
-
-@pytest.mark.parametrize(
-    ("angle", "wrapped"),
-    [
-        (0.0, 0.0),
-        (math.pi, math.pi),
-        (-math.pi, math.pi),
-        (3 * math.pi, math.pi),
-        (2 * math.pi + 0.5, 0.5),
-        (-2 * math.pi - 0.5, -0.5),
-        (1e-12, 1e-12),
-    ],
-)
-def test_wrap_angle_maps_into_minus_pi_exclusive_pi_inclusive(angle, wrapped):
-    assert wrap_angle(angle) == pytest.approx(wrapped, abs=1e-12)
-    assert wrap_angles(np.array([angle]))[0] == pytest.approx(wrapped, abs=1e-12)
-
-
-def test_wrap_angles_agrees_with_wrap_angle():
-    angles = np.random.default_rng(1).uniform(-20, 20, 1000)
-    np.testing.assert_allclose(wrap_angles(angles), [wrap_angle(a) for a in angles], atol=1e-12)
+from slam_env.field import COLOR_CODES, FieldGeometry, MarkerTracker
 
 
 def test_log_colour_codes():

@@ -45,17 +45,26 @@ def test_robot_cannot_leave_the_field(scenario, heading_deg):
 
 @pytest.mark.parametrize("scenario", [GUTMANN, SYNTHETIC], ids=["gutmann", "thesis_synthetic"])
 def test_robot_cannot_pass_through_a_pole(scenario):
-    pole = scenario.field.poles[2]  # (0, -1): the middle of a long side
-    scenario = scenario.with_overrides(
-        {"robot.start_position": [0.0, -0.4], "robot.start_heading_deg": -90.0}
-    )
-    world = World(scenario)
-    poses = _walk(world, scenario, (scenario.gait.max_forward, 0.0, 0.0), 20.0)
+    # Pole 2 moved from the wall into the field, straight ahead of the robot: only the pole
+    # can stop it there, and with the pole elsewhere it walks on to the wall.
+    pole_y = -0.4
+    start = {"robot.start_position": [0.0, 0.3], "robot.start_heading_deg": -90.0}
+    stop_y = pole_y + scenario.field.poles[2].radius + scenario.robot.length / 2
+    walk = (scenario.gait.max_forward, 0.0, 0.0)
+
+    blocked = scenario.with_overrides({**start, "field.poles.2.position": [0.0, pole_y]})
+    pole = blocked.field.poles[2]
+    poses = _walk(World(blocked), blocked, walk, 15.0)
     closest = min(math.dist((x, y), pole.position) for x, y, _ in poses)
     # The box's front face stops at the pole's surface (less a substep of penetration).
-    assert closest >= pole.radius + scenario.robot.length / 2 - 0.01
-    _, y, _ = poses[-1]
-    assert y > pole.position[1], "the robot stays on the field side of the pole"
+    assert closest >= pole.radius + blocked.robot.length / 2 - 0.01
+    x, y, _ = poses[-1]
+    assert y == pytest.approx(stop_y, abs=0.01) and x == pytest.approx(0.0, abs=0.01)
+
+    elsewhere = scenario.with_overrides({**start, "field.poles.2.position": [1.0, 0.6]})
+    x, y, _ = _walk(World(elsewhere), elsewhere, walk, 15.0)[-1]
+    assert y < stop_y - 0.5, "without the pole in the way the robot walks past where it stood"
+    assert y == pytest.approx(-elsewhere.field.width / 2 + elsewhere.robot.length / 2, abs=0.01)
 
 
 def test_bump_changes_the_true_motion_but_not_the_command():
@@ -153,7 +162,9 @@ def test_raw_chipmunk_calls_agree_with_pymunks_public_api():
     h = scenario.substep
     for _ in range(300):
         fast.advance(h)
-        heading = public._robot.angle + 1.5 * command[2] * h
+        # World.command's mid-substep heading: the body's turn rate plus half the command's
+        turning = public._robot.angular_velocity + 0.5 * command[2]
+        heading = public._robot.angle + turning * h
         c, s = math.cos(heading), math.sin(heading)
         public._control.velocity = (
             c * command[0] - s * command[1],

@@ -105,17 +105,16 @@ def test_pilots_are_deterministic_given_the_infos():
 def test_pilot_restarts_its_route_on_reset():
     env = gym.make(slam_env.ENV_ID, scenario="gutmann")
     pilot = slam_env.autopilot(env)
-    _, info = env.reset(seed=1)
-    first = []
-    for _ in range(400):
-        action = pilot(info)
-        first.append(action)
-        _, _, _, _, info = env.step(action)
-    _, info = env.reset(seed=1)
-    again = []
-    for _ in range(400):
-        action = pilot(info)
-        again.append(action)
-        _, _, _, _, info = env.step(action)
+
+    def actions_after_reset(steps: int) -> list[np.ndarray]:
+        _, info = env.reset(seed=1)
+        actions = []
+        for _ in range(steps):
+            actions.append(pilot(info))
+            _, _, _, _, info = env.step(actions[-1])
+        return actions
+
+    first = actions_after_reset(400)
+    again = actions_after_reset(400)
     np.testing.assert_array_equal(first, again)
     assert not math.isclose(np.abs(np.array(first)).sum(), 0.0)

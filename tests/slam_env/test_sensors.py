@@ -12,7 +12,13 @@ from sim_episodes import episode
 
 import scenarios
 import slam_env
-from slam_env.sensors import HeadSchedule, NoiseSource, Odometer
+from slam_env.sensors import (
+    HeadSchedule,
+    NoiseSource,
+    Odometer,
+    gait_step_motion,
+    twist_motion,
+)
 
 
 def _wrap(angles: np.ndarray) -> np.ndarray:
@@ -52,22 +58,87 @@ def test_head_schedule_stays_within_the_ers210_limits(name):
     assert 115.0 <= coverage <= 120.0
 
 
+def _arc(actions: np.ndarray, durations: np.ndarray) -> np.ndarray:
+    """(N, 3) the SE(2) motion (dx, dy, dtheta) in the start frame of each body twist
+    (forward, sideways, turn) of ``actions`` (N, 3) held for ``durations`` (N,) [s]:
+    the circular arc in closed form (a straight line without turn; 1 - cos written as
+    2 sin^2(angle / 2), which does not cancel at small angles)."""
+    forward, sideways, turn = actions.T
+    angle = turn * durations
+    turning = np.abs(turn) > 1e-12
+    safe = np.where(turning, turn, 1.0)
+    sin, one_minus_cos = np.sin(angle), 2.0 * np.sin(0.5 * angle) ** 2
+    dx = np.where(turning, (forward * sin - sideways * one_minus_cos) / safe, forward * durations)
+    dy = np.where(turning, (forward * one_minus_cos + sideways * sin) / safe, sideways * durations)
+    return np.stack([dx, dy, angle], axis=1)
+
+
+def _compose(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """(N, 3) motion ``first`` followed by ``second`` (N, 3), both in their start frames."""
+    cos, sin = np.cos(first[:, 2]), np.sin(first[:, 2])
+    return np.stack(
+        [
+            first[:, 0] + cos * second[:, 0] - sin * second[:, 1],
+            first[:, 1] + sin * second[:, 0] + cos * second[:, 1],
+            first[:, 2] + second[:, 2],
+        ],
+        axis=1,
+    )
+
+
+def _detections(steps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Every valid detection of an episode with what the test needs to recompute it: the
+    poles' truth, the frame pose and pan, the end-of-step true pose, the action of its step
+    (zero at the reset) and the time from its camera frame to the end of its step."""
+    valid = steps["obs/valid"].astype(bool)
+    step_of = np.nonzero(valid)[0]
+    actions = np.vstack([np.zeros((1, 3)), steps["action"]])
+    remaining = steps["info/time"][:, None] - steps["info/detection_time"]
+    return {
+        "truth": steps["info/true_signature"][valid],
+        "frame_pose": steps["info/detection_pose"][valid],
+        "pan": steps["info/detection_pan"][valid],
+        "end_pose": steps["info/pose"][step_of],
+        "action": actions[step_of],
+        "remaining": remaining[valid],
+        "range": steps["obs/range"][valid],
+        "bearing": steps["obs/bearing"][valid],
+        "signature": steps["obs/signature"][valid],
+    }
+
+
+def _geometry(poles, truth, poses) -> tuple[np.ndarray, np.ndarray]:
+    """True range (N,) and body-frame bearing (N,) of poles ``truth`` (N,) from ``poses``."""
+    positions = np.array([poles[t][0] for t in truth])
+    delta = positions - poses[:, :2]
+    return np.hypot(delta[:, 0], delta[:, 1]), _wrap(
+        np.arctan2(delta[:, 1], delta[:, 0]) - poses[:, 2]
+    )
+
+
+def _assert_standard_normal(z: np.ndarray, what: str) -> None:
+    count = len(z)
+    assert abs(z.mean()) < 5 / math.sqrt(count), what
+    assert abs(z.std() - 1.0) < 5 / math.sqrt(2 * count), what
+    assert np.abs(z).max() < 7.0, what
+
+
+def _turn_correlation(z: np.ndarray, detections: dict[str, np.ndarray]) -> float:
+    """Correlation of ``z`` with the angle the robot turns between frame and step end."""
+    return float(np.corrcoef(z, detections["action"][:, 2] * detections["remaining"])[0, 1])
+
+
 @pytest.mark.parametrize("name", scenarios.names())
 def test_every_detection_agrees_with_an_independent_computation(name):
     scenario = scenarios.load(name)
+    assert scenario.sensor.motion_compensation
     steps = episode(name)
-    valid = steps["obs/valid"].astype(bool)
-    assert valid.any()
-    poses = steps["info/detection_pose"][valid]
-    pans = steps["info/detection_pan"][valid]
-    truth = steps["info/true_signature"][valid]
-    ranges, bearings = steps["obs/range"][valid], steps["obs/bearing"][valid]
-    signatures = steps["obs/signature"][valid]
+    found = _detections(steps)
+    count = len(found["range"])
+    assert count > 0
+    poses, pans, truth = found["frame_pose"], found["pan"], found["truth"]
     poles = _poles(scenario)
-    positions = np.array([poles[t][0] for t in truth])
-    delta = positions - poses[:, :2]
-    true_range = np.hypot(delta[:, 0], delta[:, 1])
-    true_bearing = _wrap(np.arctan2(delta[:, 1], delta[:, 0]) - poses[:, 2])
+    true_range, true_bearing = _geometry(poles, truth, poses)
 
     # Inside the head's field of view at that frame, within range.
     assert np.all(np.abs(_wrap(true_bearing - pans)) <= scenario.sensor.fov / 2 + 1e-9)
@@ -78,16 +149,46 @@ def test_every_detection_agrees_with_an_independent_computation(name):
         for other, (center, radius, _) in poles.items():
             if other != target:
                 assert not _segment_hits_circle(pose[:2], poles[target][0], center, radius)
-    # Noise consistent with the configuration: normalised errors ~ N(0, 1).
-    count = len(ranges)
-    range_z = (ranges - true_range) / (scenario.sensor.range_std_fraction * true_range)
-    bearing_z = _wrap(bearings - true_bearing) / scenario.sensor.bearing_std
-    for z in (range_z, bearing_z):
-        assert abs(z.mean()) < 5 / math.sqrt(count)
-        assert abs(z.std() - 1.0) < 5 / math.sqrt(2 * count)
-        assert np.abs(z).max() < 7.0
-    assert np.all((bearings > -math.pi) & (bearings <= math.pi))
+    # Frames lie inside their step, on the camera's frame grid.
+    assert np.all((found["remaining"] >= -1e-9) & (found["remaining"] < scenario.dt - 1e-9))
+    frame_interval = scenario.substeps_per_frame * scenario.substep
+    frame_numbers = steps["info/time"][np.nonzero(steps["obs/valid"])[0]] - found["remaining"]
+    frame_numbers = frame_numbers / frame_interval
+    np.testing.assert_allclose(frame_numbers, np.round(frame_numbers), atol=1e-6)
+    if name == "thesis_synthetic":
+        np.testing.assert_allclose(found["remaining"], 0.0, atol=1e-12)  # frames at step ends
+
+    # Motion compensation: the commanded motion from the frame to the step end, computed here
+    # from the action, undone on the report gives back the measurement made in the frame ...
+    motion = _arc(found["action"], found["remaining"])
+    cos, sin = np.cos(motion[:, 2]), np.sin(motion[:, 2])
+    end_x = found["range"] * np.cos(found["bearing"])
+    end_y = found["range"] * np.sin(found["bearing"])
+    frame_x = motion[:, 0] + cos * end_x - sin * end_y
+    frame_y = motion[:, 1] + sin * end_x + cos * end_y
+    frame_range = np.hypot(frame_x, frame_y)
+    frame_bearing = np.arctan2(frame_y, frame_x)
+    # ... whose errors against the frame's geometry are the configured noise, ~ N(0, 1).
+    range_z = (frame_range - true_range) / (scenario.sensor.range_std_fraction * true_range)
+    bearing_z = _wrap(frame_bearing - true_bearing) / scenario.sensor.bearing_std
+    _assert_standard_normal(range_z, "range error in the frame")
+    _assert_standard_normal(bearing_z, "bearing error in the frame")
+    assert np.all((found["bearing"] > -math.pi) & (found["bearing"] <= math.pi))
+
+    # Against the TRUE end-of-step pose (what the estimators assume) the errors are the
+    # configured noise too, with no bias from the robot's turning: the route never bumps, so
+    # the true motion is the commanded one.
+    end_range, end_bearing = _geometry(poles, truth, found["end_pose"])
+    end_bearing_z = _wrap(found["bearing"] - end_bearing) / scenario.sensor.bearing_std
+    end_range_z = (found["range"] - end_range) / (scenario.sensor.range_std_fraction * end_range)
+    _assert_standard_normal(end_bearing_z, "bearing error at the step end")
+    _assert_standard_normal(end_range_z, "range error at the step end")
+    if name == "gutmann":
+        assert np.abs(found["action"][:, 2] * found["remaining"]).max() > 0.1  # it turns
+        assert abs(_turn_correlation(end_bearing_z, found)) < 5 / math.sqrt(count)
+
     # Labels: the true id, or exactly the mirror twin, at the configured rate.
+    signatures = found["signature"]
     wrong = signatures != truth
     twins = np.array([poles[t][2] for t in truth])
     assert np.all(signatures[wrong] == twins[wrong])
@@ -95,11 +196,66 @@ def test_every_detection_agrees_with_an_independent_computation(name):
     assert abs(wrong.mean() - rate) <= 5 * math.sqrt(rate * (1 - rate) / count) + 1e-12
     # Slots fill from the front; empty ones follow the documented convention.
     assert np.all(np.diff(steps["obs/valid"], axis=1) <= 0)
-    empty = ~valid
+    empty = ~steps["obs/valid"].astype(bool)
     assert np.all(steps["obs/range"][empty] == 0) and np.all(steps["obs/bearing"][empty] == 0)
     assert np.all(steps["obs/signature"][empty] == -1)
     assert np.all(steps["info/true_signature"][empty] == -1)
     assert np.all(steps["info/detection_pose"][empty] == 0)
+    assert np.all(steps["info/detection_pan"][empty] == 0)
+    assert np.all(steps["info/detection_time"][empty] == 0)
+
+
+def _gutmann_episode(overrides: dict, steps: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """The first ``steps`` autopilot steps of ``gutmann`` with ``overrides``, stacked like
+    ``sim_episodes.episode``."""
+    env = gym.make(slam_env.ENV_ID, scenario="gutmann", overrides=overrides)
+    pilot = slam_env.autopilot(env)
+    observation, info = env.reset(seed=seed)
+    pairs, actions = [(observation, info)], []
+    for _ in range(steps):
+        action = pilot(info)
+        observation, _, _, _, info = env.step(action)
+        pairs.append((observation, info))
+        actions.append(action)
+    env.close()
+    stacked = {f"obs/{key}": np.stack([obs[key] for obs, _ in pairs]) for key in pairs[0][0]}
+    for key in pairs[0][1]:
+        stacked[f"info/{key}"] = np.stack([np.asarray(info[key]) for _, info in pairs])
+    stacked["action"] = np.array(actions)
+    return stacked
+
+
+def test_without_motion_compensation_detections_are_relative_to_their_frame():
+    """The uncompensated form (for studying the effect): the report is the measurement made
+    in the frame, so against the end-of-step pose its bearing error follows the turn."""
+    scenario = scenarios.load("gutmann")
+    overrides = {"sensor.motion_compensation": False}
+    plain = _detections(_gutmann_episode(overrides, 1500))
+    compensated = _detections(_gutmann_episode({}, 1500))
+    poles = _poles(scenario)
+    true_range, true_bearing = _geometry(poles, plain["truth"], plain["frame_pose"])
+    range_z = (plain["range"] - true_range) / (scenario.sensor.range_std_fraction * true_range)
+    _assert_standard_normal(range_z, "range error in the frame")
+    _assert_standard_normal(
+        _wrap(plain["bearing"] - true_bearing) / scenario.sensor.bearing_std,
+        "bearing error in the frame",
+    )
+    # The same draws: compensation changes the reported values, nothing else.
+    for key in ("truth", "frame_pose", "remaining", "signature"):
+        np.testing.assert_array_equal(plain[key], compensated[key])
+    _, end_bearing = _geometry(poles, plain["truth"], plain["end_pose"])
+    end_z = _wrap(plain["bearing"] - end_bearing) / scenario.sensor.bearing_std
+    assert end_z.std() > 1.05  # the unmodelled error the compensation removes
+    assert _turn_correlation(end_z, plain) > 0.3
+    # Moving the frame's measurement by the commanded motion to the step end (computed here)
+    # gives exactly the compensated report.
+    motion = _arc(plain["action"], plain["remaining"])
+    cos, sin = np.cos(motion[:, 2]), np.sin(motion[:, 2])
+    seen_x = plain["range"] * np.cos(plain["bearing"]) - motion[:, 0]
+    seen_y = plain["range"] * np.sin(plain["bearing"]) - motion[:, 1]
+    np.testing.assert_allclose(np.hypot(seen_x, seen_y), compensated["range"], atol=1e-9)
+    end_bearing = np.arctan2(-sin * seen_x + cos * seen_y, cos * seen_x + sin * seen_y)
+    np.testing.assert_allclose(_wrap(end_bearing - compensated["bearing"]), 0.0, atol=1e-9)
 
 
 def _steady_view(overrides: dict, steps: int, seed: int = 3):
@@ -168,30 +324,63 @@ def test_unidentified_detections_and_detection_probability():
 
 
 @pytest.mark.parametrize("name", scenarios.names())
-def test_odometry_is_the_command_with_the_configured_slip_noise(name):
+def test_odometry_is_the_executed_gait_motion_with_the_configured_slip_noise(name):
     scenario = scenarios.load(name)
     steps = episode(name)
+    actions = steps["action"]
+    previous = np.vstack([np.zeros((1, 3)), actions[:-1]])
+    lag = np.full(len(actions), scenario.substep)
+    # The gait walks the previous command for one physics substep (the body's lag), then
+    # the step's own command.
+    executed = _compose(_arc(previous, lag), _arc(actions, scenario.dt - lag))
     odometer = Odometer(scenario)
-    commanded = np.array([odometer.commanded(*action) for action in steps["action"].tolist()])
+    by_odometer = [
+        odometer.executed(tuple(p), tuple(a)) for p, a in zip(previous, actions, strict=True)
+    ]
+    np.testing.assert_allclose(by_odometer, executed, rtol=0, atol=1e-12)
     measured = steps["obs/odometry"][1:]
     np.testing.assert_array_equal(steps["obs/odometry"][0], np.zeros(3))
-    distance = np.hypot(commanded[:, 0], commanded[:, 1])
+    distance = np.hypot(executed[:, 0], executed[:, 1])
     moving = distance > 1e-4
     noise = scenario.odometry
-    z_x = (measured[moving, 0] - commanded[moving, 0]) / (
+    z_x = (measured[moving, 0] - executed[moving, 0]) / (
         noise.translation_std_fraction * distance[moving]
     )
-    rotation_std = noise.rotation_std_fraction * np.abs(commanded[:, 2])
+    rotation_std = noise.rotation_std_fraction * np.abs(executed[:, 2])
     rotation_std += noise.rotation_std_per_meter * distance
-    z_theta = (measured[moving, 2] - commanded[moving, 2]) / rotation_std[moving]
+    z_theta = (measured[moving, 2] - executed[moving, 2]) / rotation_std[moving]
     for z in (z_x, z_theta):
         assert abs(z.mean()) < 5 / math.sqrt(len(z))
         assert abs(z.std() - 1) < 5 / math.sqrt(2 * len(z))
-    # Truth follows the command closely (no bumps on the route): the commanded motion
-    # composed over an episode stays near the true path.
+    # The truth walks exactly that motion where nothing is in the way (the route never bumps):
+    # the physics and the odometry agree on the gait, only the slip noise differs.
     poses = steps["info/pose"]
     first, last = poses[:-1], poses[1:]
     cos_t, sin_t = np.cos(first[:, 2]), np.sin(first[:, 2])
     dx, dy = last[:, 0] - first[:, 0], last[:, 1] - first[:, 1]
     true_step = np.stack([cos_t * dx + sin_t * dy, -sin_t * dx + cos_t * dy], axis=1)
-    assert np.abs(true_step - commanded[:, :2]).mean() < 0.1 * distance.mean() + 1e-4
+    np.testing.assert_allclose(true_step, executed[:, :2], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(_wrap(last[:, 2] - first[:, 2] - executed[:, 2]), 0.0, atol=1e-9)
+    # ... whereas the command alone, without the lag, misses it where commands change.
+    commanded = _arc(actions, np.full(len(actions), scenario.dt))
+    assert np.abs(true_step - commanded[:, :2]).max() > 100 * 1e-6
+
+
+def test_twist_motion_and_gait_step_motion_in_closed_form():
+    rng = np.random.default_rng(4)
+    twists = rng.uniform(-1, 1, (200, 3)) * [0.2, 0.1, 1.0]
+    twists[::7, 2] = 0.0
+    durations = rng.uniform(0.0, 0.5, 200)
+    expected = _arc(twists, durations)
+    got = np.array(
+        [twist_motion(*t, d) for t, d in zip(twists.tolist(), durations.tolist(), strict=True)]
+    )
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-14)
+    previous = np.roll(twists, 1, axis=0)
+    lag = np.full(200, 0.02)
+    expected = _compose(_arc(previous, lag), _arc(twists, durations + 0.02 - lag))
+    got = [
+        gait_step_motion(tuple(p), tuple(t), d + 0.02, 0.02)
+        for p, t, d in zip(previous.tolist(), twists.tolist(), durations.tolist(), strict=True)
+    ]
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-14)

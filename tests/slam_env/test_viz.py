@@ -11,13 +11,16 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pytest
 import rerun as rr
+import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
 import scenarios
 from estimators import SlamEstimate
 from estimators.base import UpdateDiagnostics
+from slam_env import dataset as dataset_module
 from slam_env import viz
 from slam_env.dataset import Dataset
 from slam_env.errors import VizError
@@ -30,6 +33,7 @@ from slam_env.evaluation import (
     wrap_angle,
 )
 from slam_env.experiments import HistoryRecorder
+from slam_env.se2 import relative_motion
 
 REPO = Path(__file__).resolve().parents[2]
 RERUN_CLI = Path(sys.executable).with_name("rerun")
@@ -81,12 +85,7 @@ def synthetic_dataset(steps: int = STEPS) -> Dataset:
     signatures[MISIDENTIFIED_STEP, 0] = twins[true_signatures[MISIDENTIFIED_STEP, 0]]
     signatures[UNIDENTIFIED_STEP, 0] = -1
 
-    odometry = np.zeros((steps, 3))
-    step_vector = np.diff(poses[:, :2], axis=0)
-    cos, sin = np.cos(theta[:-1]), np.sin(theta[:-1])
-    odometry[1:, 0] = cos * step_vector[:, 0] + sin * step_vector[:, 1]
-    odometry[1:, 1] = -sin * step_vector[:, 0] + cos * step_vector[:, 1]
-    odometry[1:, 2] = wrap_angle(np.diff(theta))
+    odometry = relative_motion(poses)
     markers = np.full(steps, -1)
     markers[MARKER_STEP] = 1
     return Dataset.from_episode(
@@ -186,7 +185,14 @@ def read_rrd(path: Path) -> tuple[dict[str, list[dict]], set[str]]:
         if chunk.is_static:
             static.add(chunk.entity_path)
             continue
-        rows[chunk.entity_path].extend(chunk.to_record_batch().to_pylist())
+        batch = chunk.to_record_batch()
+        if "sim_time" in batch.schema.names:
+            # durations in seconds: pyarrow refuses timedeltas of nanoseconds it cannot round
+            seconds = batch.column("sim_time").cast(pa.int64()).to_numpy() * 1e-9
+            batch = batch.set_column(
+                batch.schema.get_field_index("sim_time"), "sim_time", pa.array(seconds)
+            )
+        rows[chunk.entity_path].extend(batch.to_pylist())
     for entity_rows in rows.values():
         entity_rows.sort(key=lambda row: row["step"])
     return dict(rows), static
@@ -226,26 +232,6 @@ def test_a_rotated_covariance_ellipse_is_long_along_its_principal_axis():
     outline = viz.covariance_ellipses(np.zeros((1, 2)), covariance[None])[0]
     farthest = outline[np.argmax(np.hypot(outline[:, 0], outline[:, 1]))]
     assert abs(abs(farthest @ axis) - 2 * np.sqrt(0.09 + 0.0001)) < 1e-3
-
-
-def test_integrated_odometry_follows_a_step_by_step_composition():
-    rng = np.random.default_rng(2)
-    odometry = np.c_[rng.uniform(0, 0.05, 50), rng.normal(0, 0.01, 50), rng.normal(0, 0.1, 50)]
-    odometry[0] = 0.0
-    start = np.array([0.3, -0.2, 2.8])
-    expected = [start]
-    for dx, dy, dtheta in odometry[1:]:
-        x, y, theta = expected[-1]
-        expected.append(
-            np.array(
-                [
-                    x + np.cos(theta) * dx - np.sin(theta) * dy,
-                    y + np.sin(theta) * dx + np.cos(theta) * dy,
-                    wrap_angle(theta + dtheta),
-                ]
-            )
-        )
-    np.testing.assert_allclose(viz.integrate_odometry(start, odometry), expected, atol=1e-12)
 
 
 def test_dead_reckoning_of_exact_odometry_is_the_truth(dataset):
@@ -333,7 +319,7 @@ def test_every_per_step_entity_has_a_row_per_step_on_both_timelines(recorded, da
         "/errors/position/fake",
     ):
         assert [row["step"] for row in rows[path]] == list(range(STEPS)), path
-        times = np.array([row["sim_time"].total_seconds() for row in rows[path]])
+        times = np.array([row["sim_time"] for row in rows[path]])
         np.testing.assert_allclose(times, dataset.infos["time"], atol=1e-6)
 
 
@@ -370,6 +356,37 @@ def test_rays_end_at_the_observed_poles_and_carry_their_class(recorded, dataset)
     assert color_of(MISIDENTIFIED_STEP) == viz.RAY_COLORS["misidentified"]
     assert color_of(UNIDENTIFIED_STEP) == viz.RAY_COLORS["unidentified"]
     assert color_of(0) == viz.RAY_COLORS["correct"]
+
+
+@pytest.mark.parametrize("compensated", [True, False])
+def test_simulated_rays_end_at_the_poles_in_the_frame_the_detections_use(tmp_path, compensated):
+    """Noise-free gutmann detections, ten camera frames per step while the robot turns: the
+    rays must end at the poles whether the detections are expressed at the step's end
+    (motion-compensated) or at their camera frame."""
+    overrides = {
+        "sensor.range_std_fraction": 0.0,
+        "sensor.bearing_std_deg": 0.0,
+        "sensor.misidentification_rate": 0.0,
+        "sensor.motion_compensation": compensated,
+        "max_episode_steps": 150,
+    }
+    recording = dataset_module.record(scenarios.load("gutmann").with_overrides(overrides), 1)
+    assert recording.detections_at_step_end is compensated
+    path = save_recording(
+        tmp_path / "rays.rrd", lambda rec: viz.log_dataset(recording, recording=rec)
+    )
+    rows, _ = read_rrd(path)
+    positions = dict(zip(recording.landmark_ids, recording.landmark_positions, strict=True))
+    ends, poles = [], []
+    for row in rows["/field/observations/rays"]:
+        step = row["step"]
+        valid = recording.observations["valid"][step].astype(bool)
+        truths = recording.infos["true_signature"][step][valid]
+        ends += [strip[1] for strip in row["LineStrips2D:strips"]]
+        poles += [positions[truth] for truth in truths]
+    assert len(ends) > 100
+    # the compensation uses the commanded motion, which physics follows to a fraction of a mm
+    np.testing.assert_allclose(np.array(ends), np.array(poles), atol=2e-3)
 
 
 def test_estimates_are_drawn_on_the_field_and_errors_are_the_evaluations(
@@ -419,6 +436,55 @@ def test_events_tell_markers_resampling_and_gate_rejections(recorded):
     assert (
         "gate rejected" in texts[MISIDENTIFIED_STEP][0] and texts[MISIDENTIFIED_STEP][1] == "WARN"
     )
+
+
+def _arrow(batch) -> list:
+    return batch.as_arrow_array().to_pylist()
+
+
+def test_the_default_blueprint_shows_the_field_large_beside_errors_and_events(recorded):
+    rows, static = recorded
+    layout = viz.FieldLayout.from_scenario(scenarios.load("gutmann"))
+    blueprint = viz.default_blueprint(layout, ["fake"])
+    root = blueprint.root_container
+    assert isinstance(root, rrb.Horizontal) and len(root.contents) == 2
+    field, side = root.contents
+    shares = dict(zip(("field", "side"), root.column_shares, strict=True))
+    assert shares["field"] > shares["side"], "the field view takes the larger column"
+
+    assert isinstance(field, rrb.Spatial2DView) and (field.origin, field.contents) == (
+        "/",
+        "/field/**",
+    )
+    assert {path for path in static | set(rows) if path.startswith("/field/")}, "nothing drawn"
+    ((bounds,),) = [_arrow(field.properties["VisualBounds2D"].range)]
+    half_length, half_width = layout.length / 2, layout.width / 2
+    assert bounds["x_range"][0] < -half_length and bounds["x_range"][1] > half_length
+    assert bounds["y_range"][0] < -half_width and bounds["y_range"][1] > half_width
+    trails = {"field/truth/trail", "field/dead_reckoning/trail", "field/estimators/fake/trail"}
+    assert set(field.visualizer_overrides) == trails
+    assert {f"/{path}" for path in trails} <= set(rows), "the overrides name logged entities"
+    for ranges in field.visualizer_overrides.values():
+        assert {r["timeline"] for r in _arrow(ranges.ranges)} == {viz.STEP, viz.SIM_TIME}
+        assert all(r["range"]["start"] is None for r in _arrow(ranges.ranges))  # from the start
+
+    assert isinstance(side, rrb.Vertical)
+    *plots, events = side.contents
+    assert isinstance(events, rrb.TextLogView) and events.origin == "events"
+    assert "/events" in rows
+    tabs, *series = plots
+    assert isinstance(tabs, rrb.Tabs)
+    series = [*tabs.contents, *series]
+    assert all(isinstance(view, rrb.TimeSeriesView) for view in series)
+    origins = [view.origin for view in series]
+    assert origins == ["errors/position", "errors/heading", "errors/landmarks", "errors/nees"]
+    for origin in origins:
+        assert f"/{origin}/fake" in rows, f"{origin} shows the logged series"
+    for panel in (blueprint.blueprint_panel, blueprint.selection_panel, blueprint.time_panel):
+        assert panel.state == "collapsed"
+
+    without_estimators = viz.default_blueprint().root_container
+    assert [type(view) for view in without_estimators.contents[1].contents] == [rrb.TextLogView]
 
 
 def test_rerun_verifies_the_saved_file(recording_file, tmp_path):
@@ -502,11 +568,46 @@ def test_save_writes_the_recording_atomically(tmp_path, dataset):
     assert list(tmp_path.iterdir()) == [target]
 
 
+def test_a_file_recording_holds_everything_once_closed(tmp_path, dataset):
+    path = tmp_path / "file.rrd"
+    with viz.file_recording(path) as recording:
+        viz.log_dataset(dataset, recording=recording)
+    rows, static = read_rrd(path)
+    assert "/field/poles/top" in static and len(rows["/field/truth/body"]) == STEPS
+
+
 def test_the_rerun_flags_follow_rerun_conventions():
     args = rerun_parser().parse_args(["--spawn"])
     assert args.spawn and viz.rerun_requested(args)
     args = rerun_parser().parse_args(["--connect", "--url", "rerun+http://127.0.0.1:9876/proxy"])
     assert args.connect and viz.rerun_requested(args)
+
+
+def test_the_rerun_flags_are_exactly_those_of_rr_script_add_args():
+    def described(parser: argparse.ArgumentParser) -> list[tuple]:
+        return [
+            (type(a), a.option_strings, a.dest, a.default, a.type, a.nargs, a.const, a.help)
+            for a in parser._actions
+            if a.option_strings != ["-h", "--help"]
+        ]
+
+    ours = described(rerun_parser())
+    rerun_own = argparse.ArgumentParser()
+    rr.script_add_args(rerun_own)
+    rerun_own.add_argument(
+        "--spawn", action="store_true", help="Start a native Rerun Viewer and log to it"
+    )
+    assert ours == described(rerun_own)
+
+
+def test_building_the_command_line_imports_no_rerun():
+    code = (
+        "import sys\n"
+        "from slam_env.cli import build_parser\n"
+        "build_parser().parse_args(['compare', '--scenario', 'gutmann', '--save', 'x.rrd'])\n"
+        "assert 'rerun' not in sys.modules and 'slam_env.viz' not in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)
 
 
 # ------------------------------------------------------------------------------ live wrapper

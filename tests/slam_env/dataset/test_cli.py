@@ -92,6 +92,7 @@ def test_bad_dataset_is_one_line_error(tmp_path, capsys):
     assert main(["run", "--dataset", str(path), "--estimator", "ekf"]) == 2
     err = capsys.readouterr().err
     assert "not an .npz (zip) archive" in err and "Traceback" not in err
+    assert "convert" in err and "slam-env import gutmann LOG --output FILE.npz" in err
 
 
 @pytest.mark.parametrize("sequence", ["a,b", "1,,2"])

@@ -15,7 +15,12 @@ from dataset_helpers import assert_same_dataset, rewrite_archive, small_episode
 
 from slam_env import dataset
 from slam_env.dataset import FORMAT_VERSION, Dataset, load
-from slam_env.errors import DatasetError, DatasetFormatError, DatasetVersionError
+from slam_env.errors import (
+    DatasetError,
+    DatasetFormatError,
+    DatasetVersionError,
+    OutputPathError,
+)
 
 
 @pytest.fixture
@@ -120,6 +125,12 @@ def test_interrupted_write_leaves_no_file(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == [target]
 
 
+def test_saving_onto_a_directory_fails_clearly_and_leaves_nothing(tmp_path):
+    with pytest.raises(OutputPathError, match=f"{tmp_path}: is a directory"):
+        small_episode().save(tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("keep", [0.5, 0.9, 0.05])
 def test_truncated_file(saved, keep):
     data = saved.read_bytes()
@@ -152,10 +163,20 @@ def test_unknown_version(saved, tmp_path, version):
 
 def test_not_an_archive(tmp_path):
     path = tmp_path / "notes.npz"
-    path.write_text("just some text\n")
+    path.write_bytes(b"\x00\x01binary junk")
     with pytest.raises(DatasetFormatError, match=re.escape("not an .npz")) as caught:
         load(path)
-    assert str(path) in str(caught.value)
+    assert str(path) in str(caught.value) and "slam-env import" not in str(caught.value)
+
+
+def test_a_text_log_is_pointed_at_the_importers(tmp_path):
+    path = tmp_path / "dlog.dat"
+    path.write_text("obs: 1 0 0 0 0\nmark\n")
+    with pytest.raises(DatasetFormatError, match=re.escape("not an .npz")) as caught:
+        load(path)
+    message = str(caught.value)
+    assert str(path) in message
+    assert "slam-env import gutmann" in message and "slam-env import mrclam" in message
 
 
 def test_empty_file_and_directory(tmp_path):
@@ -163,8 +184,9 @@ def test_empty_file_and_directory(tmp_path):
     path.touch()
     with pytest.raises(DatasetFormatError, match="is empty"):
         load(path)
-    with pytest.raises(DatasetError, match="cannot read"):
+    with pytest.raises(DatasetError, match="is a directory") as caught:
         load(tmp_path)
+    assert str(tmp_path) in str(caught.value) and "slam-env import mrclam" in str(caught.value)
 
 
 def test_a_single_npy_array(tmp_path):

@@ -7,13 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from slam_env.dataset.kinematics import (
-    integrate_commands,
-    interpolate_poses,
-    relative_motion,
-    unicycle_arc,
-    wrap_angle,
-)
+from slam_env.dataset.kinematics import integrate_commands, interpolate_poses, unicycle_arc
+from slam_env.se2 import wrap_angles
 
 
 def arc_in_start_frame(v, omega, duration):
@@ -32,14 +27,6 @@ def compose(a, b):
         y + math.sin(theta) * b[0] + math.cos(theta) * b[1],
         theta + b[2],
     )
-
-
-def test_wrap_angle_range():
-    angles = np.array([-np.pi, np.pi, 3 * np.pi, -3 * np.pi, 0.1, 7.0, -7.0])
-    wrapped = wrap_angle(angles)
-    assert (wrapped > -np.pi).all() and (wrapped <= np.pi).all()
-    np.testing.assert_allclose(np.cos(wrapped), np.cos(angles), atol=1e-12)
-    assert wrapped[0] == np.pi
 
 
 @pytest.mark.parametrize("omega", [0.0, 1e-12, 1e-5, 0.3, -2.0, 40.0])
@@ -69,24 +56,13 @@ def test_integrate_commands_composes_arcs():
     np.testing.assert_allclose(travelled, [0.0, 0.02, 0.035, 0.065, 0.085], atol=1e-12)
 
 
-def test_relative_motion_inverts_composition():
-    rng = np.random.default_rng(3)
-    steps = rng.normal(0.0, 0.3, (20, 3))
-    poses = [(0.4, -0.2, 2.9)]
-    for step in steps[1:]:
-        poses.append(compose(poses[-1], step))
-    motion = relative_motion(np.array(poses))
-    np.testing.assert_array_equal(motion[0], 0.0)
-    np.testing.assert_allclose(motion[1:], steps[1:], atol=1e-12)
-
-
 def test_interpolation_on_the_circle_and_unknown_outside():
     times = np.array([0.0, 1.0, 2.0, 5.0])
     poses = np.array([[0.0, 0.0, 3.0], [1.0, 2.0, -3.0], [2.0, 4.0, -2.9], [5.0, 10.0, 0.0]])
     query = np.array([-0.1, 0.5, 1.0, 1.5, 3.0, 5.0, 5.1])
     result = interpolate_poses(times, poses, query, max_gap=1.5)
     # halfway from 3.0 to -3.0 the short way round is pi, not 0
-    np.testing.assert_allclose(result[1], [0.5, 1.0, wrap_angle(3.0 + (2 * np.pi - 6.0) / 2)])
+    np.testing.assert_allclose(result[1], [0.5, 1.0, wrap_angles(3.0 + (2 * np.pi - 6.0) / 2)])
     assert abs(abs(result[1, 2]) - (3.0 + (2 * np.pi - 6.0) / 2)) < 1e-12
     np.testing.assert_array_equal(result[2], poses[1])
     np.testing.assert_allclose(result[3], [1.5, 3.0, -2.95])

@@ -19,8 +19,8 @@ from dataset_helpers import (
 )
 
 from slam_env.dataset import import_mrclam, load
-from slam_env.dataset.kinematics import wrap_angle
 from slam_env.errors import DatasetError, LogParseError
+from slam_env.se2 import wrap_angles
 
 T0 = 1000.0
 COMMANDS = [(0.0, 0.1, 0.2), (0.35, 0.2, -0.5), (0.6, 0.0, 0.0), (1.0, 0.0, 0.0)]
@@ -28,7 +28,7 @@ COMMANDS = [(0.0, 0.1, 0.2), (0.35, 0.2, -0.5), (0.6, 0.0, 0.0), (1.0, 0.0, 0.0)
 
 def true_pose(tau):
     """The fixture's Vicon trajectory: straight, heading turning at 2 rad/s through pi."""
-    return (1.0 + 0.5 * tau, -2.0 + 0.25 * tau, float(wrap_angle(3.0 + 2.0 * tau)))
+    return (1.0 + 0.5 * tau, -2.0 + 0.25 * tau, float(wrap_angles(3.0 + 2.0 * tau)))
 
 
 def expected_odometry(start, end):
@@ -83,8 +83,15 @@ def test_counts(imported):
     np.testing.assert_array_equal(imported.landmark_ids, [6, 7, 8])
 
 
-def test_measurements_binned_into_their_steps(imported):
-    obs = imported.observations
+@pytest.fixture(scope="module")
+def as_recorded():
+    return import_mrclam(MRCLAM_FIXTURE, 1, motion_compensation=False)
+
+
+def test_measurements_binned_into_their_steps(imported, as_recorded):
+    obs = as_recorded.observations
+    assert as_recorded.source["motion_compensation"] is False
+    assert imported.source["motion_compensation"] is True
     np.testing.assert_array_equal(obs["valid"].sum(axis=1), [1, 2, 3, 0, 0, 0, 0, 1, 0, 0, 0])
     np.testing.assert_array_equal(obs["signature"][2], [6, 7, 8])
     np.testing.assert_array_equal(obs["range"][2], [1.4, 2.1, 2.6])
@@ -93,11 +100,54 @@ def test_measurements_binned_into_their_steps(imported):
     np.testing.assert_array_equal(obs["signature"][1], [7, 8, -1])  # 1000.100 ends step 1
     np.testing.assert_allclose(obs["bearing"][1, :2], [-0.2, 3.2 - 2 * np.pi])
     np.testing.assert_array_equal(obs["signature"][7], [7, -1, -1])
-    np.testing.assert_array_equal(imported.infos["true_signature"], obs["signature"])
+    np.testing.assert_array_equal(as_recorded.infos["true_signature"], obs["signature"])
     np.testing.assert_allclose(
-        imported.extras["measurement_time"][2], [0.12, 0.13, 0.15], atol=1e-9
+        as_recorded.extras["measurement_time"][2], [0.12, 0.13, 0.15], atol=1e-9
     )
     np.testing.assert_array_equal(obs["head_pan"], 0.0)
+    # Compensation changes the values only, not where they are.
+    for key in ("signature", "valid"):
+        np.testing.assert_array_equal(imported.observations[key], obs[key])
+    np.testing.assert_array_equal(
+        imported.extras["measurement_time"], as_recorded.extras["measurement_time"]
+    )
+
+
+# (step, slot, time [s since t0], range, bearing) of the fixture's landmark measurements made
+# before their step's end; the others (at t0, at 0.100 and at 0.700) are reported unchanged.
+EARLY = [
+    (1, 0, 0.05, 2.0, -0.2),
+    (2, 0, 0.12, 1.4, 0.05),
+    (2, 1, 0.13, 2.1, -0.15),
+    (2, 2, 0.15, 2.6, 0.4),
+]
+
+
+def test_measurements_are_compensated_to_their_step_end(imported, as_recorded):
+    """Closed form: the point measured at time t, seen from the pose the commands reach at the
+    step's end (the unicycle arcs of ``expected_odometry``)."""
+    obs = imported.observations
+    for step, slot, t, r, phi in EARLY:
+        dx, dy, dtheta = expected_odometry(t, step * 0.1)
+        seen_x, seen_y = r * math.cos(phi) - dx, r * math.sin(phi) - dy
+        bearing = math.atan2(seen_y, seen_x) - dtheta
+        assert obs["range"][step, slot] == pytest.approx(math.hypot(seen_x, seen_y), abs=1e-12)
+        assert float(wrap_angles(obs["bearing"][step, slot] - bearing)) == pytest.approx(
+            0, abs=1e-12
+        )
+        # the robot moved 5 to 8 mm and turned 0.01 to 0.016 rad in between
+        assert 0.004 < math.hypot(dx, dy) < 0.009 and 0.009 < dtheta < 0.017
+        assert abs(obs["bearing"][step, slot] - phi) > 0.005
+    unchanged = np.ones(obs["valid"].shape, dtype=bool)
+    for step, slot, *_ in EARLY:
+        unchanged[step, slot] = False
+    for key in ("range", "bearing"):
+        np.testing.assert_allclose(
+            obs[key][unchanged], as_recorded.observations[key][unchanged], rtol=0, atol=1e-12
+        )
+    np.testing.assert_array_equal(obs["range"][0], as_recorded.observations["range"][0])
+    with pytest.raises(DatasetError, match="motion_compensation: expected"):
+        import_mrclam(MRCLAM_FIXTURE, 1, motion_compensation="yes")
 
 
 def test_odometry_is_the_exact_integral_of_the_commands(imported):

@@ -7,14 +7,21 @@ from __future__ import annotations
 import numpy as np
 
 from estimators import SlamEstimate
+from slam_env.se2 import wrap_angles
+
+ROW_KEYS = {
+    "estimator",
+    "robot_error_mean",
+    "robot_error_std",
+    "landmark_error_mean",
+    "landmark_error_std",
+    "runtime_s",
+}
+"""Keys every row of a ``compare --json`` / ``Comparison.to_dict`` table has (docs)."""
 
 POLE_IDS = np.arange(6)
 POLES = np.array([[-1.5, -1.0], [0.0, -1.0], [1.5, -1.0], [-1.5, 1.0], [0.0, 1.0], [1.5, 1.0]])
 K = 3
-
-
-def _wrap(angle):
-    return (angle + np.pi) % (2 * np.pi) - np.pi
 
 
 class CircleDataset:
@@ -42,7 +49,7 @@ class CircleDataset:
                 poses[t] = (
                     x + forward * np.cos(theta),
                     y + forward * np.sin(theta),
-                    _wrap(theta + turn),
+                    wrap_angles(theta + turn),
                 )
                 observations["odometry"][t] = (
                     forward + rng.normal(0, 0.001),
@@ -51,7 +58,7 @@ class CircleDataset:
                 )
             delta = POLES - poses[t, :2]
             ranges = np.hypot(delta[:, 0], delta[:, 1])
-            bearings = _wrap(np.arctan2(delta[:, 1], delta[:, 0]) - poses[t, 2])
+            bearings = wrap_angles(np.arctan2(delta[:, 1], delta[:, 0]) - poses[t, 2])
             visible = np.flatnonzero(np.abs(bearings) < 1.0)[:K]
             if t % 3 == 0:  # the camera sees something every third step
                 count = visible.size
@@ -109,7 +116,7 @@ class NoisyOracle:
         dx, dy, dtheta = np.asarray(odometry) + self.rng.normal(0, self.jitter, 3)
         c, s = np.cos(self.pose[2]), np.sin(self.pose[2])
         self.pose = self.pose + np.array([c * dx - s * dy, s * dx + c * dy, dtheta])
-        self.pose[2] = _wrap(self.pose[2])
+        self.pose[2] = wrap_angles(self.pose[2])
 
     def update(self, measurements):
         for r, phi, signature in zip(

@@ -3,19 +3,12 @@
 import json
 
 import pytest
+from experiment_fakes import ROW_KEYS
 
 from slam_env.cli import main
 from slam_env.cli.experiments import parse_value
 
 SHORT = ["--scenario", "thesis_synthetic", "--max-steps", "80"]
-ROW_KEYS = {
-    "estimator",
-    "robot_error_mean",
-    "robot_error_std",
-    "landmark_error_mean",
-    "landmark_error_std",
-    "runtime_s",
-}
 
 
 def test_parameter_values_are_parsed_as_int_float_bool_or_text():
@@ -43,7 +36,8 @@ def test_run_prints_errors_and_writes_one_row(tmp_path, capsys):
     )
     assert code == 0
     out = capsys.readouterr().out
-    assert "ekf on thesis_synthetic, seed 3: 81 steps" in out and "robot position error" in out
+    assert "ekf on thesis_synthetic, seed 3: 80 motion steps; 81 of 81 poses" in out
+    assert "robot position error" in out
     row = json.loads(path.read_text())
     assert ROW_KEYS <= set(row) and row["robot_error_std"] == 0 and row["seed"] == 3
     assert row["params"]["range_noise"] == 0.2 and row["runs"] == 1
@@ -74,7 +68,7 @@ def test_compare_prints_the_table_and_writes_the_documented_json(tmp_path, capsy
     )
     assert code == 0
     out = capsys.readouterr().out
-    assert "thesis_synthetic: 2 seed(s), 81 steps per run" in out
+    assert "thesis_synthetic: 2 seed(s), 80 motion steps per run" in out  # as --max-steps
     assert "ekf" in out and "dead_reckoning" in out
     document = json.loads(path.read_text())
     assert document["scenario"] == "thesis_synthetic" and document["seeds"] == 2
@@ -134,6 +128,7 @@ def test_sweep_prints_a_table_and_draws_error_versus_value(tmp_path, capsys):
     )
     assert code == 0
     captured = capsys.readouterr()
+    assert "n_particles swept, 1 seed(s), 80 motion steps per run" in captured.out
     assert "ekf has no parameter 'n_particles'; left out" in captured.err
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     document = json.loads(path.read_text())
@@ -208,5 +203,54 @@ def test_run_on_a_log_with_truth_only_at_marked_points_says_it_aligned(tmp_path,
     )
     assert code == 0
     out = capsys.readouterr().out
-    assert "3 with a true pose (truth aligned: trajectory)" in out
+    assert "4 motion steps; 3 of 5 poses with a true pose (truth aligned: trajectory)" in out
     assert json.loads((tmp_path / "row.json").read_text())["alignment"] == "trajectory"
+
+
+def _without_timings(document):
+    """A JSON document with its wall-clock and runtime figures zeroed (all else must agree)."""
+    if isinstance(document, dict):
+        return {
+            key: 0 if key in ("wall_s", "runtime_s") else _without_timings(value)
+            for key, value in document.items()
+        }
+    if isinstance(document, list):
+        return [_without_timings(item) for item in document]
+    return document
+
+
+@pytest.mark.parametrize(
+    "verb",
+    [
+        ["compare", "--estimators", "ekf,fastslam1", "--seeds", "3"],
+        ["sweep", "--param", "n_particles", "--values", "3,9", "--estimators", "fastslam2"],
+    ],
+    ids=["compare", "sweep"],
+)
+def test_scheduler_runs_on_a_dask_cluster_with_the_local_numbers(
+    verb, dask_cluster, tmp_path, capsys
+):
+    short = ["--scenario", "thesis_synthetic", "--max-steps", "30"]
+    here, there = tmp_path / "here.json", tmp_path / "there.json"
+    assert main([*verb, *short, "--workers", "1", "--json", str(here)]) == 0
+    scheduler = dask_cluster.scheduler
+    transitions = scheduler.transition_counter
+    address = dask_cluster.scheduler_address
+    assert main([*verb, *short, "--scheduler", address, "--json", str(there)]) == 0
+    assert scheduler.transition_counter > transitions, "the cluster ran the tasks"
+    local, on_dask = json.loads(here.read_text()), json.loads(there.read_text())
+    assert _without_timings(on_dask) == _without_timings(local)
+    assert len(local["results"]) == 2
+    assert "30 motion steps per run" in capsys.readouterr().out
+
+
+def test_a_bad_estimator_value_in_a_scenario_file_is_named_at_load(tmp_path, capsys):
+    import scenarios
+
+    path = tmp_path / "bad.toml"
+    path.write_text(
+        scenarios.load("thesis_synthetic").text.replace("n_particles = 100", "n_particles = 0", 1)
+    )
+    assert main(["run", "--estimator", "ekf", "--scenario", str(path), "--max-steps", "5"]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: estimators.fastslam1.n_particles: expected an integer >= 1, got 0" in err

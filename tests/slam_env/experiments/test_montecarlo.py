@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from experiment_fakes import CircleDataset, CircleSource, NoisyOracle
+from experiment_fakes import ROW_KEYS, CircleDataset, CircleSource, NoisyOracle
 
 from slam_env import files
 from slam_env.errors import ExperimentError, UnknownParameterError
@@ -63,14 +63,7 @@ def test_ekf_beats_dead_reckoning_and_rows_are_mean_and_std_over_seeds():
     document = comparison.to_dict()
     json.dumps(document, allow_nan=False)
     assert document["seeds"] == 3 and document["scenario"] == "circles"
-    assert set(document["results"][0]) >= {
-        "estimator",
-        "robot_error_mean",
-        "robot_error_std",
-        "landmark_error_mean",
-        "landmark_error_std",
-        "runtime_s",
-    }
+    assert set(document["results"][0]) >= ROW_KEYS
 
 
 def test_a_sweep_varies_one_parameter_and_leaves_out_estimators_without_it():
@@ -114,8 +107,7 @@ def test_the_plan_splits_seeds_only_to_keep_every_slot_busy():
     assert tasks[0][1][:3] == (0, 2, 4)
 
 
-def test_this_process_local_processes_and_a_dask_cluster_give_identical_numbers():
-    distributed = pytest.importorskip("distributed")
+def test_this_process_local_processes_and_a_dask_cluster_give_identical_numbers(dask_cluster):
     from slam_env.experiments import ScenarioSource
 
     options = RunOptions(series=False, max_steps=60)
@@ -127,11 +119,8 @@ def test_this_process_local_processes_and_a_dask_cluster_give_identical_numbers(
 
     here = monte_carlo(simulated, configs, 3, workers=1, options=options)
     local = monte_carlo(simulated, configs, 3, workers=2, options=options)
-    with distributed.LocalCluster(
-        n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
-    ) as cluster:
-        on_dask = monte_carlo(
-            simulated, configs, 3, scheduler=cluster.scheduler_address, options=options
-        )
+    on_dask = monte_carlo(
+        simulated, configs, 3, scheduler=dask_cluster.scheduler_address, options=options
+    )
     assert numbers(here) == numbers(local) == numbers(on_dask)
     assert len({run.robot_error for run in local.runs if run.estimator == "fastslam1"}) == 3

@@ -1,0 +1,131 @@
+"""What the importers of real logs share: their detections packed into the env's K slots per
+step, and the episode assembled as a :class:`~slam_env.dataset.Dataset` under the real-data
+convention (DESIGN.md).
+
+A log records the signature its vision system reported and nothing truer, so ``true_signature``
+is the measured one (``ground_truth["true_signature"] == "measured"``); what it does not know
+is NaN, except in empty slots, which hold the env's values (range, bearing and the detection's
+pose and pan 0, signatures -1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from slam_env.dataset.format import Dataset
+from slam_env.errors import DatasetError
+from slam_env.se2 import wrap_angles
+
+
+def check_step_length(dt: Any) -> float:
+    """An importer's ``dt`` argument as a float, or a DatasetError."""
+    if isinstance(dt, bool) or not isinstance(dt, int | float) or not (np.isfinite(dt) and dt > 0):
+        raise DatasetError(f"dt: expected a positive number of seconds, got {dt!r}")
+    return float(dt)
+
+
+class DetectionSlots:
+    """Where each of N detections goes among the (T, K) slots of an episode.
+
+    Args:
+        steps: T, the number of pairs.
+        width: K, slots per step.
+        step: (N,) the step of each detection; slot: (N,) its slot there (distinct pairs).
+    """
+
+    def __init__(self, steps: int, width: int, step: np.ndarray, slot: np.ndarray) -> None:
+        self.steps, self.width = int(steps), int(width)
+        self.step = np.asarray(step, dtype=np.intp)
+        self.slot = np.asarray(slot, dtype=np.intp)
+
+    @classmethod
+    def in_order(cls, counts: np.ndarray | list[int]) -> DetectionSlots:
+        """Detections listed step by step, ``counts[t]`` of them at step t, filling slots
+        0, 1, ... of their step; K is the largest count."""
+        counts = np.asarray(counts, dtype=np.intp)
+        step = np.repeat(np.arange(counts.size), counts)
+        first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+        slot = np.arange(step.size) - np.repeat(first, counts)
+        return cls(counts.size, counts.max(initial=0), step, slot)
+
+    def spread(self, values: Any, empty: float = 0.0, dtype: Any = np.float64) -> np.ndarray:
+        """(T, K, ...) per-detection ``values`` (N, ...) in their slots, ``empty`` elsewhere."""
+        values = np.asarray(values, dtype=dtype)
+        spread = np.full((self.steps, self.width, *values.shape[1:]), empty, dtype=dtype)
+        spread[self.step, self.slot] = values
+        return spread
+
+
+def log_dataset(
+    *,
+    kind: str,
+    name: str,
+    slots: DetectionSlots,
+    ranges: np.ndarray,
+    bearings: np.ndarray,
+    signatures: np.ndarray,
+    detection_poses: np.ndarray,
+    detection_pans: np.ndarray,
+    odometry: np.ndarray,
+    head_pan: np.ndarray,
+    poses: np.ndarray,
+    times: np.ndarray,
+    markers: np.ndarray,
+    actions: np.ndarray,
+    landmark_ids: np.ndarray,
+    landmark_positions: np.ndarray,
+    dt: float,
+    ground_truth: Mapping[str, Any],
+    source: Mapping[str, Any],
+    estimator_defaults: Mapping[str, Mapping[str, Any]],
+    extras: Mapping[str, np.ndarray],
+    scenario: Any = None,
+) -> Dataset:
+    """An imported log as a dataset in the env's contract.
+
+    Args:
+        slots: where the N detections go.
+        ranges, bearings, signatures: (N,) per detection: range [m], bearing [rad] in the robot
+            frame (wrapped here), the reported signature (-1 unidentified).
+        detection_poses, detection_pans: (N, 3) and (N,) the true pose and head pan at each
+            detection, NaN where unknown.
+        odometry: (T, 3) per-step motion; head_pan: (T, 1); poses: (T, 3) true poses, NaN where
+            unknown; times: (T,) [s]; markers: (T,) marked point index or -1.
+        ground_truth: which fields are ground truth (docs/dataset.md), without
+            ``true_signature``, which is ``"measured"`` for every log.
+
+    The other arguments are those of :meth:`Dataset.from_episode`.
+    """
+    signature_slots = slots.spread(signatures, -1, np.int64)
+    return Dataset.from_episode(
+        kind=kind,
+        name=name,
+        observations={
+            "odometry": odometry,
+            "range": slots.spread(ranges),
+            "bearing": slots.spread(wrap_angles(bearings)),
+            "signature": signature_slots,
+            "valid": slots.spread(np.ones(slots.step.size), 0, np.int8),
+            "head_pan": head_pan,
+        },
+        infos={
+            "pose": poses,
+            "time": times,
+            "marker": markers,
+            "true_signature": signature_slots.copy(),
+            "detection_pose": slots.spread(detection_poses),
+            "detection_pan": slots.spread(detection_pans),
+        },
+        actions=actions,
+        landmark_ids=landmark_ids,
+        landmark_positions=landmark_positions,
+        dt=dt,
+        ground_truth={**ground_truth, "true_signature": "measured"},
+        scenario=scenario,
+        estimator_defaults=estimator_defaults,
+        source=source,
+        extras=extras,
+    )

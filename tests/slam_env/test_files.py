@@ -1,0 +1,73 @@
+"""Atomic writes and the output path checks that commands run before any work."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from slam_env import files
+from slam_env.errors import OutputPathError
+
+ROOT = os.geteuid() == 0
+
+
+def test_a_file_in_missing_directories_is_writable_and_they_are_created_on_write(tmp_path):
+    target = tmp_path / "new" / "deeper" / "out.json"
+    assert files.check_output_file(target) == target
+    assert not (tmp_path / "new").exists(), "the check creates nothing"
+    files.write_json(target, {"a": 1})
+    assert target.read_text() == '{\n  "a": 1\n}\n'
+
+
+def test_a_directory_is_not_a_file_to_write(tmp_path):
+    with pytest.raises(OutputPathError, match="is a directory; expected the path of a file") as e:
+        files.check_output_file(tmp_path, flag="--json")
+    assert str(e.value).startswith(f"--json {tmp_path}: ")
+    with pytest.raises(OutputPathError, match="is a directory"):
+        files.write_json(tmp_path, {})
+    assert sorted(tmp_path.iterdir()) == []
+
+
+def test_a_parent_that_is_a_file_is_refused(tmp_path):
+    blocker = tmp_path / "plain"
+    blocker.write_text("x")
+    for target in (blocker / "out.json", blocker / "sub" / "out.json"):
+        with pytest.raises(OutputPathError, match=f"{blocker} is not a directory") as caught:
+            files.check_output_file(target)
+        assert str(target) in str(caught.value)
+        with pytest.raises(OutputPathError, match="is not a directory"):
+            files.write_text(target, "never")
+    assert blocker.read_text() == "x"
+
+
+def test_an_unwritable_directory_is_refused(tmp_path, monkeypatch):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    if ROOT:  # modes do not stop root: stand in for a read-only file system (EROFS)
+        access = os.access
+        monkeypatch.setattr(
+            os, "access", lambda path, mode: access(path, mode) and os.fspath(path) != str(locked)
+        )
+    try:
+        for target in (locked / "out.json", locked / "sub" / "out.json"):
+            with pytest.raises(OutputPathError, match=f"cannot write in directory {locked}"):
+                files.check_output_file(target)
+        with pytest.raises(OutputPathError, match="cannot write in directory"):
+            files.check_output_directory(locked / "report")
+    finally:
+        locked.chmod(0o700)
+
+
+def test_an_output_directory_exists_or_can_be_created_but_is_no_file(tmp_path):
+    assert files.check_output_directory(tmp_path) == tmp_path
+    assert files.check_output_directory(tmp_path / "a" / "b") == tmp_path / "a" / "b"
+    assert not (tmp_path / "a").exists()
+    existing = tmp_path / "report.md"
+    existing.write_text("x")
+    with pytest.raises(OutputPathError, match="is a file; expected a directory") as caught:
+        files.check_output_directory(existing, flag="--output")
+    assert str(caught.value).startswith(f"--output {existing}: ")
+    with pytest.raises(OutputPathError, match=f"{existing} is not a directory"):
+        files.check_output_directory(existing / "inside")
