@@ -13,6 +13,7 @@ from estimators.errors import (
     EstimatorError,
     MeasurementError,
     ParameterError,
+    PluginError,
     UnknownEstimatorError,
 )
 from estimators.registry import make, names, parameters, register
@@ -23,6 +24,7 @@ __all__ = [
     "MeasurementError",
     "Measurements",
     "ParameterError",
+    "PluginError",
     "SlamEstimate",
     "UnknownEstimatorError",
     "UpdateDiagnostics",

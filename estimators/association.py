@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 from numba import njit
-from scipy.stats import chi2
+from scipy.special import chdtri
 
 ASSOCIATIONS = ("known", "gated", "unknown")
 
@@ -49,8 +49,10 @@ UPDATE, NEW_LANDMARK, REJECTED, REPLACED = 0, 1, 2, 3
 
 def chi_square_threshold(probability: float, dof: int = 2) -> float:
     """The chi-square quantile with ``dof`` degrees of freedom: a d^2 above it falls outside the
-    ``probability`` mass of a consistent innovation (9.21 for probability 0.99, dof 2)."""
-    return float(chi2.ppf(probability, dof))
+    ``probability`` mass of a consistent innovation (9.21 for probability 0.99, dof 2).
+    (``chdtri`` inverts the survival function; scipy.special imports far faster than
+    scipy.stats, which every command-line start would pay.)"""
+    return float(chdtri(dof, 1.0 - probability))
 
 
 LOG_2PI = math.log(2.0 * math.pi)

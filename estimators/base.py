@@ -89,9 +89,12 @@ class Measurements:
         missing = [key for key in keys if key not in observation]
         if missing:
             raise MeasurementError(f"observation: missing keys {missing}")
-        valid = np.asarray(observation["valid"]).astype(bool)
-        if valid.ndim != 1:
-            raise MeasurementError(f"valid: expected shape (K,), got {valid.shape}")
+        flags = np.asarray(observation["valid"])
+        if flags.ndim != 1:
+            raise MeasurementError(f"valid: expected shape (K,), got {flags.shape}")
+        valid = flags == 1
+        if not np.all(valid | (flags == 0)):
+            raise MeasurementError(f"valid: expected 0 or 1 in every slot, got {flags}")
         arrays = {}
         for key in ("range", "bearing", "signature"):
             array = np.asarray(observation[key])

@@ -19,3 +19,8 @@ class UnknownEstimatorError(EstimatorError, KeyError):
 
 class ParameterError(EstimatorError, ValueError):
     """An estimator parameter that does not exist or has an impossible value."""
+
+
+class PluginError(EstimatorError):
+    """A third-party estimator registered through the ``slam_env.estimators`` entry-point group
+    that could not be loaded."""

@@ -29,6 +29,8 @@ import math
 import numpy as np
 from numba import njit
 
+from estimators.errors import MeasurementError
+
 NOISE_READINGS = ("std", "variance")
 
 
@@ -280,7 +282,7 @@ def move_forward_coefficients(
 def _vector(value, size: int, name: str) -> np.ndarray:
     array = np.asarray(value, dtype=np.float64)
     if array.shape != (size,):
-        raise ValueError(f"{name}: expected shape ({size},), got {array.shape}")
+        raise MeasurementError(f"{name}: expected shape ({size},), got {array.shape}")
     return array
 
 

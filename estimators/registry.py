@@ -6,11 +6,12 @@ factory, usually the estimator class, called with the estimator's keyword parame
 from __future__ import annotations
 
 import inspect
+import warnings
 from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import Any
 
-from estimators.errors import ParameterError, UnknownEstimatorError
+from estimators.errors import ParameterError, PluginError, UnknownEstimatorError
 
 ENTRY_POINT_GROUP = "slam_env.estimators"
 
@@ -18,6 +19,7 @@ Factory = Callable[..., Any]
 
 _factories: dict[str, Factory] = {}
 _plugins_loaded = False
+_broken: dict[str, str] = {}  # plug-in name -> why it failed to load
 
 
 def register(name: str, factory: Factory | None = None):
@@ -43,8 +45,17 @@ def _load_plugins() -> None:
         return
     _plugins_loaded = True
     for entry_point in entry_points(group=ENTRY_POINT_GROUP):
-        if entry_point.name not in _factories:
+        if entry_point.name in _factories:
+            continue
+        try:
             _factories[entry_point.name] = entry_point.load()
+        except Exception as error:  # a broken plug-in must not take the others down
+            _broken[entry_point.name] = (
+                f"estimator plug-in {entry_point.name!r} ({entry_point.value}) of the "
+                f"{ENTRY_POINT_GROUP!r} entry points failed to load: "
+                f"{type(error).__name__}: {error}"
+            )
+            warnings.warn(_broken[entry_point.name], stacklevel=3)
 
 
 def names() -> list[str]:
@@ -56,6 +67,8 @@ def names() -> list[str]:
 def factory(name: str) -> Factory:
     """The factory registered under ``name``."""
     _load_plugins()
+    if name in _broken:
+        raise PluginError(_broken[name])
     try:
         return _factories[name]
     except KeyError:

@@ -6,7 +6,8 @@ For each built-in estimator on a ``thesis_synthetic`` recording (4,000 motion st
 * seconds per 4,000 steps of the driving loop (``predict``, ``update`` and ``estimate`` at
   every step; the ``Measurements`` are built beforehand, as a replayed dataset would);
 * microseconds per particle-observation update: the time spent in the ``update`` calls that
-  had measurements, divided by M times the number of observations (M = 1 for EKF-SLAM).
+  had measurements, divided by M times the number of observations (per observation for
+  EKF-SLAM, which has no particles).
 
 Then FastSLAM 2.0 at M = 10,000 (on all of numba's threads, and on one), EKF-SLAM's
 milliseconds per step with the dataset's 6 landmarks, and its growth with the map size on
@@ -54,12 +55,14 @@ def run(quick: bool) -> Iterator[Figure]:
         )
         prefix = f"estimators/{name}/{SCENARIO}"
         yield Figure(f"{prefix}/s_per_4000_steps", seconds * 4000 / steps, "s")
-        if name != "dead_reckoning":
-            particles = params.get("n_particles", 1)
-            per = update_seconds / (particles * observations)
-            yield Figure(f"{prefix}/update_us_per_particle_observation", per * 1e6, "us")
         if name == "ekf":
-            yield Figure(f"{prefix}/ms_per_step", seconds / steps * 1e3, "ms")
+            per = update_seconds / observations
+            yield Figure(f"{prefix}/update_us_per_observation", per * 1e6, "us")
+            yield Figure(f"{prefix}/ms_per_step (target <= 0.1)", seconds / steps * 1e3, "ms")
+        elif name != "dead_reckoning":
+            per = update_seconds / (params["n_particles"] * observations)
+            target = " (target <= 1)" if name == "fastslam2" else ""
+            yield Figure(f"{prefix}/update_us_per_particle_observation{target}", per * 1e6, "us")
     large = {**tuned.get("fastslam2", {}), "n_particles": LARGE_M}
     short = slice(0, 401 if quick else len(measurements))
     for threads in sorted({numba.get_num_threads(), 1}, reverse=True):
@@ -74,7 +77,8 @@ def run(quick: bool) -> Iterator[Figure]:
         prefix = f"estimators/fastslam2/{SCENARIO}/M={LARGE_M}/threads={threads}"
         yield Figure(f"{prefix}/s_per_4000_steps", seconds * 4000 / (short.stop - 1), "s")
         per = update_seconds / (LARGE_M * n_obs)
-        yield Figure(f"{prefix}/update_us_per_particle_observation", per * 1e6, "us")
+        target = " (target <= 0.2)" if threads > 1 else ""
+        yield Figure(f"{prefix}/update_us_per_particle_observation{target}", per * 1e6, "us")
     yield from _ekf_growth(quick, repeats)
 
 

@@ -68,5 +68,5 @@ def run(quick: bool = False) -> Iterator[Figure]:
         size = path.stat().st_size
     yield Figure(f"{label} keeping histories", keep_s, "s")
     yield Figure(f"{label} logging to .rrd", log_s, "s")
-    yield Figure(f"{label} logging / run (<= 0.5)", (keep_s + log_s) / run_s, "x")
+    yield Figure(f"{label} logging / run (target <= 0.5)", (keep_s + log_s) / run_s, "x")
     yield Figure(f"{label} recording size", size / 1e6, "MB")

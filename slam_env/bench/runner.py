@@ -57,4 +57,4 @@ def run(quick: bool = False) -> Iterator[Figure]:
     yield Figure(f"{label}, 1 worker", one, "s")
     two = _timed(2, runs, max_steps)
     yield Figure(f"{label}, 2 workers", two, "s")
-    yield Figure(f"{label}, speed-up 2 vs 1 workers", one / two, "x")
+    yield Figure(f"{label}, speed-up 2 vs 1 workers (target >= 1.7)", one / two, "x")

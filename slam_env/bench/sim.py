@@ -57,8 +57,9 @@ def run(quick: bool = False) -> Iterator[Figure]:
     for name in scenarios.names():
         steps = 1000 if quick else scenarios.load(name).max_episode_steps
         steps = min(steps, 4000)
+        target = " (target >= 20000)" if name == "thesis_synthetic" else ""
         yield Figure(
-            f"sim {name} steps/s (gymnasium.make + autopilot)",
+            f"sim {name} steps/s (gymnasium.make + autopilot){target}",
             _steps_per_second_autopilot(name, steps, repeats),
             "steps/s",
         )
@@ -72,7 +73,8 @@ def run(quick: bool = False) -> Iterator[Figure]:
         runs = [drive(name, seed=0, max_steps=limit) for _ in range(1 if quick else 2)]
         statistics = min(runs, key=lambda run: run.wall_time_s)
         label = f"sim {name}" + (" (first 1000 steps)" if quick else "")
-        yield Figure(f"{label} whole-episode wall time", statistics.wall_time_s, "s")
+        target = " (target <= 10)" if name == "gutmann" and not quick else ""
+        yield Figure(f"{label} whole-episode wall time{target}", statistics.wall_time_s, "s")
         yield Figure(f"{label} duration", statistics.duration_s / 60.0, "min")
         yield Figure(f"{label} motion steps", statistics.steps, "steps")
         yield Figure(f"{label} observations", statistics.observations, "observations")

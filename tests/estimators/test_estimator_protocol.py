@@ -176,6 +176,10 @@ def test_measurements_from_observation():
     assert measurements.signatures.tolist() == [3, -1]
     with pytest.raises(estimators.MeasurementError, match="missing"):
         Measurements.from_observation({"range": np.zeros(3)})
+    with pytest.raises(estimators.MeasurementError, match="valid: expected 0 or 1"):
+        Measurements.from_observation({**observation, "valid": np.array([1, 2, 0])})
+    booleans = Measurements.from_observation({**observation, "valid": np.array([1, 0, 1]) > 0})
+    assert booleans.ranges.tolist() == [1.0, 2.0]
 
 
 @pytest.mark.parametrize("name", SLAM)

@@ -143,3 +143,19 @@ def test_entry_point_plugins_are_discovered(monkeypatch):
     assert estimators.parameters("third_party") == {"gain": 1.0}
     estimators.names()
     assert groups == ["slam_env.estimators"]  # entry points are read once
+
+
+def test_a_broken_plugin_is_named_and_leaves_the_others_working(monkeypatch):
+    monkeypatch.setattr(registry, "_factories", dict(registry._factories))
+    monkeypatch.setattr(registry, "_broken", {})
+    monkeypatch.setattr(registry, "_plugins_loaded", False)
+    broken = importlib.metadata.EntryPoint(
+        name="broken", value="no_such_module_anywhere:Estimator", group=registry.ENTRY_POINT_GROUP
+    )
+    monkeypatch.setattr(registry, "entry_points", lambda *, group: [broken])
+    with pytest.warns(UserWarning, match=r"'broken'.*no_such_module_anywhere"):
+        names = estimators.names()
+    assert "broken" not in names and "ekf" in names
+    with pytest.raises(estimators.PluginError, match=r"no_such_module_anywhere.*failed to load"):
+        estimators.make("broken")
+    assert isinstance(estimators.make("ekf"), estimators.Estimator)

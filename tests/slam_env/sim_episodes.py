@@ -4,6 +4,7 @@ by the simulator's test modules (a full ``gutmann`` episode takes seconds)."""
 from __future__ import annotations
 
 import functools
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -12,11 +13,17 @@ import slam_env
 
 
 @functools.cache
-def episode(name: str, seed: int = 0, max_steps: int | None = None) -> dict[str, np.ndarray]:
-    """The stacked observations, infos and actions of one episode of scenario ``name``
+def episode(
+    name: str,
+    seed: int = 0,
+    max_steps: int | None = None,
+    overrides: tuple[tuple[str, Any], ...] = (),
+) -> dict[str, np.ndarray]:
+    """The stacked observations, infos and actions of one episode of scenario ``name`` (with
+    the dotted ``overrides``, as (key, value) pairs so that the episode can be cached)
     through ``gymnasium.make`` with the autopilot: keys ``obs/<key>``, ``info/<key>`` (leading
     axis: steps + 1, the reset first) and ``action`` (steps, 3)."""
-    env = gym.make(slam_env.ENV_ID, scenario=name)
+    env = gym.make(slam_env.ENV_ID, scenario=name, overrides=dict(overrides))
     pilot = slam_env.autopilot(env)
     observation, info = env.reset(seed=seed)
     pairs = [(observation, info)]

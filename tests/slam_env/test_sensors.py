@@ -205,33 +205,13 @@ def test_every_detection_agrees_with_an_independent_computation(name):
     assert np.all(steps["info/detection_time"][empty] == 0)
 
 
-def _gutmann_episode(overrides: dict, steps: int, seed: int = 0) -> dict[str, np.ndarray]:
-    """The first ``steps`` autopilot steps of ``gutmann`` with ``overrides``, stacked like
-    ``sim_episodes.episode``."""
-    env = gym.make(slam_env.ENV_ID, scenario="gutmann", overrides=overrides)
-    pilot = slam_env.autopilot(env)
-    observation, info = env.reset(seed=seed)
-    pairs, actions = [(observation, info)], []
-    for _ in range(steps):
-        action = pilot(info)
-        observation, _, _, _, info = env.step(action)
-        pairs.append((observation, info))
-        actions.append(action)
-    env.close()
-    stacked = {f"obs/{key}": np.stack([obs[key] for obs, _ in pairs]) for key in pairs[0][0]}
-    for key in pairs[0][1]:
-        stacked[f"info/{key}"] = np.stack([np.asarray(info[key]) for _, info in pairs])
-    stacked["action"] = np.array(actions)
-    return stacked
-
-
 def test_without_motion_compensation_detections_are_relative_to_their_frame():
     """The uncompensated form (for studying the effect): the report is the measurement made
     in the frame, so against the end-of-step pose its bearing error follows the turn."""
     scenario = scenarios.load("gutmann")
     overrides = {"sensor.motion_compensation": False}
-    plain = _detections(_gutmann_episode(overrides, 1500))
-    compensated = _detections(_gutmann_episode({}, 1500))
+    plain = _detections(episode("gutmann", max_steps=1500, overrides=tuple(overrides.items())))
+    compensated = _detections(episode("gutmann", max_steps=1500))
     poles = _poles(scenario)
     true_range, true_bearing = _geometry(poles, plain["truth"], plain["frame_pose"])
     range_z = (plain["range"] - true_range) / (scenario.sensor.range_std_fraction * true_range)
