@@ -244,7 +244,9 @@ def update(
             gate, and rejected since the last acceptance (updated in place).
         ranges, bearings: (k,) the measurements z.
         targets: (k,) int64 landmark index per measurement from its signature (-1: unidentified
-            or ``unknown`` association); an index >= the current count starts that landmark.
+            or ``unknown`` association); an index >= the current count starts a landmark in
+            the next free slot, which is that index (``LandmarkLabels`` hands out slots in
+            order of first sight).
         mode: association code (``association.KNOWN``, ``GATED``, ``UNKNOWN``).
         gate, new_threshold: chi-square thresholds on d^2.
         replace_after: ``gated``: a landmark whose last ``replace_after`` measurements all failed

@@ -302,13 +302,13 @@ def _add_landmark(mu, Sigma, tally, k, i, x, y, theta, r, phi, coefficients):
 
 
 @njit(cache=True, inline="always")
-def _nearest_landmark(mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S):
+def _nearest_landmark(mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S, gate):
     """Maximum-likelihood association of z among the n landmarks of particle k, with the
-    innovation covariance L of :func:`_innovation`. Returns (most likely index or -1, its d^2,
-    the smallest d^2)."""
-    best = -1
-    best_log_likelihood = -np.inf
-    best_d2 = np.inf
+    innovation covariance L of :func:`_innovation`. Returns (the most likely index among the
+    landmarks inside the gate d^2 <= ``gate`` or -1, the most likely index overall or -1, the
+    smallest d^2)."""
+    best_in_gate = best = -1
+    best_in_gate_log_likelihood = best_log_likelihood = -np.inf
     nearest = np.inf
     for i in range(n):
         innovation = _innovation(mu, Sigma, k, i, x, y, theta, S, r, phi, coefficients)
@@ -318,8 +318,10 @@ def _nearest_landmark(mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S):
         log_likelihood = gaussian_log_likelihood(d2, log_det)
         nearest = min(nearest, d2)
         if log_likelihood > best_log_likelihood:
-            best, best_log_likelihood, best_d2 = i, log_likelihood, d2
-    return best, best_d2, nearest
+            best, best_log_likelihood = i, log_likelihood
+        if d2 <= gate and log_likelihood > best_in_gate_log_likelihood:
+            best_in_gate, best_in_gate_log_likelihood = i, log_likelihood
+    return best_in_gate, best, nearest
 
 
 @njit(cache=True, inline="always")
@@ -336,11 +338,11 @@ def _resolve_target(
         return NEW_LANDMARK, target
     if target >= 0:
         return UPDATE, target
-    best, best_d2, nearest = _nearest_landmark(
-        mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S
+    best_in_gate, best, nearest = _nearest_landmark(
+        mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S, gate
     )
-    if best >= 0 and best_d2 <= gate:
-        return UPDATE, best
+    if best_in_gate >= 0:
+        return UPDATE, best_in_gate
     if mode == UNKNOWN and nearest > new_thr:
         return NEW_LANDMARK, n + pending
     return REJECTED, best

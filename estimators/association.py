@@ -36,8 +36,6 @@ import math
 from numba import njit
 from scipy.special import chdtri
 
-ASSOCIATIONS = ("known", "gated", "unknown")
-
 # integer codes of the modes inside the compiled kernels
 KNOWN, GATED, UNKNOWN = 0, 1, 2
 MODE_CODES = {"known": KNOWN, "gated": GATED, "unknown": UNKNOWN}

@@ -21,7 +21,10 @@ from estimators.errors import MeasurementError
 
 def _as_float_vector(value: Any, name: str) -> np.ndarray:
     # a private, writable copy: the compiled kernels see one array type whatever comes in
-    array = np.array(value, dtype=np.float64)
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise MeasurementError(f"{name}: expected a 1-D array of numbers: {error}") from None
     if array.ndim != 1:
         raise MeasurementError(f"{name}: expected a 1-D array, got shape {array.shape}")
     return array
@@ -52,6 +55,10 @@ class Measurements:
         if signatures.ndim != 1:
             raise MeasurementError(
                 f"signatures: expected a 1-D array, got shape {signatures.shape}"
+            )
+        if signatures.dtype.kind not in "iuf":
+            raise MeasurementError(
+                f"signatures: expected integers (-1 = unidentified), got dtype {signatures.dtype}"
             )
         if signatures.size and not np.issubdtype(signatures.dtype, np.integer):
             if not np.all(np.isfinite(signatures)) or np.any(signatures != np.round(signatures)):

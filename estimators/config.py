@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimators import validation
-from estimators.association import ASSOCIATIONS, MODE_CODES, chi_square_threshold
+from estimators.association import MODE_CODES, chi_square_threshold
 from estimators.errors import ParameterError
 from estimators.models import (
     NOISE_READINGS,
@@ -26,9 +26,9 @@ from estimators.models import (
     move_forward_coefficients,
     odometry_coefficients,
 )
+from estimators.resampling import SCHEMES
 
 MOTION_MODELS = ("odometry", "move_forward")
-RESAMPLING_SCHEMES = ("stratified", "systematic", "multinomial", "residual")
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,7 @@ class AssociationConfig:
     @classmethod
     def build(cls, parameters: MapParameters) -> AssociationConfig:
         """Validated from an estimator's :class:`MapParameters`."""
-        mode = validation.choice("association", parameters.association, ASSOCIATIONS)
+        mode = validation.choice("association", parameters.association, tuple(MODE_CODES))
         gate = validation.probability("gate_probability", parameters.gate_probability)
         new = validation.probability(
             "new_landmark_probability", parameters.new_landmark_probability
@@ -127,6 +127,10 @@ class AssociationConfig:
             chi_square_threshold(new),
             validation.non_negative_int("replace_after", parameters.replace_after),
         )
+
+
+INITIAL_LANDMARK_CAPACITY = 8
+"""Landmark slots an estimator allocates on reset; its buffers double when a step needs more."""
 
 
 class LandmarkLabels:
@@ -201,7 +205,8 @@ class MapParameters(MotionParameters):
     Attributes:
         association: ``"known"``, ``"gated"`` (default) or ``"unknown"``
             (``estimators.association``).
-        range_noise: sigma_r as a fraction of the measured range (sigma_r = range_noise * r).
+        range_noise: sigma_r as a fraction of the range (sigma_r = range_noise * r, r the
+            predicted range in updates and gates, the measured one when a landmark starts).
         bearing_noise: sigma_phi [rad].
         min_range_noise: sigma [m] added in quadrature to sigma_r, so that Q stays positive
             definite at range 0.
@@ -250,4 +255,4 @@ class ParticleParameters(MapParameters):
         super().__post_init__()
         self.n_particles = validation.positive_int("n_particles", self.n_particles)
         self.resample_threshold = validation.fraction("resample_threshold", self.resample_threshold)
-        self.resampling = validation.choice("resampling", self.resampling, RESAMPLING_SCHEMES)
+        self.resampling = validation.choice("resampling", self.resampling, tuple(SCHEMES))

@@ -12,7 +12,7 @@ import numpy as np
 from estimators import _ekf_kernels, validation
 from estimators.association import NEW_LANDMARK, REJECTED, REPLACED
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
-from estimators.config import LandmarkLabels, MapParameters
+from estimators.config import INITIAL_LANDMARK_CAPACITY, LandmarkLabels, MapParameters
 from estimators.registry import register
 
 
@@ -41,11 +41,11 @@ class EkfSlam(MapParameters):
     def reset(self, *, seed: int | None = None) -> None:
         """Pose at the map origin with zero covariance (the map frame is the first pose), no
         landmarks."""
-        capacity = 3 + 2 * 8
+        capacity = 3 + 2 * INITIAL_LANDMARK_CAPACITY
         self._mu = np.zeros(capacity)
         self._Sigma = np.zeros((capacity, capacity))
         self._n_landmarks = 0
-        self._tally = np.zeros((8, 3), dtype=np.int64)
+        self._tally = np.zeros((INITIAL_LANDMARK_CAPACITY, 3), dtype=np.int64)
         self._labels = LandmarkLabels(self.association_config.mode)
         self._diagnostics = UpdateDiagnostics.empty()
 

@@ -16,12 +16,16 @@ import numpy as np
 from estimators import _fastslam_kernels as kernels
 from estimators import validation
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
-from estimators.config import LandmarkLabels, ParticleParameters
+from estimators.config import INITIAL_LANDMARK_CAPACITY, LandmarkLabels, ParticleParameters
 from estimators.registry import register
 from estimators.resampling import SCHEMES
 
 # from this many particles on, the kernels run on all of numba's threads
 PARALLEL_PARTICLES = 2048
+
+# N_eff of equal weights, computed in floating point, falls short of M by a few ulps for many
+# M; resample_threshold = 1 must still leave equal weights alone
+N_EFF_ROUNDING = 1e-9
 
 _NO_MOTION = (kernels.ODOMETRY, np.zeros(3), 0.0, np.zeros(6))
 _NO_MEASUREMENT = UpdateDiagnostics.empty()
@@ -52,7 +56,7 @@ class ParticleSlam(ParticleParameters):
         """M copies of the origin pose (the map frame) with empty maps and equal weights; seeds
         the filter's random generator."""
         m = self.n_particles
-        capacity = 8
+        capacity = INITIAL_LANDMARK_CAPACITY
         self._rng = np.random.default_rng(seed)
         self.poses = np.zeros((m, 3))
         self.landmark_means = np.zeros((m, capacity, 2))
@@ -153,7 +157,7 @@ class ParticleSlam(ParticleParameters):
             self._largest = int(self.landmark_counts.max())
         n_eff = kernels.normalise_weights(self.log_weights, self._weights)
         weights = self._weights  # resampling replaces, never overwrites, this array
-        resampled = n_eff < self.resample_threshold * self.n_particles
+        resampled = n_eff < self.resample_threshold * self.n_particles * (1.0 - N_EFF_ROUNDING)
         if resampled:
             self._resample_particles()
         self._last = (action, nis, weights, resampled, n_eff)

@@ -197,7 +197,8 @@ def move_forward_kernel(x, y, theta, d):
 
 @njit(cache=True, inline="always")
 def measurement_variances_kernel(r, coefficients):
-    """Diagonal of Q (5.4) for a measurement at measured range ``r``.
+    """Diagonal of Q (5.4) at range ``r``: the predicted range in updates and gates, the
+    measured range when a landmark is initialised.
 
     ``coefficients`` (4,) = (a, b, c, var_phi) from :func:`measurement_coefficients`:
     sigma_r^2 = a r^2 + b r + c, sigma_phi^2 = var_phi.
@@ -280,7 +281,10 @@ def move_forward_coefficients(
 
 
 def _vector(value, size: int, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=np.float64)
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise MeasurementError(f"{name}: expected {size} numbers: {error}") from None
     if array.shape != (size,):
         raise MeasurementError(f"{name}: expected shape ({size},), got {array.shape}")
     return array

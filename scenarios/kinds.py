@@ -63,12 +63,12 @@ def _bound(value: float) -> str:
 
 @dataclasses.dataclass(frozen=True)
 class Real:
-    """A finite number, optionally within an interval; TOML integers are accepted."""
+    """A finite number, optionally within an interval (closed, or open at ``low``); TOML
+    integers are accepted."""
 
     low: float | None = None
     high: float | None = None
     low_open: bool = False
-    high_open: bool = False
 
     def describe(self) -> str:
         if self.low is None and self.high is None:
@@ -76,18 +76,15 @@ class Real:
         if self.high is None:
             return f"a number {'>' if self.low_open else '>='} {_bound(self.low)}"
         if self.low is None:
-            return f"a number {'<' if self.high_open else '<='} {_bound(self.high)}"
+            return f"a number <= {_bound(self.high)}"
         return (
-            f"a number in {'(' if self.low_open else '['}{_bound(self.low)}, "
-            f"{_bound(self.high)}{')' if self.high_open else ']'}"
+            f"a number in {'(' if self.low_open else '['}{_bound(self.low)}, {_bound(self.high)}]"
         )
 
     def accepts(self, value: float) -> bool:
         if self.low is not None and (value <= self.low if self.low_open else value < self.low):
             return False
-        return not (
-            self.high is not None and (value >= self.high if self.high_open else value > self.high)
-        )
+        return self.high is None or value <= self.high
 
     def parse(self, value: Any, key: str, context: Context) -> float:
         if not _is_number(value) or not math.isfinite(value) or not self.accepts(float(value)):
@@ -100,14 +97,11 @@ class Real:
 
 @dataclasses.dataclass(frozen=True)
 class Integer:
-    """An integer (not a boolean), optionally bounded below and above (inclusive)."""
+    """An integer (not a boolean), optionally bounded below (inclusive)."""
 
     low: int | None = None
-    high: int | None = None
 
     def describe(self) -> str:
-        if self.low is not None and self.high is not None:
-            return f"an integer in [{self.low}, {self.high}]"
         if self.low is not None:
             return f"an integer >= {self.low}"
         return "an integer"
@@ -117,7 +111,6 @@ class Integer:
             not isinstance(value, int)
             or isinstance(value, bool)
             or (self.low is not None and value < self.low)
-            or (self.high is not None and value > self.high)
         ):
             raise context.fail(key, self.describe(), value)
         return value
@@ -333,6 +326,8 @@ def _estimator_problem(name: str, items: tuple[tuple[str, type, Any], ...]) -> s
         estimators.make(name, **{parameter: value for parameter, _type, value in items})
     except estimators.EstimatorError as error:
         return str(error)
+    except Exception as error:  # a user's plug-in may raise anything on bad values
+        return f"{type(error).__name__}: {error}"
     return None
 
 

@@ -66,7 +66,15 @@ def override(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario:
         raise ScenarioError(f"{source}: overrides: expected a mapping of dotted keys to values")
     data = document(scenario)
     for key, value in overrides.items():
-        _assign(data, key, _plain(value), source)
+        plain = _plain(value)
+        try:
+            _value(plain)
+        except ScenarioError:
+            raise ScenarioError(
+                f"{source}: {key}: expected a number, boolean, string, array or table, "
+                f"got {value!r}"
+            ) from None
+        _assign(data, key, plain, source)
     header = [f"# Scenario {scenario.name!r} from {scenario.source} with overrides:"]
     header += [f"#   {key} = {_value(_plain(value))}" for key, value in overrides.items()]
     text = "\n".join(header) + "\n\n" + _toml(data)
@@ -97,7 +105,9 @@ def _plain(value: Any) -> Any:
 
 def _assign(data: dict, dotted: str, value: Any, source: str) -> None:
     if not isinstance(dotted, str) or not dotted:
-        raise ScenarioError(f"{source}: {dotted!r}: expected a dotted key such as 'sensor.dt'")
+        raise ScenarioError(
+            f"{source}: {dotted!r}: expected a dotted key such as 'sensor.max_range'"
+        )
     parts = dotted.split(".")
     node: Any = data
     for depth, part in enumerate(parts[:-1]):

@@ -27,7 +27,7 @@ import numpy as np
 
 from scenarios import Scenario
 from scenarios.schema import LoopRoute
-from slam_env.se2 import wrap_angle
+from slam_env.se2 import clip_symmetric, wrap_angle
 
 Pilot = Callable[[Mapping[str, Any]], np.ndarray]
 
@@ -42,10 +42,6 @@ def autopilot(env: gym.Env) -> Pilot:
     if scenario.pilot.waypoints is not None:
         return WaypointPilot(scenario)
     return LoopPilot(scenario)
-
-
-def _clip(value: float, limit: float) -> float:
-    return min(max(value, -limit), limit)
 
 
 class WaypointPilot:
@@ -84,14 +80,14 @@ class WaypointPilot:
             target_x, target_y = self._points[self.target]
             distance = math.hypot(target_x - x, target_y - y)
             error = wrap_angle(math.atan2(target_y - y, target_x - x) - theta)
-            turn_goal = _clip(route.turn_gain * error, route.max_turn_rate)
+            turn_goal = clip_symmetric(route.turn_gain * error, route.max_turn_rate)
             if abs(error) > route.turn_in_place:
                 forward_goal = 0.0
             else:
                 slow = max(min(distance / route.approach_radius, 1.0), SLOWEST_APPROACH)
                 forward_goal = route.cruise_speed * slow * math.cos(error)
-        self._forward += _clip(forward_goal - self._forward, route.acceleration * self._dt)
-        self._turn += _clip(turn_goal - self._turn, route.turn_acceleration * self._dt)
+        self._forward += clip_symmetric(forward_goal - self._forward, route.acceleration * self._dt)
+        self._turn += clip_symmetric(turn_goal - self._turn, route.turn_acceleration * self._dt)
         return np.array((self._forward, 0.0, self._turn))
 
 
@@ -171,8 +167,11 @@ class LoopPilot:
             and -max_sideways <= sideways <= max_sideways
             and -max_turn <= turn <= max_turn
         ):
-            forward, sideways = _clip(forward, max_forward), _clip(sideways, max_sideways)
-            turn = _clip(turn, max_turn)
+            forward, sideways = (
+                clip_symmetric(forward, max_forward),
+                clip_symmetric(sideways, max_sideways),
+            )
+            turn = clip_symmetric(turn, max_turn)
         return np.array((forward, sideways, turn))
 
 

@@ -109,8 +109,12 @@ def field_picture(geometry: FieldGeometry) -> FieldPicture:
         _line(image, start, end, LINE)
     arm = 0.03
     for x, y in geometry.marked_points.tolist():
-        _line(image, _to_pixels(geometry, x - arm, y), _to_pixels(geometry, x + arm, y), LINE)
-        _line(image, _to_pixels(geometry, x, y - arm), _to_pixels(geometry, x, y + arm), LINE)
+        _line(
+            image, _to_pixels(geometry, x - arm, y), _to_pixels(geometry, x + arm, y), MARKED_POINT
+        )
+        _line(
+            image, _to_pixels(geometry, x, y - arm), _to_pixels(geometry, x, y + arm), MARKED_POINT
+        )
     for (x, y), radius, (top, bottom) in zip(
         geometry.pole_positions.tolist(), geometry.pole_radii, geometry.pole_colors, strict=True
     ):

@@ -22,6 +22,14 @@ def wrap_angle(angle: float) -> float:
     return math.pi if wrapped == -math.pi else wrapped
 
 
+def clip_symmetric(value: float, limit: float) -> float:
+    """``value`` clipped to [-limit, limit]: the scalar form, for a motion or speed component
+    held to its limit."""
+    if -limit <= value <= limit:
+        return value
+    return math.copysign(limit, value)
+
+
 def wrap_angles(angles: np.ndarray | float) -> np.ndarray:
     """Angles [rad] of any shape wrapped to (-pi, pi], as float64."""
     wrapped = np.remainder(np.asarray(angles, dtype=np.float64) + math.pi, _TWO_PI) - math.pi

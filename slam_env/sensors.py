@@ -24,7 +24,7 @@ import numpy as np
 from scenarios import Scenario
 from slam_env.field import FieldGeometry
 from slam_env.physics import World
-from slam_env.se2 import wrap_angle
+from slam_env.se2 import clip_symmetric, wrap_angle
 
 #: How many standard deviations of noise the observation bounds leave room for; measurements
 #: beyond them (probability below 1e-22) are clipped to the bounds.
@@ -331,14 +331,7 @@ class Odometer:
         dtheta += rotation_std * noise.normal()
         limit_xy, _, limit_theta = self.limits
         if not (-limit_xy <= dx <= limit_xy and -limit_xy <= dy <= limit_xy):
-            dx, dy = _clip(dx, limit_xy), _clip(dy, limit_xy)
+            dx, dy = clip_symmetric(dx, limit_xy), clip_symmetric(dy, limit_xy)
         if not -limit_theta <= dtheta <= limit_theta:
-            dtheta = _clip(dtheta, limit_theta)
+            dtheta = clip_symmetric(dtheta, limit_theta)
         return np.array((dx, dy, dtheta))
-
-
-def _clip(value: float, limit: float) -> float:
-    """``value`` clipped to [-limit, limit]."""
-    if -limit <= value <= limit:
-        return value
-    return math.copysign(limit, value)

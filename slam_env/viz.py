@@ -266,7 +266,7 @@ class FieldLayout:
             pole_colors=geometry.pole_colors,
             pole_radius=geometry.pole_radii,
             marked_points=geometry.marked_points,
-            field_of_view=float(np.deg2rad(scenario.sensor.fov_deg)),
+            field_of_view=float(scenario.sensor.fov),
             reach=float(min(scenario.sensor.max_range, 0.5 * field.length)),
             robot_size=(float(scenario.robot.length), float(scenario.robot.width)),
         )
@@ -274,7 +274,7 @@ class FieldLayout:
     @classmethod
     def from_landmarks(cls, ids: np.ndarray, positions: np.ndarray) -> FieldLayout:
         """A field known only by its landmarks (a real log without scenario): the smallest
-        rectangle around them, uncoloured poles."""
+        rectangle centred on the origin that holds them all, uncoloured poles."""
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
         known = positions[np.isfinite(positions).all(axis=1)]
         extent = 2.0 * np.abs(known).max(axis=0) if known.size else np.array([1.0, 1.0])
@@ -1119,7 +1119,6 @@ def rerun_session(
     args: argparse.Namespace,
     *,
     blueprint: rrb.Blueprint | None = None,
-    application_id: str = APPLICATION_ID,
 ) -> Iterator[rr.RecordingStream | None]:
     """Around a command's work: ``rr.script_setup`` / ``rr.script_teardown`` for the flags of
     :func:`add_rerun_args`, yielding the recording; yields None and does nothing at all when
@@ -1138,7 +1137,7 @@ def rerun_session(
             setup.save = str(stack.enter_context(files.atomic_path(args.save)))
         if args.stdout:
             stack.enter_context(contextlib.redirect_stdout(sys.stderr))
-        recording = rr.script_setup(setup, application_id, default_blueprint=blueprint)
+        recording = rr.script_setup(setup, APPLICATION_ID, default_blueprint=blueprint)
         stack.callback(recording.disconnect)
         yield recording
         recording.flush()
@@ -1146,19 +1145,22 @@ def rerun_session(
 
 
 @contextlib.contextmanager
-def file_recording(
-    path: str | Path, *, application_id: str = APPLICATION_ID
-) -> Iterator[rr.RecordingStream]:
+def file_recording(path: str | Path) -> Iterator[rr.RecordingStream]:
     """A recording that saves to the ``.rrd`` file ``path``, flushed and closed at the end (for
     code that logs without a command line, such as the benchmarks; commands use
-    :func:`rerun_session`, whose ``--save`` is atomic)."""
-    recording = rr.RecordingStream(application_id)
-    recording.save(path)
-    try:
-        yield recording
-        recording.flush()
-    finally:
-        recording.disconnect()
+    :func:`rerun_session`).
+
+    The recording streams into a temporary file beside ``path``, renamed to ``path`` when the
+    block succeeds; on an exception it is removed and ``path`` is left untouched.
+    """
+    with files.atomic_path(path) as temporary:
+        recording = rr.RecordingStream(APPLICATION_ID)
+        recording.save(temporary)
+        try:
+            yield recording
+            recording.flush()
+        finally:
+            recording.disconnect()
 
 
 # --------------------------------------------------------------------------------------------

@@ -63,12 +63,25 @@ def check_output_files(args: argparse.Namespace, *names: str) -> None:
             files.check_output_file(value, flag="--" + name.replace("_", "-"))
 
 
+def _int_at_least(text: str, least: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or value < least:
+        raise argparse.ArgumentTypeError(f"expected an integer >= {least}, got {text!r}")
+    return value
+
+
 def positive_int(text: str) -> int:
     """An integer >= 1; an ``argparse`` type."""
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
-    return value
+    return _int_at_least(text, 1)
+
+
+def seed(text: str) -> int:
+    """A seed: an integer >= 0, as ``numpy.random.default_rng`` and ``Env.reset`` take; an
+    ``argparse`` type."""
+    return _int_at_least(text, 0)
 
 
 RERUN_SCRIPT_FLAGS: tuple[tuple[str, dict[str, Any]], ...] = (

@@ -14,6 +14,7 @@ from slam_env.cli.arguments import (
     add_settings_argument,
     check_output_files,
     print_and_log,
+    seed,
 )
 from slam_env.dataset import gutmann_log, mrclam
 
@@ -28,7 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     generate.add_argument(
         "--scenario", required=True, metavar="NAME_OR_PATH", help="shipped name or TOML path"
     )
-    generate.add_argument("--seed", required=True, type=int, metavar="N", help="episode seed")
+    generate.add_argument("--seed", required=True, type=seed, metavar="N", help="episode seed")
     generate.add_argument("--output", required=True, metavar="FILE", help="dataset to write")
     add_settings_argument(
         generate,

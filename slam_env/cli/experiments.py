@@ -16,6 +16,7 @@ from slam_env.cli.arguments import (
     positive_int,
     print_and_log,
     rerun_requested,
+    seed,
 )
 from slam_env.errors import ExperimentError
 from slam_env.evaluation import ALIGNMENTS, MATCHINGS
@@ -38,7 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_param_argument(run)
     _add_source_arguments(run)
     run.add_argument(
-        "--seed", type=int, default=0, help="seed of the simulation and the estimator (default 0)"
+        "--seed", type=seed, default=0, help="seed of the simulation and the estimator (default 0)"
     )
     _add_evaluation_arguments(run)
     run.add_argument("--json", metavar="FILE", help="also write the result row as JSON")
@@ -143,7 +144,7 @@ def _add_param_argument(parser: argparse.ArgumentParser) -> None:
         "--param",
         dest="params",
         help="an estimator parameter on top of the data's tuned defaults (repeatable; VALUE is a "
-        "number, true/false, or else the text itself)",
+        "number, true/false, another TOML value, or else the text itself)",
     )
 
 
@@ -209,8 +210,6 @@ def _names(text: str) -> list[str]:
 
 def _source(args: argparse.Namespace) -> ScenarioSource | DatasetSource:
     if args.dataset:
-        if args.max_steps:
-            raise ExperimentError("--max-steps: only with --scenario")
         return DatasetSource(args.dataset)
     return ScenarioSource.load(args.scenario, max_steps=args.max_steps)
 

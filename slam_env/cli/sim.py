@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 
 import scenarios
+from slam_env.cli.arguments import seed
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -19,7 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="simulate NAME's whole episode with the autopilot and print its statistics",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed for --stats (default 0)")
+    parser.add_argument("--seed", type=seed, default=0, help="seed for --stats (default 0)")
     parser.set_defaults(func=_run)
 
 

@@ -20,10 +20,11 @@ from slam_env.errors import DatasetError
 from slam_env.se2 import wrap_angles
 
 
-def check_step_length(dt: Any) -> float:
-    """An importer's ``dt`` argument as a float, or a DatasetError."""
+def check_step_length(dt: Any, name: str = "dt") -> float:
+    """An importer's ``dt`` argument (or the duration argument ``name``) as a float, or a
+    DatasetError naming it unless it is a finite number of seconds > 0."""
     if isinstance(dt, bool) or not isinstance(dt, int | float) or not (np.isfinite(dt) and dt > 0):
-        raise DatasetError(f"dt: expected a positive number of seconds, got {dt!r}")
+        raise DatasetError(f"{name}: expected a positive number of seconds, got {dt!r}")
     return float(dt)
 
 

@@ -100,8 +100,7 @@ def import_mrclam(
     if isinstance(robot, bool) or not isinstance(robot, int | np.integer) or robot < 1:
         raise DatasetError(f"robot: expected a robot number 1-5, got {robot!r}")
     dt = check_step_length(dt)
-    if not (isinstance(max_gap, int | float) and max_gap > 0):
-        raise DatasetError(f"max_gap: expected a positive number of seconds, got {max_gap!r}")
+    max_gap = check_step_length(max_gap, "max_gap")
     if max_detections is not None and (
         isinstance(max_detections, bool)
         or not isinstance(max_detections, int)

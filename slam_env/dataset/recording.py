@@ -12,6 +12,7 @@ import numpy as np
 from slam_env import ENV_ID
 from slam_env.dataset.format import Dataset, software_versions
 from slam_env.errors import DatasetError
+from slam_env.field import FieldGeometry
 from slam_env.progress import progress_bar
 
 
@@ -67,16 +68,15 @@ def record(scenario: Any, seed: int, *, progress: bool | None = False) -> Datase
     software = software_versions() | {
         name: importlib.metadata.version(name) for name in ("gymnasium", "pymunk")
     }
+    geometry = FieldGeometry(chosen)
     return Dataset.from_episode(
         kind="simulated",
         name=f"{chosen.name} seed {seed}",
         observations={key: np.stack(values) for key, values in observations.items()},
         infos={key: np.stack(values) for key, values in infos.items()},
         actions=np.concatenate((first_action, np.asarray(actions).reshape(len(actions), -1))),
-        landmark_ids=np.asarray([pole.id for pole in chosen.field.poles], dtype=np.int64),
-        landmark_positions=np.asarray(
-            [pole.position for pole in chosen.field.poles], dtype=np.float64
-        ).reshape(-1, 2),
+        landmark_ids=geometry.pole_ids,
+        landmark_positions=geometry.pole_positions,
         dt=chosen.dt,
         ground_truth={
             "pose": "dense",

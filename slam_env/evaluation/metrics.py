@@ -133,11 +133,6 @@ class Evaluation:
         """The thesis' robot number: the mean position error over the evaluated steps [m]."""
         return finite_mean(self.position_error)
 
-    @property
-    def landmark_error_final(self) -> float:
-        """The thesis' landmark number: the mean landmark error at the end of the run [m]."""
-        return float(self.landmark_error_per_step[-1]) if len(self.position_error) else np.nan
-
     def summary(self) -> dict[str, float | int | str | bool]:
         """Scalar statistics: mean, RMSE and final value of each error, consistency averages
         with their 95% bands, landmark counts. Errors in m and rad."""

@@ -2,9 +2,11 @@
 
 Work is cut into tasks of one seed and several estimator configurations: the task records (or
 loads) the seed's dataset once and replays it through each configuration. When there are fewer
-seeds than parallel slots, a seed's configurations are split over several tasks so that every
-slot has work; each then builds the dataset itself (deterministic, so the numbers do not
-change).
+than ``TASKS_PER_SLOT`` (4) seeds per parallel slot, a seed's configurations are split over
+several tasks to balance the load, into at most one task per ``MIN_CONFIGS_PER_TASK`` (8)
+configurations, except that with fewer seeds than slots they go into enough tasks that every
+slot has work (see :func:`plan`); each task then builds the dataset itself (deterministic, so the
+numbers do not change).
 
 Thesis-style numbers: each run contributes its mean robot position error over the evaluated
 steps and its mean landmark position error at the end; a table row is the mean and standard
@@ -346,17 +348,21 @@ def run_group(
 TASKS_PER_SLOT = 4
 """Enough tasks per parallel slot that the pool stays busy to the end."""
 MIN_CONFIGS_PER_TASK = 8
-"""Configurations per task below which a seed is not split for balance (each task records or
-loads its seed's dataset, once per worker process)."""
+"""A seed is split for balance into at most ceil(configurations / this) tasks, so one with at most
+this many configurations is not (each task records or loads its seed's dataset, once per worker
+process)."""
 
 
 def plan(seeds: Sequence[int], configs: int, slots: int) -> list[tuple[int, tuple[int, ...]]]:
     """Tasks as (seed, configuration indices), seed-major.
 
-    One task per seed when there are plenty of seeds (at least ``TASKS_PER_SLOT`` per slot);
-    otherwise each seed's configurations are dealt round-robin into parts of at least
-    ``MIN_CONFIGS_PER_TASK`` (so heavy and light configurations mix), and always into enough
-    parts that every slot has work when there are fewer seeds than slots.
+    One task per seed when there are at least ``TASKS_PER_SLOT`` seeds per slot. With fewer,
+    each seed's configurations are dealt round-robin (so heavy and light configurations mix)
+    into ceil(``TASKS_PER_SLOT`` x slots / seeds) parts, but no more than
+    ceil(configs / ``MIN_CONFIGS_PER_TASK``) (a part may then hold fewer than
+    ``MIN_CONFIGS_PER_TASK``: 9 configurations split in two give parts of 5 and 4); when there
+    are fewer seeds than slots, into at least ceil(slots / seeds) parts, so that every slot has
+    work. Never more parts than configurations.
     """
     count = max(1, len(seeds))
     parts = 1
@@ -407,11 +413,16 @@ def _execute(
     return outputs
 
 
+def seed_count(count: object) -> int:
+    """``count`` as a number of seeds (0..count-1); ExperimentError unless an integer >= 1."""
+    if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
+        raise ExperimentError(f"--seeds: expected an integer >= 1, got {count!r}")
+    return int(count)
+
+
 def _seed_list(seeds: int | Sequence[int]) -> list[int]:
-    if isinstance(seeds, int | np.integer):
-        if seeds < 1:
-            raise ExperimentError(f"--seeds: expected an integer >= 1, got {seeds}")
-        return list(range(int(seeds)))
+    if isinstance(seeds, bool | int | np.integer):
+        return list(range(seed_count(seeds)))
     seeds = [int(seed) for seed in seeds]
     if not seeds or len(set(seeds)) != len(seeds):
         raise ExperimentError(f"seeds: expected distinct integers, got {seeds}")

@@ -37,7 +37,7 @@ import numpy as np
 
 from slam_env import files
 from slam_env.errors import ExperimentError
-from slam_env.experiments.montecarlo import Comparison, Row, Sweep, monte_carlo
+from slam_env.experiments.montecarlo import Comparison, Row, Sweep, monte_carlo, seed_count
 from slam_env.experiments.runs import EstimatorSpec, RunOptions
 from slam_env.experiments.sources import ScenarioSource
 
@@ -402,12 +402,13 @@ def reproduce(
         OutputPathError: before any run, if ``output`` is not a directory that can be
             created or written in, or one of the files of :func:`output_names` in it cannot
             be written.
+        ExperimentError: before any run, if ``seeds`` is not an integer >= 1.
     """
+    seeds = seed_count((QUICK_SEEDS if quick else DEFAULT_SEEDS) if seeds is None else seeds)
     output = files.check_output_directory(output)
     for name in output_names():
         files.check_output_file(output / name)
     plt = require_matplotlib()
-    seeds = seeds or (QUICK_SEEDS if quick else DEFAULT_SEEDS)
     start = time.perf_counter()
     comparisons: dict[str, Comparison] = {}
     layouts: dict[str, dict[str, list[tuple[str, float, str]]]] = {}

@@ -191,3 +191,23 @@ def test_ekf_is_deterministic_and_converges():
     assert ekf.robot_error < 0.25 * dead.robot_error
     assert ekf.landmark_error < 0.1
     assert sorted(ekf.final.landmark_ids.tolist()) == list(range(6))
+
+
+def test_joint_mean_and_covariance_are_copies_of_the_state():
+    """``mean`` (3 + 2N,) and ``covariance`` (3 + 2N, 3 + 2N): the joint state, symmetric and
+    positive definite, agreeing with ``estimate()`` and detached from the filter."""
+    stream = simulate(200, seed=12)
+    ekf = estimators.make("ekf", range_noise=0.1, bearing_noise=0.035)
+    run(ekf, stream)
+    estimate = ekf.estimate()
+    mean, covariance = ekf.mean, ekf.covariance
+    n = len(estimate.landmark_ids)
+    assert mean.shape == (3 + 2 * n,) and covariance.shape == (3 + 2 * n, 3 + 2 * n)
+    assert np.array_equal(covariance, covariance.T)
+    assert np.all(np.linalg.eigvalsh(covariance) > 0)
+    assert np.allclose(mean[:3], estimate.pose) and np.allclose(
+        covariance[:3, :3], estimate.pose_cov
+    )
+    mean[:] = 0.0
+    covariance[:] = 0.0
+    assert np.allclose(ekf.mean[:3], estimate.pose) and np.any(ekf.covariance != 0.0)

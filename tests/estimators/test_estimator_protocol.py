@@ -160,6 +160,12 @@ def test_malformed_input_raises_clear_errors(name):
         Measurements([1.0, 2.0], [0.0], [0])
     with pytest.raises(estimators.MeasurementError, match="signatures"):
         Measurements([1.0], [0.0], [-2])
+    with pytest.raises(estimators.MeasurementError, match="ranges: expected a 1-D array of"):
+        Measurements(["near"], [0.0], [0])
+    with pytest.raises(estimators.MeasurementError, match="bearings: expected a 1-D array of"):
+        Measurements([1.0, 2.0], [0.0, [0.1, 0.2]], [0, 1])
+    with pytest.raises(estimators.MeasurementError, match="signatures: expected integers"):
+        Measurements([1.0], [0.0], ["pole 3"])
     assert_sane(estimator.estimate())  # nothing of the bad input got in
 
 

@@ -11,8 +11,9 @@ from estimator_stream import run, simulate
 import estimators
 from estimators import _fastslam_kernels as kernels
 from estimators import models
-from estimators.association import NEW_LANDMARK, REJECTED, REPLACED
+from estimators.association import GATED, NEW_LANDMARK, REJECTED, REPLACED, UNKNOWN, UPDATE
 from estimators.config import MapParameters
+from estimators.fastslam import N_EFF_ROUNDING
 
 MEASUREMENT = models.measurement_coefficients(0.1, 0.05, 0.01, "std")
 ODOMETRY = models.odometry_coefficients(0.1, 0.1, 0.1, "std")
@@ -163,9 +164,21 @@ def test_resampling_happens_only_below_the_threshold(name):
             d = slam.diagnostics()
             if len(measurements):
                 assert d.n_eff is not None and 1.0 <= d.n_eff <= 30.0 + 1e-9
-                assert d.resampled == (d.n_eff < threshold * 30)
+                assert d.resampled == (d.n_eff < threshold * 30 * (1 - N_EFF_ROUNDING))
                 resampled.append(d.resampled)
         assert any(resampled) == expect_any
+
+
+@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
+@pytest.mark.parametrize("m", [5, 6, 10, 100])
+def test_threshold_one_leaves_equal_weights_alone(name, m):
+    """The first sight of landmarks weighs every particle alike; N_eff = M up to rounding,
+    which for these M falls a few ulps short of M."""
+    slam = estimators.make(name, n_particles=m, resample_threshold=1.0, association="known")
+    slam.reset(seed=0)
+    slam.update(estimators.Measurements([1.0, 2.0], [0.3, -0.4], [0, 1]))
+    assert np.ptp(slam.weights) == 0.0
+    assert not slam.diagnostics().resampled
 
 
 @pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
@@ -200,6 +213,29 @@ def test_association_config_validates_thresholds():
         MapParameters(association="unknown", gate_probability=0.99, new_landmark_probability=0.9)
     with pytest.raises(estimators.ParameterError, match="replace_after"):
         MapParameters(association="gated", replace_after=-1)
+
+
+@pytest.mark.parametrize("mode", [GATED, UNKNOWN])
+def test_maximum_likelihood_association_chooses_among_the_landmarks_inside_the_gate(mode):
+    """An unidentified measurement (and every one under ``unknown``) goes to the most likely
+    landmark among those inside the gate, as in EKF-SLAM: here a precise landmark is the most
+    likely overall but outside the gate, and a vague one holds the measurement well inside it."""
+    config = MapParameters(association="unknown").association_config
+    mu = np.array([[[1.0, 0.0], [1.0, 0.3]]])
+    Sigma = np.array([[np.eye(2) * 1e-8, np.eye(2) * 50.0]])
+    pose, z = (0.0, 0.0, 0.0), (1.0, 0.173)  # d^2 about 12 to the precise landmark
+    innovations = [
+        kernels._innovation(mu, Sigma, 0, i, *pose, kernels.ZERO_COVARIANCE, *z, MEASUREMENT)
+        for i in range(2)
+    ]
+    d2 = [innovation[7] for innovation in innovations]
+    log_likelihood = [-0.5 * innovation[7] - 0.5 * innovation[6] for innovation in innovations]
+    assert d2[0] > config.gate > d2[1] and log_likelihood[0] > log_likelihood[1]
+    decision, slot = kernels._resolve_target(
+        mu, Sigma, 0, 2, 0, -1, *pose, *z, MEASUREMENT, kernels.ZERO_COVARIANCE,
+        mode, config.gate, config.new_threshold,
+    )  # fmt: skip
+    assert (decision, slot) == (UPDATE, 1)
 
 
 def drive_on_threads(name: str, threads: int, stream, monkeypatch, **params):

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+import estimators
 from estimators import models
 
 _TAN_3PI_8 = math.tan(3 * math.pi / 8)
@@ -159,3 +160,5 @@ def test_model_functions_reject_wrong_shapes():
         models.measurement(np.zeros(2), np.zeros(2))
     with pytest.raises(ValueError, match="landmark"):
         models.measurement(np.zeros(3), np.zeros(3))
+    with pytest.raises(estimators.MeasurementError, match="pose: expected 3 numbers"):
+        models.measurement(["x", "y", "theta"], np.zeros(2))

@@ -51,14 +51,19 @@ def test_scheme_handles_degenerate_weights(name):
         assert sorted(index.tolist()) == list(range(9))
 
 
-def test_low_variance_schemes_copy_floor_or_ceil():
+@pytest.mark.parametrize("seed", range(5))
+def test_low_variance_schemes_stay_near_the_expected_copies(seed):
+    """Systematic copies floor(M w) or ceil(M w) of each particle; stratified, with one draw
+    per stratum, within 2 of M w; residual at least floor(M w)."""
     m = WEIGHTS.size
-    for name in ("stratified", "systematic", "residual"):
-        counts = np.bincount(SCHEMES[name](WEIGHTS, np.random.default_rng(3)), minlength=m)
-        if name == "residual":
-            assert np.all(counts >= np.floor(m * WEIGHTS))
-        if name == "systematic":
-            assert np.all(np.abs(counts - m * WEIGHTS) < 1.0)
+    expected = m * WEIGHTS
+    copies = {
+        name: np.bincount(SCHEMES[name](WEIGHTS, np.random.default_rng(seed)), minlength=m)
+        for name in ("stratified", "systematic", "residual")
+    }
+    assert np.all(np.abs(copies["systematic"] - expected) < 1.0)
+    assert np.all(np.abs(copies["stratified"] - expected) < 2.0)
+    assert np.all(copies["residual"] >= np.floor(expected))
 
 
 def test_effective_sample_size():

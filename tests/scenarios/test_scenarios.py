@@ -96,6 +96,8 @@ def test_override_errors_use_the_same_messages():
         scenario.with_overrides({"field.poles.9.radius": 0.1})
     with pytest.raises(ScenarioError, match="with overrides"):
         scenario.with_overrides({"dt": -1.0})
+    with pytest.raises(ScenarioError, match=r"with overrides\): dt: expected a number, boolean"):
+        scenario.with_overrides({"dt": None})
 
 
 BASE = scenarios.load("gutmann").text
@@ -226,6 +228,8 @@ def _fake_estimator(*, n_particles: int = 100, range_noise: float = 0.15, associ
         raise estimators.ParameterError(f"range_noise: expected at most 10, got {range_noise}")
     if association == "known" and n_particles == 13:
         raise estimators.ParameterError("13 particles bring bad luck with known association")
+    if n_particles == 0:
+        raise ValueError("no particles")  # a plug-in's own error, not of estimators' hierarchy
     return object()
 
 
@@ -246,6 +250,8 @@ def test_estimator_tables_are_checked_against_the_registry(monkeypatch):
         "range_noise = 11.0": r"fake_for_scenarios\.range_noise: expected at most 10, got 11",
         "n_particles = 13": r"estimators\.fake_for_scenarios: estimator 'fake_for_scenarios' "
         r"refuses these values: 13 particles bring bad luck",
+        "n_particles = 0": r"estimators\.fake_for_scenarios: estimator 'fake_for_scenarios' "
+        r"refuses these values: ValueError: no particles",
     }
     for line, expected in cases.items():
         with pytest.raises(ScenarioError, match=expected):

@@ -45,3 +45,20 @@ def test_an_array_override_reaches_the_scenario(tmp_path, capsys):
     assert main(arguments) == 0
     assert load(output).scenario.robot.start_position == (0.0, 0.75)
     assert scenarios.load("thesis_synthetic").robot.start_position != (0.0, 0.75)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["scenarios", "gutmann", "--stats", "--seed", "-1"],
+        ["run", "--estimator", "ekf", "--scenario", "gutmann", "--seed", "x"],
+        ["generate", "--scenario", "gutmann", "--seed", "-3", "--output", "never.npz"],
+    ],
+)
+def test_a_seed_is_a_non_negative_integer(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    assert "--seed: expected an integer >= 0" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())

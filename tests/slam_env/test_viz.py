@@ -576,6 +576,13 @@ def test_a_file_recording_holds_everything_once_closed(tmp_path, dataset):
     assert "/field/poles/top" in static and len(rows["/field/truth/body"]) == STEPS
 
 
+def test_an_interrupted_file_recording_leaves_no_file(tmp_path, dataset):
+    with pytest.raises(RuntimeError), viz.file_recording(tmp_path / "file.rrd") as recording:
+        viz.log_dataset(dataset, recording=recording)
+        raise RuntimeError("interrupted")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_the_rerun_flags_follow_rerun_conventions():
     args = rerun_parser().parse_args(["--spawn"])
     assert args.spawn and viz.rerun_requested(args)

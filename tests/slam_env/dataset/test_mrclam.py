@@ -254,6 +254,9 @@ def test_missing_files_and_bad_arguments(fixture_copy, tmp_path):
         import_mrclam(tmp_path / "nowhere", 1)
     with pytest.raises(DatasetError, match="dt: expected"):
         import_mrclam(fixture_copy, 1, dt=0.0)
+    for max_gap in (True, float("inf"), float("nan"), 0.0):
+        with pytest.raises(DatasetError, match="max_gap: expected a positive number of seconds"):
+            import_mrclam(fixture_copy, 1, max_gap=max_gap)
     (fixture_copy / "Barcodes.dat").unlink()
     with pytest.raises(DatasetError, match=re.escape("Barcodes.dat: no such file")):
         import_mrclam(fixture_copy, 1)

@@ -104,6 +104,20 @@ def test_compare_on_a_dataset_file_varies_only_the_estimators_randomness(tmp_pat
     assert rows["fastslam1"]["robot_error_std"] > 0
 
 
+def test_max_steps_cuts_a_dataset_file_short(tmp_path, capsys):
+    from slam_env.dataset import record
+    from slam_env.experiments import ScenarioSource
+
+    path = tmp_path / "short.npz"
+    record(ScenarioSource.load("thesis_synthetic", max_steps=80).scenario, 5).save(path)
+    output = tmp_path / "run.json"
+    arguments = ["--estimator", "ekf", "--dataset", str(path), "--max-steps", "30"]
+    code = main(["run", *arguments, "--json", str(output)])
+    assert code == 0
+    assert "ekf on short.npz, seed 0: 30 motion steps; 31 of 31 poses" in capsys.readouterr().out
+    assert json.loads(output.read_text())["steps"] == 31
+
+
 def test_sweep_prints_a_table_and_draws_error_versus_value(tmp_path, capsys):
     plot, path = tmp_path / "sweep.png", tmp_path / "sweep.json"
     code = main(

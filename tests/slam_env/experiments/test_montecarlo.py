@@ -94,6 +94,12 @@ def test_an_impossible_value_or_unknown_estimator_fails_before_any_work_starts()
         monte_carlo(UntouchableSource(), ["nope"], 2)
 
 
+@pytest.mark.parametrize("seeds", [0, -1, True, False])
+def test_a_seed_count_is_an_integer_of_at_least_one(seeds):
+    with pytest.raises(ExperimentError, match="--seeds: expected an integer >= 1"):
+        monte_carlo(UntouchableSource(), ["ekf"], seeds)
+
+
 def test_the_plan_splits_seeds_only_to_keep_every_slot_busy():
     # plenty of seeds, or few configurations: one task per seed, the recording made once
     assert plan([0, 1, 2, 3], configs=4, slots=2) == [(s, (0, 1, 2, 3)) for s in range(4)]
