@@ -8,7 +8,7 @@ third-party packages add theirs under the entry-point group ``slam_env.estimator
 
 # the built-ins register themselves on import
 from estimators import dead_reckoning, ekf_slam, fastslam
-from estimators.base import Estimator, Measurements, SlamEstimate, UpdateDiagnostics
+from estimators.base import Estimator, Measurements, SlamEstimate, UpdateDiagnostics, step
 from estimators.errors import (
     EstimatorError,
     MeasurementError,
@@ -35,4 +35,5 @@ __all__ = [
     "names",
     "parameters",
     "register",
+    "step",
 ]

@@ -188,3 +188,25 @@ class Estimator(Protocol):
 
     def estimate(self) -> SlamEstimate:
         """The current belief."""
+
+
+def step(
+    estimator: Estimator, odometry: np.ndarray | None, measurements: Measurements
+) -> SlamEstimate:
+    """One step of the protocol, the way every driver of an estimator takes it:
+    ``predict(odometry)`` (not for the reset pair, whose ``odometry`` is None), then
+    ``update(measurements)``, then ``estimate()``.
+
+    Args:
+        estimator: any object with the :class:`Estimator` methods, already ``reset``.
+        odometry: (3,) measured (dx, dy, dtheta) [m, m, rad] since the previous step, or None
+            for the first observation after ``reset``.
+        measurements: the step's detections.
+
+    Returns:
+        The estimate after the step.
+    """
+    if odometry is not None:
+        estimator.predict(odometry)
+    estimator.update(measurements)
+    return estimator.estimate()

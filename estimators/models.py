@@ -290,9 +290,9 @@ def _vector(value, size: int, name: str) -> np.ndarray:
     return array
 
 
-def wrap_angle(angle):
-    """``angle`` (scalar or array) wrapped to (-pi, pi]."""
-    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), 2.0 * np.pi)
+def wrap_angles(angles: np.ndarray | float) -> np.ndarray:
+    """``angles`` [rad] (an array of any shape, or a scalar) wrapped to (-pi, pi], as float64."""
+    return np.pi - np.mod(np.pi - np.asarray(angles, dtype=np.float64), 2.0 * np.pi)
 
 
 def measurement(pose, landmark) -> np.ndarray:

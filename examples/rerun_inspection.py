@@ -101,7 +101,7 @@ def main() -> None:
                 f"{row.estimator:>16}: robot error {row.robot_error_mean:.3f} m, "
                 f"landmark error {row.landmark_error_mean:.3f} m"
             )
-        viz.log_comparison(comparison, options=options, recording=recording)
+        viz.log_comparison(comparison, recording=recording)
     if args.save:
         print(f"saved {args.save}; open it with: rerun {args.save}")
 

@@ -1,7 +1,17 @@
-"""slam-env: a simulated Sony AIBO on a RoboCup field, for landmark SLAM."""
+"""slam-env: a simulated Sony AIBO on a RoboCup field, for landmark SLAM.
+
+Importing the package registers ``slam_env/AiboField-v0`` with Gymnasium. Its subpackages
+(``slam_env.dataset``, ``slam_env.evaluation``, ``slam_env.experiments``, ``slam_env.viz``, ...)
+are importable as attributes (``slam_env.experiments.run(...)``) and load on first use, so that
+``import slam_env`` stays light.
+"""
+
+import importlib
+import types
 
 import gymnasium
 
+from slam_env._about import ENV_ID, __version__
 from slam_env.errors import (
     DatasetError,
     DatasetFormatError,
@@ -15,13 +25,38 @@ from slam_env.errors import (
 )
 from slam_env.pilot import autopilot
 
-__version__ = "0.1.0"
-
-#: The environment id; ``gymnasium.make(ENV_ID, scenario=...)`` builds ``slam_env.env.AiboFieldEnv``
-#: inside a ``TimeLimit`` of the scenario's ``max_episode_steps`` (see ``slam_env.env.make_env``).
-ENV_ID = "slam_env/AiboField-v0"
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(id=ENV_ID, entry_point="slam_env.env:make_env")
+
+_SUBMODULES = frozenset(
+    {
+        "bench",
+        "cli",
+        "dataset",
+        "env",
+        "episode",
+        "errors",
+        "evaluation",
+        "experiments",
+        "field",
+        "files",
+        "physics",
+        "pilot",
+        "progress",
+        "render",
+        "se2",
+        "sensors",
+        "viz",
+    }
+)
+
+
+def __getattr__(name: str) -> types.ModuleType:
+    """``slam_env.<subpackage>`` imported on first attribute access (PEP 562)."""
+    if name in _SUBMODULES:
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ENV_ID",

@@ -11,15 +11,13 @@
   motion that takes the robot from its true pose to the loop's next reference pose.
 
 Pilots have no randomness of their own; a pilot restarts its route when it sees ``time == 0``
-(a reset). :func:`drive` runs a whole episode and returns its statistics.
+(a reset). :func:`drive` runs a whole autopilot episode and returns its statistics.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -27,16 +25,15 @@ import numpy as np
 
 from scenarios import Scenario
 from scenarios.schema import LoopRoute
+from slam_env.episode import EpisodeStatistics, Policy, statistics
 from slam_env.se2 import clip_symmetric, wrap_angle
-
-Pilot = Callable[[Mapping[str, Any]], np.ndarray]
 
 #: The slowest the waypoint pilot approaches a point, as a fraction of its cruise speed (so that
 #: it arrives instead of creeping).
 SLOWEST_APPROACH = 0.2
 
 
-def autopilot(env: gym.Env) -> Pilot:
+def autopilot(env: gym.Env) -> Policy:
     """The scripted pilot of ``env``'s scenario (``env`` may be wrapped)."""
     scenario: Scenario = env.unwrapped.scenario
     if scenario.pilot.waypoints is not None:
@@ -175,26 +172,6 @@ class LoopPilot:
         return np.array((forward, sideways, turn))
 
 
-@dataclasses.dataclass(frozen=True)
-class EpisodeStatistics:
-    """What one autopilot episode produced."""
-
-    scenario: str
-    seed: int
-    steps: int
-    duration_s: float
-    observations: int
-    markers: int
-    wall_time_s: float
-
-    def __str__(self) -> str:
-        return (
-            f"{self.scenario} (seed {self.seed}): {self.steps} motion steps, "
-            f"{self.duration_s / 60:.1f} min, {self.observations} observations, "
-            f"{self.markers} marked points reached, simulated in {self.wall_time_s:.2f} s"
-        )
-
-
 def drive(
     scenario: str | Scenario = "gutmann",
     seed: int = 0,
@@ -202,32 +179,7 @@ def drive(
     overrides: Mapping[str, Any] | None = None,
     max_steps: int | None = None,
 ) -> EpisodeStatistics:
-    """Run one episode of ``scenario`` through ``gymnasium.make`` with the autopilot until the
-    time limit (or ``max_steps``) and count what it produced."""
-    from slam_env import ENV_ID
-
-    env = gym.make(ENV_ID, scenario=scenario, overrides=overrides)
-    started = time.perf_counter()
-    observation, info = env.reset(seed=seed)
-    pilot = autopilot(env)
-    observations = int(observation["valid"].sum())
-    markers = int(info["marker"] >= 0)
-    steps = 0
-    truncated = terminated = False
-    while not (truncated or terminated) and (max_steps is None or steps < max_steps):
-        observation, _, terminated, truncated, info = env.step(pilot(info))
-        observations += int(observation["valid"].sum())
-        markers += int(info["marker"] >= 0)
-        steps += 1
-    wall_time = time.perf_counter() - started
-    name = env.unwrapped.scenario.name
-    env.close()
-    return EpisodeStatistics(
-        scenario=name,
-        seed=seed,
-        steps=steps,
-        duration_s=float(info["time"]),
-        observations=observations,
-        markers=markers,
-        wall_time_s=wall_time,
-    )
+    """Run one episode of ``scenario`` with the autopilot until the time limit (or
+    ``max_steps``) and count what it produced: the documented name of
+    ``slam_env.episode.statistics(scenario, seed, autopilot)``."""
+    return statistics(scenario, seed, autopilot, overrides=overrides, max_steps=max_steps)

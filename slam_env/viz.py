@@ -57,9 +57,7 @@ from slam_env import files
 from slam_env.cli.arguments import add_rerun_args as add_rerun_args  # viz.add_rerun_args
 from slam_env.cli.arguments import rerun_requested
 from slam_env.errors import VizError
-from slam_env.evaluation import GroundTruth, chi2_band, evaluate, pose_nees
-from slam_env.experiments.loop import strided_particles
-from slam_env.experiments.runs import DEFAULT_OPTIONS, matching_for
+from slam_env.evaluation import GroundTruth, chi2_band, evaluate, pose_nees, strided_particles
 from slam_env.field import COLOR_RGB, FieldGeometry
 from slam_env.se2 import (
     apply_to_poses,
@@ -1076,34 +1074,17 @@ def _evaluate(history: Any, truth: GroundTruth, **options: Any) -> Any:
 def log_comparison(
     comparison: Any,
     *,
-    options: Any = None,
     recording: rr.RecordingStream | None = None,
 ) -> None:
     """Log what ``slam_env.experiments.montecarlo.monte_carlo(..., histories=True)`` kept: the
-    first seed's dataset and every configuration's history, evaluated as the runs were
-    (``options``: their ``RunOptions``), with the default blueprint for them."""
+    first seed's dataset and every configuration's history, drawn with the evaluation its run
+    was scored with, with the default blueprint for them."""
     if comparison.dataset is None or not comparison.histories:
         raise VizError("comparison: expected one made with histories=True (nothing to log)")
-    options = DEFAULT_OPTIONS if options is None else options
-    first_seed = comparison.seeds[0]
-    params = {run.estimator: run.params for run in comparison.runs if run.seed == first_seed}
-    steps = len(next(iter(comparison.histories.values())))
-    dataset = comparison.dataset
-    truth = _Episode.of(dataset, steps).truth
-    evaluations = {
-        label: _evaluate(
-            history,
-            truth,
-            alignment=options.alignment,
-            matching=matching_for(params.get(label, {}), options.matching),
-            gate=options.gate,
-        )
-        for label, history in comparison.histories.items()
-    }
     log_runs(
-        dataset,
+        comparison.dataset,
         comparison.histories,
-        evaluations=evaluations,
+        evaluations=comparison.evaluations,
         recording=recording,
         send_blueprint=True,
     )

@@ -41,10 +41,10 @@ def _compare(dataset, options: RunOptions, *, histories: bool) -> tuple[float, o
     return time.perf_counter() - start, comparison
 
 
-def _log(comparison, options: RunOptions, path: Path) -> float:
+def _log(comparison, path: Path) -> float:
     with viz.file_recording(path) as recording:
         start = time.perf_counter()
-        viz.log_comparison(comparison, options=options, recording=recording)
+        viz.log_comparison(comparison, recording=recording)
         recording.flush()
         return time.perf_counter() - start
 
@@ -64,7 +64,7 @@ def run(quick: bool = False) -> Iterator[Figure]:
     keep_s = max(0.0, min(keeping) - run_s)
     with tempfile.TemporaryDirectory() as directory:
         path = Path(directory) / "compare.rrd"
-        log_s = min(_log(comparison, options, path) for _ in range(REPEATS))
+        log_s = min(_log(comparison, path) for _ in range(REPEATS))
         size = path.stat().st_size
     yield Figure(f"{label} keeping histories", keep_s, "s")
     yield Figure(f"{label} logging to .rrd", log_s, "s")

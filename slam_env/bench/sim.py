@@ -17,26 +17,24 @@ import gymnasium as gym
 import numpy as np
 
 import scenarios
-import slam_env
+from slam_env._about import ENV_ID
 from slam_env.bench import Figure
 from slam_env.env import AiboFieldEnv
-from slam_env.pilot import drive
+from slam_env.episode import statistics, transitions
+from slam_env.pilot import autopilot
 
 
 def _steps_per_second_autopilot(name: str, steps: int, repeats: int) -> float:
-    env = gym.make(slam_env.ENV_ID, scenario=name)
-    pilot = slam_env.autopilot(env)
+    env = gym.make(ENV_ID, scenario=name)
     best = float("inf")
     for _ in range(repeats):
-        _, info = env.reset(seed=0)
+        episode = transitions(env, autopilot(env), seed=0, max_steps=steps)
+        next(episode)  # the reset is not timed
         started = time.perf_counter()
-        for _ in range(steps):
-            _, _, terminated, truncated, info = env.step(pilot(info))
-            if terminated or truncated:
-                _, info = env.reset()
-        best = min(best, time.perf_counter() - started)
+        taken = sum(1 for _transition in episode)
+        best = min(best, (time.perf_counter() - started) / taken)
     env.close()
-    return steps / best
+    return 1.0 / best
 
 
 def _steps_per_second_bare(name: str, steps: int, repeats: int) -> float:
@@ -70,12 +68,12 @@ def run(quick: bool = False) -> Iterator[Figure]:
         )
     for name in scenarios.names():
         limit = 1000 if quick else None
-        runs = [drive(name, seed=0, max_steps=limit) for _ in range(1 if quick else 2)]
-        statistics = min(runs, key=lambda run: run.wall_time_s)
+        runs = [statistics(name, 0, autopilot, max_steps=limit) for _ in range(1 if quick else 2)]
+        fastest = min(runs, key=lambda run: run.wall_time_s)
         label = f"sim {name}" + (" (first 1000 steps)" if quick else "")
         target = " (target <= 10)" if name == "gutmann" and not quick else ""
-        yield Figure(f"{label} whole-episode wall time{target}", statistics.wall_time_s, "s")
-        yield Figure(f"{label} duration", statistics.duration_s / 60.0, "min")
-        yield Figure(f"{label} motion steps", statistics.steps, "steps")
-        yield Figure(f"{label} observations", statistics.observations, "observations")
-        yield Figure(f"{label} marked points reached", statistics.markers, "markers")
+        yield Figure(f"{label} whole-episode wall time{target}", fastest.wall_time_s, "s")
+        yield Figure(f"{label} duration", fastest.duration_s / 60.0, "min")
+        yield Figure(f"{label} motion steps", fastest.steps, "steps")
+        yield Figure(f"{label} observations", fastest.observations, "observations")
+        yield Figure(f"{label} marked points reached", fastest.markers, "markers")

@@ -262,11 +262,10 @@ def _compare(args: argparse.Namespace) -> int:
 def _show(args: argparse.Namespace, comparison: montecarlo.Comparison, text: str) -> None:
     """Print ``text``; with a Rerun flag, also log the first seed's dataset and every
     estimator's run on it, evaluated as the printed numbers were."""
-    options = _options(args)
     print_and_log(
         args,
         text,
-        lambda viz, recording: viz.log_comparison(comparison, options=options, recording=recording),
+        lambda viz, recording: viz.log_comparison(comparison, recording=recording),
     )
 
 

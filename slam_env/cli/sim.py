@@ -8,6 +8,8 @@ import argparse
 
 import scenarios
 from slam_env.cli.arguments import seed
+from slam_env.episode import statistics
+from slam_env.pilot import autopilot
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -33,9 +35,7 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     scenario = scenarios.load(args.name)
     if args.stats:
-        from slam_env.pilot import drive
-
-        print(drive(scenario, seed=args.seed))
+        print(statistics(scenario, args.seed, autopilot))
     else:
         print(scenarios.dumps(scenario), end="")
     return 0

@@ -31,7 +31,9 @@ from typing import Any
 
 import numpy as np
 
+import scenarios
 from slam_env import files
+from slam_env._about import __version__
 from slam_env.errors import DatasetError, DatasetFormatError, DatasetVersionError
 
 FORMAT_NAME = "slam-env-dataset"
@@ -73,10 +75,8 @@ _NPY_MAGIC = b"\x93NUMPY"
 
 
 def software_versions() -> dict[str, str]:
-    import slam_env
-
     return {
-        "slam_env": slam_env.__version__,
+        "slam_env": __version__,
         "numpy": np.__version__,
         "python": platform.python_version(),
     }
@@ -373,8 +373,6 @@ class Dataset:
         if embedded is None:
             return None
         if self._scenario is None:
-            import scenarios
-
             self._scenario = scenarios.loads(
                 embedded["text"], source=f"{self._origin} (scenario {embedded['name']})"
             )
@@ -541,11 +539,9 @@ def _check_format_and_version(metadata: Any, origin: str) -> None:
             f"{origin}: metadata 'format_version' is {version!r}, expected an integer"
         )
     if not 1 <= version <= FORMAT_VERSION:
-        import slam_env
-
         raise DatasetVersionError(
             f"{origin}: written in dataset format version {version}; this slam-env "
-            f"({slam_env.__version__}) reads versions 1 to {FORMAT_VERSION}"
+            f"({__version__}) reads versions 1 to {FORMAT_VERSION}"
             + (": upgrade slam-env to read it" if version > FORMAT_VERSION else "")
         )
 

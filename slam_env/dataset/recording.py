@@ -7,12 +7,16 @@ from __future__ import annotations
 import importlib.metadata
 from typing import Any
 
+import gymnasium
 import numpy as np
 
-from slam_env import ENV_ID
+from slam_env._about import ENV_ID
 from slam_env.dataset.format import Dataset, software_versions
+from slam_env.env import resolve_scenario
+from slam_env.episode import transitions
 from slam_env.errors import DatasetError
 from slam_env.field import FieldGeometry
+from slam_env.pilot import autopilot
 from slam_env.progress import progress_bar
 
 
@@ -30,37 +34,30 @@ def record(scenario: Any, seed: int, *, progress: bool | None = False) -> Datase
         A dataset with ``len(ds) = steps + 1`` pairs (the reset pair first), full ground
         truth, the scenario's text and tuned estimator parameters.
     """
-    import gymnasium
-
-    import slam_env
-    from slam_env.env import resolve_scenario
-
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise DatasetError(f"seed: expected an integer >= 0, got {seed!r}")
     chosen = resolve_scenario(scenario, error=DatasetError)
 
     env = gymnasium.make(ENV_ID, scenario=chosen)
     try:
-        pilot = slam_env.autopilot(env)
-        observation, info = env.reset(seed=int(seed))
-        observations = {key: [np.asarray(value)] for key, value in observation.items()}
-        infos = {key: [np.asarray(value)] for key, value in info.items()}
-        info_types = {key: _info_type(value) for key, value in info.items()}
+        episode = transitions(
+            env, autopilot(env), seed=int(seed), max_steps=chosen.max_episode_steps
+        )
+        first = next(episode)
+        observations = {key: [np.asarray(value)] for key, value in first.observation.items()}
+        infos = {key: [np.asarray(value)] for key, value in first.info.items()}
+        info_types = {key: _info_type(value) for key, value in first.info.items()}
         actions = []
         with progress_bar(
             chosen.max_episode_steps, f"{chosen.name} seed {seed}", "step", progress, leave=False
         ) as bar:
-            for _ in range(chosen.max_episode_steps):
-                action = np.asarray(pilot(info), dtype=np.float64)
-                observation, _, terminated, truncated, info = env.step(action)
-                actions.append(action)
-                for key, value in observation.items():
+            for transition in episode:
+                actions.append(transition.action)
+                for key, value in transition.observation.items():
                     observations[key].append(np.asarray(value))
-                for key, value in info.items():
+                for key, value in transition.info.items():
                     infos[key].append(np.asarray(value))
                 bar.update()
-                if terminated or truncated:
-                    break
     finally:
         env.close()
 

@@ -3,6 +3,7 @@ alignment (an explicit option), consistency (NEES, NIS) with chi-square bands.""
 
 from slam_env.evaluation.alignment import umeyama_se2
 from slam_env.evaluation.consistency import average_nees, chi2_band, nees, pose_nees
+from slam_env.evaluation.history import History, HistoryRecorder, StepDiagnostics, strided_particles
 from slam_env.evaluation.metrics import (
     ALIGNMENTS,
     MATCHINGS,
@@ -12,24 +13,22 @@ from slam_env.evaluation.metrics import (
     finite_mean,
     nis_from_diagnostics,
 )
-from slam_env.se2 import apply_to_poses, apply_to_positions, inverse_of_pose
-from slam_env.se2 import wrap_angles as wrap_angle
 
 __all__ = [
     "ALIGNMENTS",
     "MATCHINGS",
     "Evaluation",
     "GroundTruth",
-    "apply_to_poses",
-    "apply_to_positions",
+    "History",
+    "HistoryRecorder",
+    "StepDiagnostics",
     "average_nees",
     "chi2_band",
     "evaluate",
     "finite_mean",
-    "inverse_of_pose",
     "nees",
     "nis_from_diagnostics",
     "pose_nees",
+    "strided_particles",
     "umeyama_se2",
-    "wrap_angle",
 ]

@@ -1,8 +1,9 @@
 """Experiments: the driving loop, single runs, Monte Carlo over seeds, parameter sweeps, and the
 executors that run them in parallel (local processes or a Dask cluster)."""
 
+from slam_env.evaluation import History, HistoryRecorder
 from slam_env.experiments.executors import InProcessExecutor, executor_for
-from slam_env.experiments.loop import History, HistoryRecorder, Replay, drive
+from slam_env.experiments.loop import Replay, collect, drive
 from slam_env.experiments.montecarlo import Comparison, Row, Sweep, monte_carlo, plan, sweep
 from slam_env.experiments.runs import EstimatorSpec, RunOptions, RunResult, run
 from slam_env.experiments.sources import DatasetSource, InMemorySource, ScenarioSource, as_source
@@ -22,6 +23,7 @@ __all__ = [
     "ScenarioSource",
     "Sweep",
     "as_source",
+    "collect",
     "drive",
     "executor_for",
     "monte_carlo",

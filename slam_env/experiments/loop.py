@@ -1,28 +1,36 @@
-"""The driving loop between a stream of ``(observation, info)`` pairs and an estimator, and
-:class:`History`, the per-step record of what the estimator believed.
+"""The driving loop between a stream of ``(observation, info)`` pairs and an estimator.
 
-The loop is the contract of the brief: ``reset(seed=seed)``; for the reset pair only
-``update``; for every later pair ``predict(odometry)`` then ``update``; ``estimate()`` after
-each pair. It is the innermost loop of every experiment, so it does nothing else.
+The loop is the contract of the estimator protocol: ``reset(seed=seed)``; for the reset pair
+only ``update``; for every later pair ``predict(odometry)`` then ``update``; ``estimate()`` after
+each pair (one :func:`estimators.step` per pair). It is the innermost loop of every experiment,
+so it does nothing else. :func:`collect` records a run as a
+:class:`~slam_env.evaluation.History`; :func:`warm_up` keeps one-time compilation out of the
+first run's runtime.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
 
-from estimators import Measurements, SlamEstimate
-from slam_env.errors import ExperimentError
+import estimators
+from estimators import Estimator, Measurements, SlamEstimate
+from slam_env.evaluation import History, HistoryRecorder, StepDiagnostics
 
 Pair = tuple[Mapping[str, Any], Mapping[str, Any]]
+"""One ``(observation, info)`` pair of the env's contract (or of ``Dataset.steps()``)."""
+
+StepInput = tuple[np.ndarray, Measurements]
+"""What an estimator is given for one pair: the odometry (3,) and the valid detections."""
+
+WARM_UP_STEPS = 50
 
 
 def drive(
-    estimator: Any, steps: Iterable[Pair] | Replay, *, seed: int | None = None
+    estimator: Estimator, steps: Iterable[Pair] | Replay, *, seed: int | None = None
 ) -> Iterator[SlamEstimate]:
     """Run ``estimator`` over ``steps`` and yield its estimate after each pair.
 
@@ -40,13 +48,40 @@ def drive(
         yield estimate
 
 
+def collect(
+    estimator: Estimator,
+    steps: Iterable[Pair] | Replay,
+    *,
+    seed: int | None = None,
+    max_particles: int = 0,
+) -> History:
+    """Drive ``estimator`` over ``steps`` (see :func:`drive`) and record every estimate, the
+    seconds each pair took and the estimator's ``diagnostics()`` where it has them.
+
+    Args:
+        max_particles: keep at most this many particles per step (evenly strided over the
+            particle index); 0 keeps none. M can be 10,000, so keep this to a few hundred.
+    """
+    recorder = HistoryRecorder(max_particles=max_particles)
+    diagnose = diagnostics_of(estimator)
+    for estimate, seconds in _timed_drive(estimator, steps, seed=seed):
+        recorder.append(estimate, seconds, diagnose() if diagnose else None)
+    return recorder.finish()
+
+
+def diagnostics_of(estimator: Estimator) -> Callable[[], StepDiagnostics] | None:
+    """The estimator's optional ``diagnostics`` method, or None where it has none."""
+    diagnose = getattr(estimator, "diagnostics", None)
+    return diagnose if callable(diagnose) else None
+
+
 class Replay:
     """The estimator inputs of a stream of pairs, prepared once: per pair the odometry (3,) and
     the :class:`~estimators.Measurements` of its valid detections. Replaying one recording
     through many estimators then converts each observation only once."""
 
     def __init__(self, steps: Iterable[Pair]) -> None:
-        self.inputs: list[tuple[np.ndarray, Measurements]] = [
+        self.inputs: list[StepInput] = [
             (np.asarray(observation["odometry"]), Measurements.from_observation(observation))
             for observation, _info in steps
         ]
@@ -61,7 +96,7 @@ class Replay:
         return head
 
 
-def _inputs(steps: Iterable[Pair] | Replay) -> Iterator[tuple[np.ndarray, Measurements]]:
+def _inputs(steps: Iterable[Pair] | Replay) -> Iterator[StepInput]:
     if isinstance(steps, Replay):
         yield from steps.inputs
         return
@@ -70,7 +105,7 @@ def _inputs(steps: Iterable[Pair] | Replay) -> Iterator[tuple[np.ndarray, Measur
 
 
 def _timed_drive(
-    estimator: Any, steps: Iterable[Pair] | Replay, *, seed: int | None
+    estimator: Estimator, steps: Iterable[Pair] | Replay, *, seed: int | None
 ) -> Iterator[tuple[SlamEstimate, float]]:
     """:func:`drive`, also yielding the seconds the estimator spent on each pair (predict,
     update and estimate; reset is not counted)."""
@@ -78,194 +113,25 @@ def _timed_drive(
     estimator.reset(seed=seed)
     for index, (odometry, measurements) in enumerate(_inputs(steps)):
         start = clock()
-        if index:
-            estimator.predict(odometry)
-        estimator.update(measurements)
-        estimate = estimator.estimate()
+        estimate = estimators.step(estimator, odometry if index else None, measurements)
         yield estimate, clock() - start
 
 
-@dataclass(frozen=True, eq=False)
-class History:
-    """What an estimator believed at every step of one run, as arrays (T = number of pairs).
+_warmed: set[object] = set()
 
-    Attributes:
-        poses: (T, 3) estimated robot pose (x [m], y [m], theta [rad]), map frame.
-        pose_covs: (T, 3, 3) their covariances.
-        landmark_ids: (n,) int64, sorted: every landmark id the estimator ever reported (pole
-            signatures under ``known``/``gated`` association, its own labels under ``unknown``).
-        landmarks: (T, n, 2) estimated landmark positions [m]; NaN at steps where landmark
-            ``landmark_ids[j]`` was not (yet) in the map.
-        landmark_covs: (T, n, 2, 2) their covariances, NaN likewise.
-        runtime: (T,) seconds the estimator spent on each pair.
-        particles: (T, k, 3) a fixed, evenly strided subset of at most ``max_particles``
-            particles per step, or None (no particles, or ``max_particles=0``). Steps where the
-            estimator reported fewer than k particles are NaN-padded.
-        weights: (T, k) the normalised weights of those particles (not renormalised over the
-            subset), or None.
-        diagnostics: (T,) the estimator's ``diagnostics()`` after each pair, or None for an
-            estimator without that method.
+
+def warm_up(kind: object, build: Callable[[], Estimator], replay: Replay) -> None:
+    """Run an estimator kind once, untimed, over the first pairs the first time this process
+    meets it, so that one-time costs (numba loading or compiling its kernels) are not charged
+    to the first run's runtime.
+
+    Args:
+        kind: what identifies the estimator's code (its registered name or factory).
+        build: makes a fresh estimator of that kind.
+        replay: the run's prepared inputs; the first :data:`WARM_UP_STEPS` are used.
     """
-
-    poses: np.ndarray
-    pose_covs: np.ndarray
-    landmark_ids: np.ndarray
-    landmarks: np.ndarray
-    landmark_covs: np.ndarray
-    runtime: np.ndarray
-    particles: np.ndarray | None = None
-    weights: np.ndarray | None = None
-    diagnostics: tuple[Any, ...] | None = None
-
-    def __len__(self) -> int:
-        return int(self.poses.shape[0])
-
-    def diagnostic_series(self) -> dict[str, np.ndarray]:
-        """Per-step arrays from ``diagnostics`` (``estimators.UpdateDiagnostics`` fields; empty
-        dict for an estimator without diagnostics): ``n_eff`` (T,) float (NaN where the
-        estimator has no particles), ``resampled`` (T,) bool, ``rejected`` (T,) int64 gate
-        rejections, ``new_landmarks`` (T,) int64 landmarks started, ``nis_mean`` (T,) mean NIS
-        of the step's measurements (NaN where none updated a landmark)."""
-        if self.diagnostics is None:
-            return {}
-        n_eff = np.full(len(self), np.nan)
-        resampled = np.zeros(len(self), dtype=bool)
-        rejected = np.zeros(len(self), dtype=np.int64)
-        new_landmarks = np.zeros(len(self), dtype=np.int64)
-        nis_mean = np.full(len(self), np.nan)
-        for step, diagnostics in enumerate(self.diagnostics):
-            if diagnostics is None:
-                continue
-            if getattr(diagnostics, "n_eff", None) is not None:
-                n_eff[step] = diagnostics.n_eff
-            resampled[step] = bool(getattr(diagnostics, "resampled", False))
-            rejected[step] = np.count_nonzero(getattr(diagnostics, "rejected", ()))
-            new_landmarks[step] = np.count_nonzero(getattr(diagnostics, "new_landmark", ()))
-            nis = np.asarray(getattr(diagnostics, "nis", ()), dtype=np.float64)
-            nis = nis[np.isfinite(nis)]
-            if nis.size:
-                nis_mean[step] = nis.mean()
-        return {
-            "n_eff": n_eff,
-            "resampled": resampled,
-            "rejected": rejected,
-            "new_landmarks": new_landmarks,
-            "nis_mean": nis_mean,
-        }
-
-    @classmethod
-    def collect(
-        cls,
-        estimator: Any,
-        steps: Iterable[Pair] | Replay,
-        *,
-        seed: int | None = None,
-        max_particles: int = 0,
-    ) -> History:
-        """Drive ``estimator`` over ``steps`` (see :func:`drive`) and record every estimate.
-
-        Args:
-            max_particles: keep at most this many particles per step (evenly strided over the
-                particle index); 0 keeps none. M can be 10,000, so keep this to a few hundred.
-        """
-        recorder = HistoryRecorder(max_particles=max_particles)
-        diagnose = getattr(estimator, "diagnostics", None)
-        diagnose = diagnose if callable(diagnose) else None
-        for estimate, seconds in _timed_drive(estimator, steps, seed=seed):
-            recorder.append(estimate, seconds, diagnose() if diagnose else None)
-        return recorder.finish()
-
-
-def strided_particles(
-    estimate: SlamEstimate, max_particles: int
-) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """A fixed, evenly strided subset of at most ``max_particles`` of the estimate's particles,
-    as copies: (k, 3) poses and (k,) weights (None where the estimate has none); (None, None)
-    for an estimate without particles or ``max_particles`` 0."""
-    if not max_particles or estimate.particles is None:
-        return None, None
-    particles = np.asarray(estimate.particles, dtype=np.float64)
-    weights = None if estimate.weights is None else np.asarray(estimate.weights, np.float64)
-    count = particles.shape[0]
-    if count > max_particles:  # indexing copies
-        chosen = np.linspace(0, count - 1, max_particles).round().astype(np.intp)
-        return particles[chosen], None if weights is None else weights[chosen]
-    return particles.copy(), None if weights is None else weights.copy()
-
-
-class HistoryRecorder:
-    """Accumulates estimates step by step (for loops that drive the estimator themselves, such
-    as a live env); :meth:`finish` turns them into a :class:`History`."""
-
-    def __init__(self, *, max_particles: int = 0) -> None:
-        if max_particles < 0:
-            raise ExperimentError(f"max_particles: expected an integer >= 0, got {max_particles}")
-        self._max_particles = int(max_particles)
-        self._poses: list[np.ndarray] = []
-        self._pose_covs: list[np.ndarray] = []
-        self._ids: list[np.ndarray] = []
-        self._landmarks: list[np.ndarray] = []
-        self._landmark_covs: list[np.ndarray] = []
-        self._runtime: list[float] = []
-        self._particles: list[np.ndarray | None] = []
-        self._weights: list[np.ndarray | None] = []
-        self._diagnostics: list[Any] = []
-
-    def append(self, estimate: SlamEstimate, seconds: float = float("nan"), diagnostics=None):
-        """Record one step. Arrays are copied: an estimator may hand out views of its state."""
-        self._poses.append(np.array(estimate.pose, dtype=np.float64))
-        self._pose_covs.append(np.array(estimate.pose_cov, dtype=np.float64))
-        self._ids.append(np.array(estimate.landmark_ids, dtype=np.int64))
-        self._landmarks.append(np.array(estimate.landmarks, dtype=np.float64))
-        self._landmark_covs.append(np.array(estimate.landmark_covs, dtype=np.float64))
-        self._runtime.append(seconds)
-        self._diagnostics.append(diagnostics)
-        particles, weights = strided_particles(estimate, self._max_particles)
-        self._particles.append(particles)
-        self._weights.append(weights)
-
-    def finish(self) -> History:
-        steps = len(self._poses)
-        ids = (
-            np.unique(np.concatenate(self._ids)) if steps else np.empty(0, dtype=np.int64)
-        ).astype(np.int64)
-        landmarks = np.full((steps, ids.size, 2), np.nan)
-        landmark_covs = np.full((steps, ids.size, 2, 2), np.nan)
-        for step, (step_ids, means, covs) in enumerate(
-            zip(self._ids, self._landmarks, self._landmark_covs, strict=True)
-        ):
-            if step_ids.size:
-                columns = np.searchsorted(ids, step_ids)
-                landmarks[step, columns] = means
-                landmark_covs[step, columns] = covs
-        particles, weights = self._stack_particles(steps)
-        diagnostics = (
-            None if all(d is None for d in self._diagnostics) else tuple(self._diagnostics)
-        )
-        return History(
-            poses=np.array(self._poses).reshape(steps, 3),
-            pose_covs=np.array(self._pose_covs).reshape(steps, 3, 3),
-            landmark_ids=ids,
-            landmarks=landmarks,
-            landmark_covs=landmark_covs,
-            runtime=np.array(self._runtime, dtype=np.float64),
-            particles=particles,
-            weights=weights,
-            diagnostics=diagnostics,
-        )
-
-    def _stack_particles(self, steps: int) -> tuple[np.ndarray | None, np.ndarray | None]:
-        kept = [p for p in self._particles if p is not None]
-        if not kept:
-            return None, None
-        width = max(p.shape[0] for p in kept)
-        particles = np.full((steps, width, 3), np.nan)
-        weights = np.full((steps, width), np.nan)
-        for step, (step_particles, step_weights) in enumerate(
-            zip(self._particles, self._weights, strict=True)
-        ):
-            if step_particles is not None:
-                particles[step, : step_particles.shape[0]] = step_particles
-                if step_weights is not None:
-                    weights[step, : step_weights.shape[0]] = step_weights
-        return particles, weights
+    if kind in _warmed:
+        return
+    _warmed.add(kind)
+    for _estimate in drive(build(), replay.head(WARM_UP_STEPS), seed=0):
+        pass

@@ -29,9 +29,8 @@ from typing import Any
 import numpy as np
 
 from slam_env.errors import ExperimentError, UnknownParameterError
-from slam_env.evaluation import finite_mean
+from slam_env.evaluation import Evaluation, History, finite_mean
 from slam_env.experiments.executors import InProcessExecutor, executor_for
-from slam_env.experiments.loop import History
 from slam_env.experiments.runs import (
     DEFAULT_OPTIONS,
     EstimatorSpec,
@@ -112,6 +111,8 @@ class Comparison:
         wall_s: wall-clock seconds of the whole comparison.
         histories: per configuration label, the :class:`History` of the first seed's run
             (only if asked for, for the viewer).
+        evaluations: per configuration label, the :class:`Evaluation` of that history (as
+            the run was evaluated; only with ``histories``).
         dataset: the first seed's dataset (only with ``histories``).
     """
 
@@ -121,6 +122,7 @@ class Comparison:
     rows: tuple[Row, ...]
     wall_s: float
     histories: Mapping[str, History] = dataclasses.field(default_factory=dict)
+    evaluations: Mapping[str, Evaluation] = dataclasses.field(default_factory=dict)
     dataset: Any = None
 
     def to_dict(self) -> dict[str, Any]:
@@ -247,11 +249,13 @@ def monte_carlo(
     # Outputs come in task order, seed-major, so each configuration's runs are in seed order.
     runs_by_config: dict[str, list[RunResult]] = {spec.title: [] for spec, _ in resolved}
     kept: dict[str, History] = {}
+    kept_evaluations: dict[str, Evaluation] = {}
     dataset = None
-    for results, task_histories, task_dataset in outputs:
+    for results, task_histories, task_evaluations, task_dataset in outputs:
         for result in results:
             runs_by_config[result.estimator].append(result)
         kept.update(task_histories)
+        kept_evaluations.update(task_evaluations)
         dataset = task_dataset if task_dataset is not None else dataset
     ordered = [run for runs in runs_by_config.values() for run in runs]
     return Comparison(
@@ -261,6 +265,7 @@ def monte_carlo(
         rows=tuple(Row.from_runs(runs) for runs in runs_by_config.values()),
         wall_s=time.perf_counter() - start,
         histories=kept,
+        evaluations=kept_evaluations,
         dataset=dataset,
     )
 
@@ -323,13 +328,14 @@ def run_group(
     options: RunOptions,
     keep: bool,
     max_particles: int,
-) -> tuple[list[RunResult], dict[str, History], Any]:
-    """One task: the seed's dataset through each configuration (runs in a worker)."""
+) -> tuple[list[RunResult], dict[str, History], dict[str, Evaluation], Any]:
+    """One task: the seed's dataset through each configuration (runs in a worker); with
+    ``keep``, also each run's history and evaluation, and the dataset."""
     dataset = source.dataset(seed)
     replay = replay_of(dataset, options)
-    results, histories = [], {}
+    results, histories, evaluations = [], {}, {}
     for spec, params in configs:
-        result, history = run_on_dataset(
+        result, history, evaluation = run_on_dataset(
             spec,
             params,
             dataset,
@@ -342,7 +348,8 @@ def run_group(
         results.append(result)
         if keep:
             histories[spec.title] = history
-    return results, histories, dataset if keep else None
+            evaluations[spec.title] = evaluation
+    return results, histories, evaluations, dataset if keep else None
 
 
 TASKS_PER_SLOT = 4

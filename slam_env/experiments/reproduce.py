@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from slam_env import files
+from slam_env._about import __version__
 from slam_env.errors import ExperimentError
 from slam_env.experiments.montecarlo import Comparison, Row, Sweep, monte_carlo, seed_count
 from slam_env.experiments.runs import EstimatorSpec, RunOptions
@@ -629,8 +630,6 @@ def _best(report: Report, dataset: ThesisDataset, experiment) -> str:
 
 
 def _markdown(report: Report, figures: Mapping[str, str], quick: bool) -> str:
-    from slam_env import __version__
-
     today = datetime.date.today().isoformat()
     first = report.comparisons[DATASETS[0].key]
     steps = {d.key: _rows(report, d)["ekf"].steps - 1 for d in DATASETS}  # less the reset pair

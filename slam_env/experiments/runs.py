@@ -20,8 +20,8 @@ import numpy as np
 
 import estimators
 from slam_env.errors import ExperimentError, UnknownParameterError
-from slam_env.evaluation import GroundTruth, evaluate
-from slam_env.experiments.loop import History, Replay, drive
+from slam_env.evaluation import Evaluation, GroundTruth, History, evaluate
+from slam_env.experiments.loop import Replay, collect, warm_up
 from slam_env.experiments.sources import Source, as_source
 
 SERIES = ("robot_error", "heading_error", "landmark_error", "nees")
@@ -228,14 +228,15 @@ def run_on_dataset(
     source_label: str | None = None,
     max_particles: int = 0,
     replay: Replay | None = None,
-) -> tuple[RunResult, History]:
+) -> tuple[RunResult, History, Evaluation]:
     """Run ``spec`` with the resolved ``params`` on ``dataset`` and evaluate it; ``replay``:
-    :func:`replay_of` the dataset, when several runs share it."""
+    :func:`replay_of` the dataset, when several runs share it. Returns the run's result, its
+    history and the history's evaluation (which the viewer draws as it is)."""
     if replay is None:
         replay = replay_of(dataset, options)
     steps = len(replay)
-    _warm_up(spec, params, replay)
-    history = History.collect(spec.build(params), replay, seed=seed, max_particles=max_particles)
+    warm_up(spec.factory or spec.name, lambda: spec.build(params), replay)
+    history = collect(spec.build(params), replay, seed=seed, max_particles=max_particles)
     evaluation = evaluate(
         history,
         GroundTruth.from_dataset(dataset, steps),
@@ -263,23 +264,7 @@ def run_on_dataset(
         metrics=evaluation.summary(),
         series=series,
     )
-    return result, history
-
-
-WARM_UP_STEPS = 50
-_warmed: set[Any] = set()
-
-
-def _warm_up(spec: EstimatorSpec, params: Mapping[str, Any], replay: Replay) -> None:
-    """Run an estimator kind once, untimed, over the first pairs the first time this process
-    meets it, so that one-time costs (numba loading or compiling its kernels) are not charged
-    to the first run's runtime."""
-    kind = spec.factory or spec.name
-    if kind in _warmed:
-        return
-    _warmed.add(kind)
-    for _estimate in drive(spec.build(params), replay.head(WARM_UP_STEPS), seed=0):
-        pass
+    return result, history, evaluation
 
 
 def run(
@@ -296,7 +281,7 @@ def run(
     source = as_source(source)
     spec = as_spec(estimator, params)
     resolved = spec.resolve(source.estimator_defaults())
-    result, _history = run_on_dataset(
+    result, _history, _evaluation = run_on_dataset(
         spec, resolved, source.dataset(seed), seed, options, source_label=source.label
     )
     return result

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimators import Measurements
-from estimators.models import odometry_motion, wrap_angle
+from estimators.models import odometry_motion, wrap_angles
 
 POLES = np.array([[-1.5, -1.0], [-1.5, 1.0], [0.0, -1.0], [0.0, 1.0], [1.5, -1.0], [1.5, 1.0]])
 TWINS = np.array([1, 0, 3, 2, 5, 4])
@@ -76,11 +76,11 @@ def simulate(
             poses.append(pose.copy())
         delta = POLES - pose[:2]
         r = np.hypot(delta[:, 0], delta[:, 1])
-        phi = wrap_angle(np.arctan2(delta[:, 1], delta[:, 0]) - pose[2])
+        phi = wrap_angles(np.arctan2(delta[:, 1], delta[:, 0]) - pose[2])
         seen = (r <= max_range) & (np.abs(phi) <= fov) & (rng.random(6) < detection_probability)
         index = np.flatnonzero(seen)
         ranges = r[index] * (1.0 + range_noise * rng.standard_normal(index.size))
-        bearings = wrap_angle(phi[index] + bearing_noise * rng.standard_normal(index.size))
+        bearings = wrap_angles(phi[index] + bearing_noise * rng.standard_normal(index.size))
         reported = np.where(
             rng.random(index.size) < misidentification_rate, TWINS[index], index
         ).astype(np.int64)
@@ -100,7 +100,7 @@ def to_map_frame(poses: np.ndarray, points: np.ndarray | None, origin: np.ndarra
     rotation = np.array([[c, s], [-s, c]])  # field -> map
     mapped = np.empty_like(poses)
     mapped[:, :2] = (poses[:, :2] - origin[:2]) @ rotation.T
-    mapped[:, 2] = wrap_angle(poses[:, 2] - origin[2])
+    mapped[:, 2] = wrap_angles(poses[:, 2] - origin[2])
     if points is None:
         return mapped, None
     return mapped, (points - origin[:2]) @ rotation.T

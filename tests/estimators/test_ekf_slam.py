@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from estimator_stream import run, simulate, to_map_frame
 from scipy.stats import chi2
 
 import estimators
 from estimators import _ekf_kernels, models
 from estimators.association import KNOWN, NEW_LANDMARK, REJECTED, UNKNOWN, UPDATE
+from tests.estimators.estimator_stream import run, simulate, to_map_frame
 
 COEFFICIENTS = models.measurement_coefficients(0.1, 0.05, 0.01, "std")
 
@@ -77,7 +77,7 @@ def test_update_equals_dense_kalman_update(landmark):
     S = H @ S0 @ H.T + Q
     K = S0 @ H.T @ np.linalg.inv(S)
     nu = z - models.measurement(mu[:3], mu[3 + 2 * landmark : 5 + 2 * landmark])
-    nu[1] = models.wrap_angle(nu[1])
+    nu[1] = models.wrap_angles(nu[1])
     expected_mu = mu[:dim] + K @ nu
     A = np.eye(dim) - K @ H
     expected_Sigma = A @ S0 @ A.T + K @ Q @ K.T
@@ -160,7 +160,7 @@ def test_unknown_association_picks_the_likely_landmark_or_starts_one():
 def pose_nees(run_, stream) -> np.ndarray:
     truth, _ = to_map_frame(stream.poses, None, stream.poses[0])
     error = run_.poses - truth
-    error[:, 2] = models.wrap_angle(error[:, 2])
+    error[:, 2] = models.wrap_angles(error[:, 2])
     return np.einsum("ti,tij,tj->t", error[1:], np.linalg.inv(run_.pose_covs[1:]), error[1:])
 
 

@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 import pytest
-from estimator_stream import run, simulate
 
 import estimators
 from estimators import Measurements
+from tests.estimators.estimator_stream import run, simulate
 
 NAMES = estimators.names()
 SLAM = [name for name in NAMES if name in ("ekf", "fastslam1", "fastslam2")]

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from estimator_stream import run, simulate
 
 import estimators
 from estimators import _fastslam_kernels as kernels
@@ -14,6 +13,7 @@ from estimators import models
 from estimators.association import GATED, NEW_LANDMARK, REJECTED, REPLACED, UNKNOWN, UPDATE
 from estimators.config import MapParameters
 from estimators.fastslam import N_EFF_ROUNDING
+from tests.estimators.estimator_stream import run, simulate
 
 MEASUREMENT = models.measurement_coefficients(0.1, 0.05, 0.01, "std")
 ODOMETRY = models.odometry_coefficients(0.1, 0.1, 0.1, "std")
@@ -64,7 +64,7 @@ def test_fastslam1_weights_are_measurement_likelihoods():
         _, H_m = models.measurement_jacobians(pose, LANDMARK)
         L = H_m @ LANDMARK_COV @ H_m.T + models.measurement_noise(z_hat[0], MEASUREMENT)
         nu = np.array([z.ranges[0], z.bearings[0]]) - z_hat
-        nu[1] = models.wrap_angle(nu[1])
+        nu[1] = models.wrap_angles(nu[1])
         expected.append(gaussian(nu, L))
     slam.update(z)
     assert slam.weights == pytest.approx(np.array(expected) / np.sum(expected), rel=1e-9)
@@ -88,7 +88,7 @@ def test_fastslam2_weights_use_the_proposal_covariance():
         Q = models.measurement_noise(z_hat[0], MEASUREMENT)
         L = H_x @ R @ H_x.T + H_m @ LANDMARK_COV @ H_m.T + Q
         nu = np.array([z.ranges[0], z.bearings[0]]) - z_hat
-        nu[1] = models.wrap_angle(nu[1])
+        nu[1] = models.wrap_angles(nu[1])
         expected.append(gaussian(nu, L))
     slam.predict(u)
     slam.update(z)

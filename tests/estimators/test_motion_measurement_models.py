@@ -28,14 +28,14 @@ def numeric_jacobian(function, point: np.ndarray, *, angular_last: bool = True) 
         offset[i] = step
         difference = function(point + offset) - function(point - offset)
         if angular_last:
-            difference[-1] = models.wrap_angle(difference[-1])
+            difference[-1] = models.wrap_angles(difference[-1])
         columns.append(difference / (2 * step))
     return np.array(columns).T
 
 
 def test_wrap_angle_range():
     angles = np.linspace(-10, 10, 1001)
-    wrapped = models.wrap_angle(np.append(angles, [math.pi, -math.pi, 3 * math.pi]))
+    wrapped = models.wrap_angles(np.append(angles, [math.pi, -math.pi, 3 * math.pi]))
     assert np.all(wrapped > -math.pi) and np.all(wrapped <= math.pi)
     assert np.allclose(np.cos(wrapped[:-3]), np.cos(angles))
     assert wrapped[-3] == math.pi and wrapped[-2] == math.pi
@@ -113,7 +113,7 @@ def test_odometry_model_and_jacobians(pose, u):
     moved = models.odometry_motion(pose, u)
     c, s = math.cos(pose[2]), math.sin(pose[2])
     assert moved[:2] == pytest.approx(pose[:2] + np.array([[c, -s], [s, c]]) @ u[:2])
-    assert moved[2] == pytest.approx(models.wrap_angle(pose[2] + u[2]))
+    assert moved[2] == pytest.approx(models.wrap_angles(pose[2] + u[2]))
     G, V = models.odometry_jacobians(pose, u)
     assert np.allclose(G, numeric_jacobian(lambda p: models.odometry_motion(p, u), pose), atol=1e-6)
     assert np.allclose(V, numeric_jacobian(lambda v: models.odometry_motion(pose, v), u), atol=1e-6)

@@ -10,12 +10,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from sim_episodes import episode
 
 import scenarios
 import slam_env
 from slam_env.env import AiboFieldEnv
 from slam_env.errors import EnvArgumentError, InvalidActionError, SlamEnvError
+from tests.slam_env.sim_episodes import episode
 
 
 @pytest.mark.parametrize("render_mode", [None, "rgb_array"])

@@ -20,7 +20,7 @@ import estimators
 import scenarios
 from slam_env.dataset import record
 from slam_env.evaluation import GroundTruth, average_nees, chi2_band, evaluate, nis_from_diagnostics
-from slam_env.experiments import History, Replay
+from slam_env.experiments import Replay, collect
 
 # name: (seeds, motion steps). Runs are independent (one seed each); the steps of one run are
 # not, which the NEES criterion below allows for.
@@ -55,7 +55,7 @@ def monte_carlo(name: str) -> tuple[np.ndarray, np.ndarray]:
     nees, nis = [], []
     for seed in range(seeds):
         dataset = record(scenario, seed)
-        history = History.collect(
+        history = collect(
             estimators.make("ekf", **parameters), Replay(dataset.steps()), seed=seed
         )
         nees.append(evaluate(history, GroundTruth.from_dataset(dataset)).nees)

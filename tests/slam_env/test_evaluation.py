@@ -9,16 +9,13 @@ from estimators.base import UpdateDiagnostics
 from slam_env.errors import EvaluationError
 from slam_env.evaluation import (
     GroundTruth,
-    apply_to_poses,
-    apply_to_positions,
     average_nees,
     chi2_band,
     evaluate,
-    inverse_of_pose,
     pose_nees,
     umeyama_se2,
-    wrap_angle,
 )
+from slam_env.se2 import apply_to_poses, apply_to_positions, inverse_of_pose, wrap_angles
 
 STEPS = 200
 POLE_IDS = np.arange(6)
@@ -30,7 +27,7 @@ def true_poses(rng: np.random.Generator) -> np.ndarray:
     """(STEPS, 3) a smooth walk on the field, starting away from the origin."""
     theta = 0.3 + np.cumsum(rng.normal(0.0, 0.05, STEPS))
     xy = np.array([-0.7, 0.2]) + np.cumsum(0.01 * np.c_[np.cos(theta), np.sin(theta)], axis=0)
-    return np.c_[xy, wrap_angle(theta)]
+    return np.c_[xy, wrap_angles(theta)]
 
 
 def oracle_history(truth: GroundTruth, labels=POLE_IDS, offset=(0.0, 0.0, 0.0)) -> SimpleNamespace:
@@ -38,7 +35,7 @@ def oracle_history(truth: GroundTruth, labels=POLE_IDS, offset=(0.0, 0.0, 0.0)) 
     (dx, dy, dtheta); landmark ``labels[j]`` is pole j, first seen at ``FIRST_SIGHT[j]``."""
     to_map = inverse_of_pose(truth.poses[0])
     poses = apply_to_poses(to_map, truth.poses) + offset
-    poses[:, 2] = wrap_angle(poses[:, 2])
+    poses[:, 2] = wrap_angles(poses[:, 2])
     landmarks = np.full((STEPS, len(labels), 2), np.nan)
     for j, first in enumerate(FIRST_SIGHT):
         landmarks[first:, j] = apply_to_positions(to_map, truth.landmark_positions[j]) + offset[:2]

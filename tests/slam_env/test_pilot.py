@@ -8,11 +8,11 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from sim_episodes import episode
 
 import scenarios
 import slam_env
 from slam_env.pilot import LoopPilot, WaypointPilot, loop_length, loop_pose
+from tests.slam_env.sim_episodes import episode
 
 
 def test_autopilot_picks_the_scenarios_pilot():

@@ -8,7 +8,6 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from sim_episodes import episode
 
 import scenarios
 import slam_env
@@ -19,6 +18,7 @@ from slam_env.sensors import (
     gait_step_motion,
     twist_motion,
 )
+from tests.slam_env.sim_episodes import episode
 
 
 def _wrap(angles: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ import estimators
 import scenarios
 from slam_env import viz
 from slam_env.dataset import record
-from slam_env.experiments import History
+from slam_env.experiments import collect
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 RERUN_CLI = Path(sys.executable).with_name("rerun")
@@ -64,7 +64,7 @@ def short_run_recording(path: Path) -> Path:
     scenario = scenarios.loads(text)
     dataset = record(scenario, 0)
     ekf = estimators.make("ekf", **scenario.estimators.get("ekf", {}))
-    history = History.collect(ekf, dataset.steps(), seed=0)
+    history = collect(ekf, dataset.steps(), seed=0)
     recording = rr.RecordingStream(viz.APPLICATION_ID)
     layout = viz.dataset_layout(dataset)
     recording.save(path, default_blueprint=viz.default_blueprint(layout, ["ekf"]))

@@ -24,16 +24,14 @@ from slam_env import dataset as dataset_module
 from slam_env import viz
 from slam_env.dataset import Dataset
 from slam_env.errors import VizError
-from slam_env.evaluation import (
-    GroundTruth,
+from slam_env.evaluation import GroundTruth, HistoryRecorder, evaluate
+from slam_env.se2 import (
     apply_to_poses,
     apply_to_positions,
-    evaluate,
     inverse_of_pose,
-    wrap_angle,
+    relative_motion,
+    wrap_angles,
 )
-from slam_env.experiments import HistoryRecorder
-from slam_env.se2 import relative_motion
 
 REPO = Path(__file__).resolve().parents[2]
 RERUN_CLI = Path(sys.executable).with_name("rerun")
@@ -73,8 +71,8 @@ def synthetic_dataset(steps: int = STEPS) -> Dataset:
     for step in range(steps):
         delta = positions - poses[step, :2]
         distance = np.hypot(delta[:, 0], delta[:, 1])
-        bearing = wrap_angle(np.arctan2(delta[:, 1], delta[:, 0]) - theta[step])
-        seen = np.abs(wrap_angle(bearing - head_pan[step])) < 0.5 * scenario.sensor.fov
+        bearing = wrap_angles(np.arctan2(delta[:, 1], delta[:, 0]) - theta[step])
+        seen = np.abs(wrap_angles(bearing - head_pan[step])) < 0.5 * scenario.sensor.fov
         for slot, pole in enumerate(np.flatnonzero(seen)):
             ranges[step, slot] = distance[pole]
             bearings[step, slot] = bearing[pole]
@@ -334,7 +332,7 @@ def test_the_logged_true_pose_is_the_datasets(recorded, dataset):
     vectors = np.array([row["Arrows2D:vectors"][0] for row in head])
     directions = poses[:, 2] + dataset.observations["head_pan"][:, 0]
     np.testing.assert_allclose(
-        np.arctan2(vectors[:, 1], vectors[:, 0]), wrap_angle(directions), atol=1e-6
+        np.arctan2(vectors[:, 1], vectors[:, 0]), wrap_angles(directions), atol=1e-6
     )
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from dataset_helpers import FIXTURES, MRCLAM_FIXTURE, assert_same_arrays
 
 import scenarios
 from slam_env.cli import main
 from slam_env.dataset import import_mrclam, load, record
+from tests.slam_env.dataset.dataset_helpers import FIXTURES, MRCLAM_FIXTURE, assert_same_arrays
 
 
 def test_generate_with_overrides(tmp_path, capsys):

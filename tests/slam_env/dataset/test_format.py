@@ -11,7 +11,6 @@ import zipfile
 
 import numpy as np
 import pytest
-from dataset_helpers import assert_same_dataset, rewrite_archive, small_episode
 
 from slam_env import dataset
 from slam_env.dataset import FORMAT_VERSION, Dataset, load
@@ -20,6 +19,11 @@ from slam_env.errors import (
     DatasetFormatError,
     DatasetVersionError,
     OutputPathError,
+)
+from tests.slam_env.dataset.dataset_helpers import (
+    assert_same_dataset,
+    rewrite_archive,
+    small_episode,
 )
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from dataset_helpers import FIXTURES, assert_same_dataset
 
 import scenarios
 from slam_env.dataset import import_gutmann, load
 from slam_env.errors import DatasetError, LogParseError
+from tests.slam_env.dataset.dataset_helpers import FIXTURES, assert_same_dataset
 
 LOG = FIXTURES / "gutmann_small.log"
 

@@ -11,16 +11,16 @@ import time
 
 import numpy as np
 import pytest
-from dataset_helpers import (
+
+from slam_env.dataset import import_mrclam, load
+from slam_env.errors import DatasetError, LogParseError
+from slam_env.se2 import wrap_angles
+from tests.slam_env.dataset.dataset_helpers import (
     MRCLAM_FIXTURE,
     SHARED_MRCLAM,
     assert_same_arrays,
     assert_same_dataset,
 )
-
-from slam_env.dataset import import_mrclam, load
-from slam_env.errors import DatasetError, LogParseError
-from slam_env.se2 import wrap_angles
 
 T0 = 1000.0
 COMMANDS = [(0.0, 0.1, 0.2), (0.35, 0.2, -0.5), (0.6, 0.0, 0.0), (1.0, 0.0, 0.0)]

@@ -6,7 +6,6 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
-from dataset_helpers import assert_same_dataset
 
 import estimators
 import scenarios
@@ -14,6 +13,7 @@ import slam_env
 from slam_env.dataset import load, record
 from slam_env.errors import DatasetError
 from slam_env.experiments import drive
+from tests.slam_env.dataset.dataset_helpers import assert_same_dataset
 
 STEPS = 150
 

@@ -6,7 +6,7 @@ import pytest
 from estimators import SlamEstimate
 from estimators.base import UpdateDiagnostics
 from slam_env.errors import ExperimentError
-from slam_env.experiments import History, HistoryRecorder, drive
+from slam_env.experiments import HistoryRecorder, collect, drive
 
 K = 3
 
@@ -96,7 +96,7 @@ def test_drive_follows_the_contract_reset_update_then_predict_update():
 
 
 def test_history_holds_growing_landmark_ids_with_nan_before_first_sight():
-    history = History.collect(ScriptedEstimator(), stream(8), seed=0)
+    history = collect(ScriptedEstimator(), stream(8), seed=0)
     assert len(history) == 8
     np.testing.assert_array_equal(history.landmark_ids, [1, 4])
     assert history.poses.shape == (8, 3) and history.pose_covs.shape == (8, 3, 3)
@@ -109,7 +109,7 @@ def test_history_holds_growing_landmark_ids_with_nan_before_first_sight():
 
 
 def test_history_subsamples_particles_and_keeps_diagnostics():
-    history = History.collect(
+    history = collect(
         ScriptedEstimator(particles=1000, diagnose=True), stream(6), max_particles=10
     )
     assert history.particles.shape == (6, 10, 3) and history.weights.shape == (6, 10)

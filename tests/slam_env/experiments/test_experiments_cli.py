@@ -3,10 +3,10 @@
 import json
 
 import pytest
-from experiment_fakes import ROW_KEYS
 
 from slam_env.cli import main
 from slam_env.cli.experiments import parse_value
+from tests.slam_env.experiments.experiment_fakes import ROW_KEYS
 
 SHORT = ["--scenario", "thesis_synthetic", "--max-steps", "80"]
 

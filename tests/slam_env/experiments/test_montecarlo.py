@@ -4,7 +4,6 @@ import json
 
 import numpy as np
 import pytest
-from experiment_fakes import ROW_KEYS, CircleDataset, CircleSource, NoisyOracle
 
 from slam_env import files
 from slam_env.errors import ExperimentError, UnknownParameterError
@@ -16,6 +15,12 @@ from slam_env.experiments import (
     plan,
     run,
     sweep,
+)
+from tests.slam_env.experiments.experiment_fakes import (
+    ROW_KEYS,
+    CircleDataset,
+    CircleSource,
+    NoisyOracle,
 )
 
 ORACLE = EstimatorSpec("oracle", factory=NoisyOracle)
