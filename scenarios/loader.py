@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
+import os
 import re
 import tomllib
 from collections.abc import Mapping
@@ -52,6 +53,28 @@ def loads(text: str, *, source: str = "<string>") -> Scenario:
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{source}: malformed TOML: {error}") from None
     return _build(data, text=text, source=source)
+
+
+def resolve(
+    scenario: str | os.PathLike[str] | Scenario,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    error: type[Exception] = ScenarioError,
+) -> Scenario:
+    """A :class:`Scenario` from a shipped name, a TOML path or a scenario, with the dotted
+    ``overrides`` applied. Anything else raises ``error`` (the caller's own error class, so
+    that the message reaches the user from the layer they called); an invalid name, file or
+    override raises :class:`ScenarioError`."""
+    if not isinstance(scenario, Scenario):
+        if not isinstance(scenario, str | os.PathLike):
+            raise error(
+                f"scenario: expected a scenario name, a path to a TOML file or a "
+                f"scenarios.Scenario, got {scenario!r}"
+            )
+        scenario = load(scenario)
+    if overrides:
+        scenario = scenario.with_overrides(overrides)
+    return scenario
 
 
 def dumps(scenario: Scenario) -> str:

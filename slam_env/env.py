@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
@@ -18,7 +17,7 @@ import scenarios
 from scenarios import Scenario
 from scenarios.schema import PAN_LIMIT_DEG
 from slam_env import render
-from slam_env.errors import EnvArgumentError, InvalidActionError, SlamEnvError
+from slam_env.errors import EnvArgumentError, InvalidActionError
 from slam_env.field import FieldGeometry, MarkerTracker
 from slam_env.physics import World
 from slam_env.se2 import wrap_angle
@@ -27,26 +26,6 @@ from slam_env.sensors import Camera, HeadSchedule, NoiseSource, Odometer, twist_
 #: Relative slack on the action bounds, so that float32 actions at a bound are accepted (and
 #: clipped) rather than rejected for the rounding of the bound to float32.
 _ACTION_SLACK = 1e-6
-
-
-def resolve_scenario(
-    scenario: str | os.PathLike[str] | Scenario,
-    overrides: Mapping[str, Any] | None = None,
-    *,
-    error: type[SlamEnvError] = EnvArgumentError,
-) -> Scenario:
-    """A :class:`~scenarios.Scenario` from a shipped name, a TOML path or a scenario, with the
-    dotted ``overrides`` applied; anything else raises ``error`` (the caller's layer)."""
-    if not isinstance(scenario, Scenario):
-        if not isinstance(scenario, str | os.PathLike):
-            raise error(
-                f"scenario: expected a scenario name, a path to a TOML file or a "
-                f"scenarios.Scenario, got {scenario!r}"
-            )
-        scenario = scenarios.load(scenario)
-    if overrides:
-        scenario = scenario.with_overrides(overrides)
-    return scenario
 
 
 class AiboFieldEnv(gym.Env):
@@ -162,7 +141,7 @@ class AiboFieldEnv(gym.Env):
             raise EnvArgumentError(
                 f"render_mode: expected None or 'rgb_array', got {render_mode!r}"
             )
-        self.scenario = resolve_scenario(scenario, overrides)
+        self.scenario = scenarios.resolve(scenario, overrides, error=EnvArgumentError)
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.scenario.dt}
         scenario = self.scenario

@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+import scenarios
 from slam_env.dataset.format import Dataset, read_input
 from slam_env.dataset.logs import DetectionSlots, check_step_length, log_dataset
 from slam_env.errors import DatasetError, LogParseError
@@ -105,10 +106,8 @@ def import_gutmann(
         LogParseError: a malformed line (file and line number), or a log without ``obs:``.
         DatasetError: the file is missing, or an argument does not fit the scenario.
     """
-    from slam_env.env import resolve_scenario
-
     log = Path(path)
-    field_scenario = resolve_scenario(scenario, error=DatasetError)
+    field_scenario = scenarios.resolve(scenario, error=DatasetError)
     field = field_scenario.field
     step_length = check_step_length(field_scenario.dt if dt is None else dt)
     points = np.asarray(field.marked_points, dtype=np.float64).reshape(-1, 2)

@@ -10,9 +10,9 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+import scenarios
 from slam_env._about import ENV_ID
 from slam_env.dataset.format import Dataset, software_versions
-from slam_env.env import resolve_scenario
 from slam_env.episode import transitions
 from slam_env.errors import DatasetError
 from slam_env.field import FieldGeometry
@@ -36,7 +36,7 @@ def record(scenario: Any, seed: int, *, progress: bool | None = False) -> Datase
     """
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise DatasetError(f"seed: expected an integer >= 0, got {seed!r}")
-    chosen = resolve_scenario(scenario, error=DatasetError)
+    chosen = scenarios.resolve(scenario, error=DatasetError)
 
     env = gymnasium.make(ENV_ID, scenario=chosen)
     try:
