@@ -21,7 +21,14 @@ from slam_env.errors import EnvArgumentError, InvalidActionError
 from slam_env.field import FieldGeometry, MarkerTracker
 from slam_env.physics import World
 from slam_env.se2 import wrap_angle
-from slam_env.sensors import Camera, HeadSchedule, NoiseSource, Odometer, twist_motion
+from slam_env.sensors import (
+    Camera,
+    Detections,
+    HeadSchedule,
+    NoiseSource,
+    Odometer,
+    twist_motion,
+)
 
 #: Relative slack on the action bounds, so that float32 actions at a bound are accepted (and
 #: clipped) rather than rejected for the rounding of the bound to float32.
@@ -69,17 +76,13 @@ class AiboFieldEnv(gym.Env):
     order; empty slots hold range 0, bearing 0, signature -1, valid 0. The reset observation has
     zero odometry and the detections of the camera frame at time 0.
 
-    Motion compensation: a step holds several camera frames where ``sensor.frame_rate * dt`` >
-    1 (10 or 11 in ``gutmann``). Each detection is made in its frame (visibility, field of
-    view, range limit and noise from the robot's true pose then), then the vision system
-    re-expresses it in the robot frame at the end of the step using the gait's commanded
-    motion between the frame and the step end (what the odometry integrates, without its slip
-    noise; the physics truth differs from it only by bumps). Range and bearing are therefore
-    relative to ``info["pose"]`` up to the vision noise and bumps, as the estimators assume.
-    ``sensor.motion_compensation = false`` reports them relative to the frame's pose
-    (``info["detection_pose"]``) instead, for studying the effect. The odometry is the gait
-    motion walked over the step: the previous command for one physics substep (the body's
-    lag), then this step's.
+    Motion compensation: where a step holds several camera frames, each detection is
+    re-expressed from its frame's pose to the step's end pose with the commanded gait motion,
+    so range and bearing are relative to ``info["pose"]`` as the estimators assume
+    (``sensor.motion_compensation = false`` keeps them relative to ``info["detection_pose"]``);
+    see ``docs/simulator.md``, "Motion compensation". The odometry is the gait motion walked
+    over the step: the previous command for one physics substep (the body's lag), then this
+    step's.
 
     ## Info
 
@@ -93,6 +96,14 @@ class AiboFieldEnv(gym.Env):
     ``(time - dt, time]`` (0 in empty slots, like the observation's empty slots: select with
     ``valid``. Not NaN, because ``gymnasium.utils.env_checker.check_env`` compares infos with
     ``np.allclose``, for which NaN never equals NaN).
+
+    ## Starting State
+
+    The robot stands still at the scenario's ``robot.start_position`` facing
+    ``robot.start_heading_deg`` (the same for every seed: the map frame of the estimators is
+    this pose), with the head at the pan the schedule gives for time 0; moving occluders start
+    where the scenario puts them. The seed drives only the noise: detection draws, range and
+    bearing noise, misidentification and odometry slip.
 
     ## Rewards
 
@@ -182,7 +193,7 @@ class AiboFieldEnv(gym.Env):
         self._step_index = 0
         self._substep_index = 0
         self._previous_command = (0.0, 0.0, 0.0)
-        self._last_slots: tuple[np.ndarray, ...] | None = None
+        self._last_detections: Detections | None = None
         self._pan = 0.0
         self._background: render.FieldPicture | None = None
 
@@ -290,25 +301,24 @@ class AiboFieldEnv(gym.Env):
     def _emit(
         self, odometry: np.ndarray, x: float, y: float, theta: float
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        slots = self._camera.slots()
-        ranges, bearings, signatures, valid, true_signatures, poses, pans, times = slots
-        self._last_slots = slots
+        detections = self._camera.slots()
+        self._last_detections = detections
         observation = {
             "odometry": odometry,
-            "range": ranges,
-            "bearing": bearings,
-            "signature": signatures,
-            "valid": valid,
+            "range": detections.range,
+            "bearing": detections.bearing,
+            "signature": detections.signature,
+            "valid": detections.valid,
             "head_pan": np.array((self._pan,)),
         }
         info = {
             "pose": np.array((x, y, wrap_angle(theta))),
             "time": self._step_index * self._dt,
             "marker": self._markers.update(x, y),
-            "true_signature": true_signatures,
-            "detection_pose": poses,
-            "detection_pan": pans,
-            "detection_time": times,
+            "true_signature": detections.true_signature,
+            "detection_pose": detections.pose,
+            "detection_pan": detections.pan,
+            "detection_time": detections.time,
         }
         return observation, info
 
@@ -338,15 +348,16 @@ class AiboFieldEnv(gym.Env):
         """The last step's detections as rays from the camera at its frame to where the
         measured range and bearing put the pole, seen from the pose they are relative to (the
         step's end pose when motion-compensated, else the frame's pose)."""
-        if self._last_slots is None:
+        detections = self._last_detections
+        if detections is None:
             return []
-        ranges, bearings, _, valid, _, poses, _, _ = self._last_slots
         rays = []
-        for index in np.flatnonzero(valid).tolist():
-            frame_x, frame_y, frame_theta = poses[index].tolist()
+        for index in np.flatnonzero(detections.valid).tolist():
+            frame_x, frame_y, frame_theta = detections.pose[index].tolist()
             x, y, theta = end_pose if self._compensate else (frame_x, frame_y, frame_theta)
-            direction = theta + bearings[index]
-            tip = (x + ranges[index] * math.cos(direction), y + ranges[index] * math.sin(direction))
+            direction = theta + detections.bearing[index]
+            reach = detections.range[index]
+            tip = (x + reach * math.cos(direction), y + reach * math.sin(direction))
             rays.append(((frame_x, frame_y), tip))
         return rays
 

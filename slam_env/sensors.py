@@ -18,6 +18,7 @@ The gait moves the body one physics substep late (the control body's lag, see
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,6 +30,32 @@ from slam_env.se2 import clip_symmetric, wrap_angle
 #: How many standard deviations of noise the observation bounds leave room for; measurements
 #: beyond them (probability below 1e-22) are clipped to the bounds.
 BOUND_SIGMAS = 10.0
+
+
+class Detections(NamedTuple):
+    """One step's detections in K fixed slots (K = ``sensor.max_detections``), the first
+    ``count`` holding detections in the order they were made, the rest empty.
+
+    Empty slots of ``pose``, ``pan`` and ``time`` hold 0, not NaN: Gymnasium's ``check_env``
+    compares infos with ``np.allclose``, for which NaN never equals NaN.
+    """
+
+    range: np.ndarray
+    """(K,) measured range [m]; 0 in empty slots."""
+    bearing: np.ndarray
+    """(K,) measured bearing [rad] in the robot frame, wrapped; 0 in empty slots."""
+    signature: np.ndarray
+    """(K,) int64 the identity the vision system reports, -1 = unidentified or empty."""
+    valid: np.ndarray
+    """(K,) int8 1 where the slot holds a detection."""
+    true_signature: np.ndarray
+    """(K,) int64 the pole really seen; -1 in empty slots."""
+    pose: np.ndarray
+    """(K, 3) the true robot pose (x [m], y [m], theta [rad]) at the detection's camera frame."""
+    pan: np.ndarray
+    """(K,) the head pan [rad] at that frame."""
+    time: np.ndarray
+    """(K,) the frame's time [s]."""
 
 
 class NoiseSource:
@@ -172,7 +199,7 @@ class Camera:
         self.capacity = sensor.max_detections
         self.range_limit = sensor.max_range * (1.0 + BOUND_SIGMAS * sensor.range_std_fraction)
         self.dropped = 0
-        self._detections: list[tuple] = []
+        self._detections: list[_Detection] = []
         self._empty_signature = np.full(self.capacity, -1, dtype=np.int64)
 
     def begin_step(self) -> None:
@@ -237,7 +264,7 @@ class Camera:
                 signature = pole_id
             if len(self._detections) < self.capacity:
                 self._detections.append(
-                    (
+                    _Detection(
                         measured_range,
                         wrap_angle(bearing),
                         signature,
@@ -252,14 +279,8 @@ class Camera:
             else:
                 self.dropped += 1
 
-    def slots(self) -> tuple[np.ndarray, ...]:
-        """The step's detections as (range (K,), bearing (K,), signature (K,) int64,
-        valid (K,) int8, true_signature (K,) int64, detection_pose (K, 3), detection_pan (K,),
-        detection_time (K,)), empty slots holding 0, 0, -1, 0, -1, 0, 0, 0.
-
-        Empty slots of ``detection_pose``, ``detection_pan`` and ``detection_time`` hold 0, not
-        NaN: Gymnasium's ``check_env`` compares infos with ``np.allclose``, for which NaN never
-        equals NaN."""
+    def slots(self) -> Detections:
+        """The step's detections in the observation's K slots (see :class:`Detections`)."""
         capacity = self.capacity
         ranges = np.zeros(capacity)
         bearings = np.zeros(capacity)
@@ -271,18 +292,33 @@ class Camera:
         times = np.zeros(capacity)
         count = len(self._detections)
         if count:
-            columns = list(zip(*self._detections, strict=True))
-            ranges[:count] = columns[0]
-            bearings[:count] = columns[1]
-            signatures[:count] = columns[2]
+            columns = _Detection(*zip(*self._detections, strict=True))
+            ranges[:count] = columns.range
+            bearings[:count] = columns.bearing
+            signatures[:count] = columns.signature
             valid[:count] = 1
-            true_signatures[:count] = columns[3]
-            poses[:count, 0] = columns[4]
-            poses[:count, 1] = columns[5]
-            poses[:count, 2] = columns[6]
-            pans[:count] = columns[7]
-            times[:count] = columns[8]
-        return ranges, bearings, signatures, valid, true_signatures, poses, pans, times
+            true_signatures[:count] = columns.true_signature
+            poses[:count, 0] = columns.x
+            poses[:count, 1] = columns.y
+            poses[:count, 2] = columns.theta
+            pans[:count] = columns.pan
+            times[:count] = columns.time
+        return Detections(ranges, bearings, signatures, valid, true_signatures, poses, pans, times)
+
+
+class _Detection(NamedTuple):
+    """One detection as the camera notes it during a step, or, zipped, the columns of the
+    step's detections: the true pose (x, y, theta) and head pan at its frame, and its time."""
+
+    range: float
+    bearing: float
+    signature: int
+    true_signature: int
+    x: float
+    y: float
+    theta: float
+    pan: float
+    time: float
 
 
 class Odometer:

@@ -32,6 +32,7 @@ import estimators
 import scenarios
 from estimators import Measurements
 from slam_env.bench import Figure
+from slam_env.dataset import record
 
 SCENARIO = "thesis_synthetic"
 SEED = 0
@@ -84,9 +85,7 @@ def run(quick: bool) -> Iterator[Figure]:
 
 def _stream(quick: bool) -> tuple[np.ndarray, list[Measurements]]:
     """The recorded dataset as odometry (T, 3) and T Measurements."""
-    from slam_env import dataset
-
-    recording = dataset.record(SCENARIO, SEED)
+    recording = record(SCENARIO, SEED)
     observations = recording.observations
     count = len(recording)
     measurements = [

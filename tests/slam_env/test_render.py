@@ -49,7 +49,7 @@ def test_render_without_mode_returns_none_and_pictures_differ_over_time():
     for _ in range(60):
         _, _, _, _, info = env.step(pilot(info))
     assert not np.array_equal(first, env.render())
-    detections = env.unwrapped._last_slots[3].sum()
+    detections = env.unwrapped._last_detections.valid.sum()
     assert detections > 0
     assert np.any(np.all(env.render() == np.array(render.RAY), axis=2))
     bare = gym.make(slam_env.ENV_ID, scenario="gutmann")
