@@ -1,5 +1,7 @@
-"""Atomic writes: a file appears complete under its final name or not at all; and the checks
-that let a command refuse an output path it could not write before it starts any work."""
+"""Atomic writes: a file appears complete under its final name or not at all; the checks
+that let a command refuse an output path it could not write before it starts any work; and
+:func:`read_input`, the reading of an input file (a dataset, a log) with an error that names
+it."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from slam_env.errors import OutputPathError
+from slam_env.errors import DatasetError, OutputPathError
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -92,6 +94,18 @@ def check_output_directory(path: str | os.PathLike[str], *, flag: str | None = N
         )
     _check_writable_directory(target, where, "the directory")
     return target
+
+
+def read_input(path: Path, what: str = "file", *, limit: int | None = None) -> bytes:
+    """The bytes of the input file ``path`` (the first ``limit`` of them, if given), or a
+    DatasetError naming it: ``<path>: no such <what>`` or ``<path>: cannot read: <why>``."""
+    try:
+        with path.open("rb") as handle:
+            return handle.read() if limit is None else handle.read(limit)
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: no such {what}") from None
+    except OSError as error:
+        raise DatasetError(f"{path}: cannot read: {error.strerror or error}") from None
 
 
 def _where(path: Path, flag: str | None) -> str:

@@ -16,7 +16,7 @@ from slam_env.cli.arguments import (
     print_and_log,
     seed,
 )
-from slam_env.dataset import gutmann_log, mrclam
+from slam_env.dataset.importers import gutmann, mrclam
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -80,7 +80,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gutmann_parser = formats.add_parser(
         "gutmann",
         help="a Gutmann AIBO log (dlog.dat)",
-        description=gutmann_log.__doc__,
+        description=gutmann.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     gutmann_parser.add_argument("log", metavar="LOG", help="the log file")
@@ -97,7 +97,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     gutmann_parser.add_argument(
         "--mapping",
-        choices=gutmann_log.MAPPINGS,
+        choices=gutmann.MAPPINGS,
         default="reader",
         help="how a colour pair names a pole (default: the reader's table)",
     )
@@ -150,7 +150,7 @@ def _import_mrclam(args: argparse.Namespace) -> int:
 def _import_gutmann(args: argparse.Namespace) -> int:
     return _import(
         args,
-        lambda: gutmann_log.import_gutmann(
+        lambda: gutmann.import_gutmann(
             args.log,
             scenario=args.scenario,
             mark_sequence=args.mark_sequence,

@@ -5,14 +5,15 @@
 from __future__ import annotations
 
 import importlib.metadata
-from typing import Any
+import os
 
 import gymnasium
 import numpy as np
 
 import scenarios
 from slam_env._about import ENV_ID
-from slam_env.dataset.format import Dataset, software_versions
+from slam_env.dataset.format import Dataset
+from slam_env.dataset.schema import software_versions
 from slam_env.episode import transitions
 from slam_env.errors import DatasetError
 from slam_env.field import FieldGeometry
@@ -20,7 +21,12 @@ from slam_env.pilot import autopilot
 from slam_env.progress import progress_bar
 
 
-def record(scenario: Any, seed: int, *, progress: bool | None = False) -> Dataset:
+def record(
+    scenario: str | os.PathLike[str] | scenarios.Scenario,
+    seed: int,
+    *,
+    progress: bool | None = False,
+) -> Dataset:
     """Run the env on ``scenario`` with ``seed`` under ``slam_env.autopilot`` for the
     scenario's ``max_episode_steps`` (or until the episode ends) and return the episode.
 
@@ -92,7 +98,7 @@ def record(scenario: Any, seed: int, *, progress: bool | None = False) -> Datase
     )
 
 
-def _info_type(value: Any) -> str:
+def _info_type(value: object) -> str:
     """How ``Dataset.steps()`` must hand this info value back to look like the env's."""
     if isinstance(value, bool):
         return "bool"

@@ -32,12 +32,12 @@ FILE_OUTPUTS = {
     "import gutmann --output": (
         ["import", "gutmann", str(LOG), "--output", "{path}"],
         "--output",
-        "slam_env.dataset.gutmann_log.import_gutmann",
+        "slam_env.dataset.importers.gutmann.import_gutmann",
     ),
     "import mrclam --output": (
         ["import", "mrclam", str(MRCLAM), "--robot", "1", "--output", "{path}"],
         "--output",
-        "slam_env.dataset.mrclam.import_mrclam",
+        "slam_env.dataset.importers.mrclam.import_mrclam",
     ),
     "run --json": (
         ["run", "--estimator", "ekf", *SHORT, "--json", "{path}"],

@@ -206,7 +206,7 @@ def test_reproduce_quick_writes_the_report_with_figures_and_the_thesis_numbers(t
 def test_run_on_a_log_with_truth_only_at_marked_points_says_it_aligned(tmp_path, capsys):
     from pathlib import Path
 
-    gutmann_log = pytest.importorskip("slam_env.dataset.gutmann_log")
+    gutmann_log = pytest.importorskip("slam_env.dataset.importers.gutmann")
     log = Path(__file__).parents[1] / "dataset" / "fixtures" / "gutmann_small.log"
     if not log.is_file():
         pytest.skip(f"{log} is absent")

@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from slam_env.dataset.format import read_input
 from slam_env.errors import LogParseError
+from slam_env.files import read_input
 
 
 @dataclass(frozen=True)
-class Table:
+class LogTable:
     """The data rows of one table file.
 
     Attributes:
@@ -52,7 +52,9 @@ class Table:
             )
 
 
-def read_table(path: Path, names: tuple[str, ...], integer_columns: tuple[int, ...] = ()) -> Table:
+def read_table(
+    path: Path, names: tuple[str, ...], integer_columns: tuple[int, ...] = ()
+) -> LogTable:
     """Read ``path`` as a table whose columns are ``names``.
 
     Columns listed in ``integer_columns`` must hold integral values. Raises DatasetError when
@@ -75,7 +77,7 @@ def read_table(path: Path, names: tuple[str, ...], integer_columns: tuple[int, .
     lines = np.asarray(numbers, dtype=np.int64)
     digest = hashlib.sha256(data).hexdigest()
     if not rows:
-        return Table(path, np.empty((0, columns)), lines, digest)
+        return LogTable(path, np.empty((0, columns)), lines, digest)
     try:
         values = np.loadtxt(rows, dtype=np.float64, ndmin=2, comments=None)
     except ValueError as error:
@@ -86,7 +88,7 @@ def read_table(path: Path, names: tuple[str, ...], integer_columns: tuple[int, .
         raise _first_bad_line(path, rows, numbers, names) or LogParseError(
             path, None, f"expected {columns} columns, found {values.shape[1]}"
         )
-    table = Table(path, values, lines, digest)
+    table = LogTable(path, values, lines, digest)
     finite = np.isfinite(values)
     if not finite.all():
         row, col = np.argwhere(~finite)[0]

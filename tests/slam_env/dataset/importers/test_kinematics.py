@@ -7,7 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from slam_env.dataset.kinematics import integrate_commands, interpolate_poses, unicycle_arc
+from slam_env.dataset.importers.kinematics import (
+    integrate_commands,
+    interpolate_poses,
+    unicycle_arc,
+)
 from slam_env.se2 import wrap_angles
 
 

@@ -39,9 +39,9 @@ from typing import Any
 import numpy as np
 
 from slam_env.dataset.format import Dataset
-from slam_env.dataset.kinematics import integrate_commands, interpolate_poses
-from slam_env.dataset.logs import DetectionSlots, check_step_length, log_dataset
-from slam_env.dataset.tables import Table, read_table
+from slam_env.dataset.importers.common import DetectionSlots, assemble_dataset, check_step_length
+from slam_env.dataset.importers.kinematics import integrate_commands, interpolate_poses
+from slam_env.dataset.importers.tables import LogTable, read_table
 from slam_env.errors import DatasetError, LogParseError
 from slam_env.se2 import relative_motion
 
@@ -203,7 +203,7 @@ def import_mrclam(
             for table in (barcodes, landmark_table, odometry, measurements, truth)
         },
     }
-    return log_dataset(
+    return assemble_dataset(
         kind="mrclam",
         name=f"MRCLAM {root.name} robot {robot}",
         slots=slots,
@@ -279,7 +279,7 @@ def estimator_defaults(dt: float) -> dict[str, dict[str, Any]]:
     }
 
 
-def _read_barcodes(table: Table) -> tuple[dict[int, int], list[int]]:
+def _read_barcodes(table: LogTable) -> tuple[dict[int, int], list[int]]:
     """barcode -> subject, and the landmark subjects (sorted)."""
     subjects = table.column(0).astype(np.int64)
     codes = table.column(1).astype(np.int64)
@@ -294,7 +294,7 @@ def _read_barcodes(table: Table) -> tuple[dict[int, int], list[int]]:
     return dict(zip(codes.tolist(), subjects.tolist(), strict=True)), landmarks
 
 
-def _read_landmarks(table: Table, subjects: list[int]) -> tuple[np.ndarray, np.ndarray]:
+def _read_landmarks(table: LogTable, subjects: list[int]) -> tuple[np.ndarray, np.ndarray]:
     """(n, 2) positions and (n, 2) standard deviations in the order of ``subjects``, NaN for
     a landmark the file does not list."""
     index = {subject: i for i, subject in enumerate(subjects)}
@@ -313,7 +313,7 @@ def _read_landmarks(table: Table, subjects: list[int]) -> tuple[np.ndarray, np.n
 
 
 def _bin_measurements(
-    table: Table,
+    table: LogTable,
     subject_of_barcode: dict[int, int],
     landmark_subjects: list[int],
     start: float,

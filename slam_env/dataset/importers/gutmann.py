@@ -53,13 +53,14 @@ from typing import Any
 import numpy as np
 
 import scenarios
-from slam_env.dataset.format import Dataset, read_input
-from slam_env.dataset.logs import DetectionSlots, check_step_length, log_dataset
+from slam_env.dataset.format import Dataset
+from slam_env.dataset.importers.common import DetectionSlots, assemble_dataset, check_step_length
 from slam_env.errors import DatasetError, LogParseError
 from slam_env.field import COLOR_CODES
+from slam_env.files import read_input
 from slam_env.se2 import relative_motion, wrap_angles
 
-COLOUR_CODES = {code: color for color, code in COLOR_CODES.items()}
+COLORS_BY_CODE = {code: color for color, code in COLOR_CODES.items()}
 """Colour code in the log -> band colour (0 green, 1 magenta, 2 yellow, 3 blue)."""
 READER_LANDMARKS: dict[tuple[int, int], tuple[float, float]] = {
     (3, 1): (-1.5, -1.0),  # cyan:magenta
@@ -85,7 +86,7 @@ _GROUP = re.compile(rf"\s*\(\s*(\d+)\s*:\s*(\d+)\s+({_NUMBER})\s+({_NUMBER})\s*\
 def import_gutmann(
     path: str | os.PathLike[str],
     *,
-    scenario: Any = "gutmann",
+    scenario: str | os.PathLike[str] | scenarios.Scenario = "gutmann",
     mark_sequence: Sequence[int] | None = None,
     mapping: str = "reader",
     dt: float | None = None,
@@ -169,11 +170,11 @@ def import_gutmann(
         "repeated_marks": parsed["repeated_marks"],
         "mark_sequence": sequence,
         "mapping": mapping,
-        "colour_codes": {str(code): name for code, name in COLOUR_CODES.items()},
+        "colour_codes": {str(code): name for code, name in COLORS_BY_CODE.items()},
         "pole_of_colour_pair": {f"{a}:{b}": s for (a, b), s in sorted(signature_of.items())},
         "scenario": field_scenario.name,
     }
-    return log_dataset(
+    return assemble_dataset(
         kind="gutmann",
         name=f"Gutmann AIBO log {log.name}",
         slots=slots,
@@ -208,7 +209,7 @@ def import_gutmann(
     )
 
 
-def _signatures(poles: Sequence[Any], mapping: str) -> dict[tuple[int, int], int]:
+def _signatures(poles: Sequence[scenarios.Pole], mapping: str) -> dict[tuple[int, int], int]:
     """Colour pair -> pole id under ``mapping`` (see the module docstring)."""
     if mapping not in MAPPINGS:
         raise DatasetError(f"mapping: expected one of {', '.join(MAPPINGS)}, got {mapping!r}")
@@ -291,12 +292,12 @@ def _groups(
             )
         c1, c2 = int(match[1]), int(match[2])
         for code in (c1, c2):
-            if code not in COLOUR_CODES:
+            if code not in COLORS_BY_CODE:
                 raise LogParseError(
                     log,
                     number,
                     f"detection group {len(groups) + 1}: colour code {code} is not one of "
-                    + ", ".join(f"{c} {name}" for c, name in COLOUR_CODES.items()),
+                    + ", ".join(f"{c} {name}" for c, name in COLORS_BY_CODE.items()),
                 )
         where = f"detection group {len(groups) + 1} "
         distance_mm, bearing_deg = _finite(

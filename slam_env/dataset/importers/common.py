@@ -1,6 +1,6 @@
-"""What the importers of real logs share: their detections packed into the env's K slots per
-step, and the episode assembled as a :class:`~slam_env.dataset.Dataset` under the real-data
-convention (DESIGN.md).
+"""What the importers of real logs share: the check of their step-length arguments, their
+detections packed into the env's K slots per step, and the episode assembled as a
+:class:`~slam_env.dataset.Dataset` under the real-data convention (DESIGN.md).
 
 A log records the signature its vision system reported and nothing truer, so ``true_signature``
 is the measured one (``ground_truth["true_signature"] == "measured"``); what it does not know
@@ -14,13 +14,15 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
+import scenarios
 from slam_env.dataset.format import Dataset
 from slam_env.errors import DatasetError
 from slam_env.se2 import wrap_angles
 
 
-def check_step_length(dt: Any, name: str = "dt") -> float:
+def check_step_length(dt: object, name: str = "dt") -> float:
     """An importer's ``dt`` argument (or the duration argument ``name``) as a float, or a
     DatasetError naming it unless it is a finite number of seconds > 0."""
     if isinstance(dt, bool) or not isinstance(dt, int | float) or not (np.isfinite(dt) and dt > 0):
@@ -52,7 +54,9 @@ class DetectionSlots:
         slot = np.arange(step.size) - np.repeat(first, counts)
         return cls(counts.size, counts.max(initial=0), step, slot)
 
-    def spread(self, values: Any, empty: float = 0.0, dtype: Any = np.float64) -> np.ndarray:
+    def spread(
+        self, values: npt.ArrayLike, empty: float = 0.0, dtype: npt.DTypeLike = np.float64
+    ) -> np.ndarray:
         """(T, K, ...) per-detection ``values`` (N, ...) in their slots, ``empty`` elsewhere."""
         values = np.asarray(values, dtype=dtype)
         spread = np.full((self.steps, self.width, *values.shape[1:]), empty, dtype=dtype)
@@ -60,7 +64,7 @@ class DetectionSlots:
         return spread
 
 
-def log_dataset(
+def assemble_dataset(
     *,
     kind: str,
     name: str,
@@ -83,7 +87,7 @@ def log_dataset(
     source: Mapping[str, Any],
     estimator_defaults: Mapping[str, Mapping[str, Any]],
     extras: Mapping[str, np.ndarray],
-    scenario: Any = None,
+    scenario: scenarios.Scenario | None = None,
 ) -> Dataset:
     """An imported log as a dataset in the env's contract.
 
