@@ -1,4 +1,5 @@
-"""Atomic writes and the output path checks that commands run before any work."""
+"""Atomic writes, the output path checks that commands run before any work, and the reading
+of input files."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import os
 import pytest
 
 from slam_env import files
-from slam_env.errors import OutputPathError
+from slam_env.errors import DatasetError, OutputPathError
 
 ROOT = os.geteuid() == 0
 
@@ -71,3 +72,25 @@ def test_an_output_directory_exists_or_can_be_created_but_is_no_file(tmp_path):
     assert str(caught.value).startswith(f"--output {existing}: ")
     with pytest.raises(OutputPathError, match=f"{existing} is not a directory"):
         files.check_output_directory(existing / "inside")
+
+
+def test_an_input_file_is_read_whole_or_its_first_bytes(tmp_path):
+    path = tmp_path / "log.dat"
+    path.write_bytes(b"obs: 1 0 0 0 0\n")
+    assert files.read_input(path) == b"obs: 1 0 0 0 0\n"
+    assert files.read_input(path, limit=4) == b"obs:"
+
+
+def test_a_missing_input_file_is_named_with_what_it_should_be(tmp_path):
+    absent = tmp_path / "absent.dat"
+    with pytest.raises(DatasetError, match=r"no such file$") as caught:
+        files.read_input(absent)
+    assert str(caught.value) == f"{absent}: no such file"
+    with pytest.raises(DatasetError, match=r"no such log file$"):
+        files.read_input(absent, "log file")
+
+
+def test_an_unreadable_input_says_why(tmp_path):
+    with pytest.raises(DatasetError, match="cannot read: Is a directory") as caught:
+        files.read_input(tmp_path, "dataset file")
+    assert str(caught.value).startswith(f"{tmp_path}: cannot read: ")

@@ -8,6 +8,7 @@ import pytest
 
 import scenarios
 from slam_env.dataset import import_gutmann, load
+from slam_env.dataset.importers.gutmann import COLORS_BY_CODE
 from slam_env.errors import DatasetError, LogParseError
 from tests.slam_env.dataset.dataset_helpers import FIXTURES, assert_same_dataset
 
@@ -169,3 +170,13 @@ def test_empty_or_missing_log(tmp_path):
         import_gutmann(log)
     with pytest.raises(DatasetError, match="no such log file"):
         import_gutmann(tmp_path / "absent.dat")
+
+
+def test_colour_codes_of_the_log_name_the_band_colours():
+    assert COLORS_BY_CODE == {code: colour for colour, code in CODES.items()}
+    assert import_gutmann(LOG).source["colour_codes"] == {
+        "0": "green",
+        "1": "magenta",
+        "2": "yellow",
+        "3": "blue",
+    }
