@@ -20,9 +20,11 @@ from slam_env.cli.arguments import (
 )
 from slam_env.errors import ExperimentError
 from slam_env.evaluation import ALIGNMENTS, MATCHINGS
-from slam_env.experiments import montecarlo, reproduce
-from slam_env.experiments.runs import EstimatorSpec, RunOptions
+from slam_env.experiments import montecarlo, plots
+from slam_env.experiments.montecarlo import Comparison, Sweep
+from slam_env.experiments.runs import EstimatorSpec, RunOptions, RunResult
 from slam_env.experiments.sources import DatasetSource, ScenarioSource
+from slam_env.experiments.thesis import report
 
 DEFAULT_ESTIMATORS = "ekf,fastslam1,fastslam2,dead_reckoning"
 DEFAULT_SEEDS = 4
@@ -107,13 +109,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=positive_int,
         default=None,
         metavar="N",
-        help=f"Monte Carlo runs per point (default {reproduce.DEFAULT_SEEDS}, "
-        f"--quick {reproduce.QUICK_SEEDS})",
+        help=f"Monte Carlo runs per point (default {report.DEFAULT_SEEDS}, "
+        f"--quick {report.QUICK_SEEDS})",
     )
     rep.add_argument(
         "--quick",
         action="store_true",
-        help=f"a small smoke version: {reproduce.QUICK_STEPS} motion steps per run, "
+        help=f"a small smoke version: {report.QUICK_STEPS} motion steps per run, "
         "two values per parameter",
     )
     _add_execution_arguments(rep)
@@ -259,7 +261,7 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
-def _show(args: argparse.Namespace, comparison: montecarlo.Comparison, text: str) -> None:
+def _show(args: argparse.Namespace, comparison: Comparison, text: str) -> None:
     """Print ``text``; with a Rerun flag, also log the first seed's dataset and every
     estimator's run on it, evaluated as the printed numbers were."""
     print_and_log(
@@ -274,7 +276,7 @@ def _sweep(args: argparse.Namespace) -> int:
     values = [parse_value(v) for v in args.values.split(",") if v.strip()]
     specs = [EstimatorSpec(name, dict(args.params)) for name in _names(args.estimators)]
     if args.plot:
-        reproduce.require_matplotlib()
+        plots.require_matplotlib()
     result = montecarlo.sweep(
         _source(args),
         args.parameter,
@@ -289,7 +291,7 @@ def _sweep(args: argparse.Namespace) -> int:
         print(f"note: {name} has no parameter {args.parameter!r}; left out", file=sys.stderr)
     print(format_sweep(result))
     if args.plot:
-        reproduce.plot_sweep(result, args.plot)
+        plots.plot_sweep(result, args.plot)
         print(f"plot: {args.plot}")
     if args.json:
         files.write_json(args.json, result.to_dict())
@@ -298,14 +300,14 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _reproduce(args: argparse.Namespace) -> int:
     files.check_output_directory(args.output, flag="--output")
-    report = reproduce.reproduce(
+    result = report.reproduce(
         args.output,
         seeds=args.seeds,
         quick=args.quick,
         scheduler=args.scheduler,
         workers=args.workers,
     )
-    print(report.summary())
+    print(result.summary())
     return 0
 
 
@@ -323,7 +325,7 @@ def motion_steps(pairs: int) -> int:
     return max(0, pairs - 1)
 
 
-def format_run(result) -> str:
+def format_run(result: RunResult) -> str:
     metrics = result.metrics
     per_step = 1e3 * result.runtime_s / max(1, result.steps)
     lines = [
@@ -351,7 +353,7 @@ def format_run(result) -> str:
     return "\n".join(lines)
 
 
-def format_comparison(comparison) -> str:
+def format_comparison(comparison: Comparison) -> str:
     rows = comparison.rows
     steps = motion_steps(rows[0].steps) if rows else 0
     header = (
@@ -377,7 +379,7 @@ def format_comparison(comparison) -> str:
     return "\n".join(lines)
 
 
-def format_sweep(result) -> str:
+def format_sweep(result: Sweep) -> str:
     rows = [row for name in result.estimators for _value, row in result.rows_of(name)]
     steps = motion_steps(rows[0].steps) if rows else 0
     lines = [

@@ -1,5 +1,7 @@
 """Experiments: the driving loop, single runs, Monte Carlo over seeds, parameter sweeps, and the
-executors that run them in parallel (local processes or a Dask cluster)."""
+executors that run them in parallel (local processes or a Dask cluster). ``plots`` draws their
+figures (the only matplotlib importer); ``thesis`` reproduces the thesis' chapter 5
+(``slam-env reproduce``)."""
 
 from slam_env.evaluation import History, HistoryRecorder
 from slam_env.experiments.executors import InProcessExecutor, executor_for

@@ -48,7 +48,7 @@ def process_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
 def dask_client(address: str) -> Any:
     """A ``distributed.Client`` connected to the scheduler at ``address``."""
     try:
-        import distributed
+        import distributed  # deferred: an optional extra (slam-env[dask]) and slow to import
     except ImportError:
         raise ExperimentError(
             "--scheduler needs Dask's distributed scheduler: pip install 'slam-env[dask]'"

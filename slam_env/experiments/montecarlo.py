@@ -24,10 +24,12 @@ import functools
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from slam_env.dataset import Dataset
 from slam_env.errors import ExperimentError, UnknownParameterError
 from slam_env.evaluation import Evaluation, History, finite_mean
 from slam_env.experiments.executors import InProcessExecutor, executor_for
@@ -123,7 +125,7 @@ class Comparison:
     wall_s: float
     histories: Mapping[str, History] = dataclasses.field(default_factory=dict)
     evaluations: Mapping[str, Evaluation] = dataclasses.field(default_factory=dict)
-    dataset: Any = None
+    dataset: Dataset | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The ``compare --json`` document: ``{"scenario", "seeds", "results": [rows], ...}``
@@ -199,7 +201,7 @@ def resolve_specs(
 
 
 def monte_carlo(
-    source: Source | Any,
+    source: Source | Dataset | str | Path,
     estimators: Sequence[str | EstimatorSpec],
     seeds: int | Sequence[int] = 10,
     *,
@@ -328,7 +330,7 @@ def run_group(
     options: RunOptions,
     keep: bool,
     max_particles: int,
-) -> tuple[list[RunResult], dict[str, History], dict[str, Evaluation], Any]:
+) -> tuple[list[RunResult], dict[str, History], dict[str, Evaluation], Dataset | None]:
     """One task: the seed's dataset through each configuration (runs in a worker); with
     ``keep``, also each run's history and evaluation, and the dataset."""
     dataset = source.dataset(seed)

@@ -16,6 +16,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import scenarios
+from slam_env.dataset import Dataset, load, record
 from slam_env.errors import ExperimentError
 
 
@@ -36,14 +38,10 @@ class ScenarioSource:
 
     @classmethod
     def load(cls, name_or_path: str, *, max_steps: int | None = None) -> ScenarioSource:
-        import scenarios
-
         return cls(scenarios.load(name_or_path).text, str(name_or_path), max_steps)
 
     @functools.cached_property
-    def scenario(self) -> Any:
-        import scenarios
-
+    def scenario(self) -> scenarios.Scenario:
         scenario = scenarios.loads(self.text, source=self.origin)
         if self.max_steps is not None and self.max_steps < scenario.max_episode_steps:
             scenario = dataclasses.replace(scenario, max_episode_steps=self.max_steps)
@@ -61,12 +59,10 @@ class ScenarioSource:
         """The scenario's thesis-tuned ``[estimators.<name>]`` parameter values."""
         return self.scenario.estimators
 
-    def dataset(self, seed: int) -> Any:
+    def dataset(self, seed: int) -> Dataset:
         return _cached_dataset(self, seed)
 
-    def _build(self, seed: int) -> Any:
-        from slam_env.dataset import record
-
+    def _build(self, seed: int) -> Dataset:
         return record(self.scenario, seed)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -97,12 +93,10 @@ class DatasetSource:
     def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
         return self.dataset(0).estimator_defaults
 
-    def dataset(self, seed: int) -> Any:
+    def dataset(self, seed: int) -> Dataset:
         return _cached_dataset(self, None)
 
-    def _build(self, seed: int | None) -> Any:
-        from slam_env.dataset import load
-
+    def _build(self, seed: int | None) -> Dataset:
         return load(self.path)
 
 
@@ -111,7 +105,7 @@ class InMemorySource:
     """A ``Dataset`` object already in memory (from Python): the same data for every seed. It is
     pickled to every task, so prefer :class:`DatasetSource` for large data on many workers."""
 
-    data: Any
+    data: Dataset
 
     @property
     def label(self) -> str:
@@ -124,7 +118,7 @@ class InMemorySource:
     def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
         return getattr(self.data, "estimator_defaults", {})
 
-    def dataset(self, seed: int) -> Any:
+    def dataset(self, seed: int) -> Dataset:
         return self.data
 
 
@@ -135,7 +129,7 @@ Source = ScenarioSource | DatasetSource | InMemorySource
 these three are the shipped ones."""
 
 
-def as_source(value: Any, *, max_steps: int | None = None) -> Source:
+def as_source(value: Source | Dataset | str | Path, *, max_steps: int | None = None) -> Source:
     """A source from a source (anything with its surface), a ``Dataset``, a dataset file
     (``.npz``) or a scenario name or path."""
     if all(hasattr(value, name) for name in ("dataset", "estimator_defaults", "label")):
@@ -155,5 +149,5 @@ def as_source(value: Any, *, max_steps: int | None = None) -> Source:
 
 
 @functools.lru_cache(maxsize=3)
-def _cached_dataset(source: ScenarioSource | DatasetSource, seed: int | None) -> Any:
+def _cached_dataset(source: ScenarioSource | DatasetSource, seed: int | None) -> Dataset:
     return source._build(seed)

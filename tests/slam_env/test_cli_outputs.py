@@ -129,7 +129,7 @@ def test_an_output_file_under_a_plain_file_is_refused_before_any_work(
 def test_reproduce_refuses_a_file_or_a_blocked_report_before_running_anything(
     tmp_path, capsys, no_work
 ):
-    no_work("slam_env.experiments.reproduce.monte_carlo")
+    no_work("slam_env.experiments.thesis.report.monte_carlo")
     existing = tmp_path / "existing_file"
     existing.write_text("keep me")
     assert main(["reproduce", "--quick", "--output", str(existing)]) == 2

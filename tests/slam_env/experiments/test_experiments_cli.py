@@ -1,11 +1,16 @@
-"""The ``run``, ``compare``, ``sweep`` and ``reproduce`` verbs on small cases."""
+"""The ``run``, ``compare`` and ``sweep`` verbs on small cases (``reproduce``:
+thesis/test_report.py)."""
 
 import json
+from pathlib import Path
 
 import pytest
 
+import scenarios
 from slam_env.cli import main
 from slam_env.cli.experiments import parse_value
+from slam_env.dataset import import_gutmann, record
+from slam_env.experiments import ScenarioSource
 from tests.slam_env.experiments.experiment_fakes import ROW_KEYS
 
 SHORT = ["--scenario", "thesis_synthetic", "--max-steps", "80"]
@@ -77,9 +82,6 @@ def test_compare_prints_the_table_and_writes_the_documented_json(tmp_path, capsy
 
 
 def test_compare_on_a_dataset_file_varies_only_the_estimators_randomness(tmp_path, capsys):
-    from slam_env.dataset import record
-    from slam_env.experiments import ScenarioSource
-
     path = tmp_path / "short.npz"
     record(ScenarioSource.load("thesis_synthetic", max_steps=80).scenario, 5).save(path)
     output = tmp_path / "compare.json"
@@ -105,9 +107,6 @@ def test_compare_on_a_dataset_file_varies_only_the_estimators_randomness(tmp_pat
 
 
 def test_max_steps_cuts_a_dataset_file_short(tmp_path, capsys):
-    from slam_env.dataset import record
-    from slam_env.experiments import ScenarioSource
-
     path = tmp_path / "short.npz"
     record(ScenarioSource.load("thesis_synthetic", max_steps=80).scenario, 5).save(path)
     output = tmp_path / "run.json"
@@ -190,28 +189,12 @@ def test_compare_logs_the_first_seed_to_a_rerun_file(tmp_path, capsys):
     assert "ekf" in capsys.readouterr().out
 
 
-def test_reproduce_quick_writes_the_report_with_figures_and_the_thesis_numbers(tmp_path, capsys):
-    code = main(["reproduce", "--quick", "--output", str(tmp_path), "--workers", "1"])
-    assert code == 0
-    report = (tmp_path / "report.md").read_text()
-    for figure in ("5_1", "5_2", "5_3", "5_4", "5_5", "5_6", "5_7", "5_8", "5_9"):
-        assert (tmp_path / f"figure_{figure}.png").read_bytes()[:4] == b"\x89PNG"
-        assert f"figure_{figure}.png" in report
-    assert "| EKF-SLAM |" in report and "| 116 |" in report and "| 810 | 94 |" in report
-    results = json.loads((tmp_path / "results.json").read_text())
-    assert set(results["datasets"]) == {"synthetic", "gutmann"} and results["quick"] is True
-    assert "report:" in capsys.readouterr().out
-
-
 def test_run_on_a_log_with_truth_only_at_marked_points_says_it_aligned(tmp_path, capsys):
-    from pathlib import Path
-
-    gutmann_log = pytest.importorskip("slam_env.dataset.gutmann_log")
     log = Path(__file__).parents[1] / "dataset" / "fixtures" / "gutmann_small.log"
     if not log.is_file():
         pytest.skip(f"{log} is absent")
     path = tmp_path / "log.npz"
-    gutmann_log.import_gutmann(log).save(path)
+    import_gutmann(log).save(path)
     code = main(
         ["run", "--estimator", "ekf", "--dataset", str(path), "--json", str(tmp_path / "row.json")]
     )
@@ -259,8 +242,6 @@ def test_scheduler_runs_on_a_dask_cluster_with_the_local_numbers(
 
 
 def test_a_bad_estimator_value_in_a_scenario_file_is_named_at_load(tmp_path, capsys):
-    import scenarios
-
     path = tmp_path / "bad.toml"
     path.write_text(
         scenarios.load("thesis_synthetic").text.replace("n_particles = 100", "n_particles = 0", 1)

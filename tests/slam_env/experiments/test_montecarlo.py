@@ -5,12 +5,14 @@ import json
 import numpy as np
 import pytest
 
+import estimators
 from slam_env import files
 from slam_env.errors import ExperimentError, UnknownParameterError
 from slam_env.experiments import (
     EstimatorSpec,
     RunOptions,
     RunResult,
+    ScenarioSource,
     monte_carlo,
     plan,
     run,
@@ -91,8 +93,6 @@ def test_an_unknown_parameter_fails_clearly_before_any_work_starts():
 
 
 def test_an_impossible_value_or_unknown_estimator_fails_before_any_work_starts():
-    import estimators
-
     with pytest.raises(estimators.ParameterError, match="range_noise"):
         monte_carlo(UntouchableSource(), [EstimatorSpec("ekf", {"range_noise": -1.0})], 2)
     with pytest.raises(estimators.UnknownEstimatorError, match="nope"):
@@ -119,8 +119,6 @@ def test_the_plan_splits_seeds_only_to_keep_every_slot_busy():
 
 
 def test_this_process_local_processes_and_a_dask_cluster_give_identical_numbers(dask_cluster):
-    from slam_env.experiments import ScenarioSource
-
     options = RunOptions(series=False, max_steps=60)
     simulated = ScenarioSource.load("thesis_synthetic", max_steps=60)
     configs = ["ekf", "fastslam1", ORACLE]

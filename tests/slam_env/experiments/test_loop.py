@@ -109,9 +109,7 @@ def test_history_holds_growing_landmark_ids_with_nan_before_first_sight():
 
 
 def test_history_subsamples_particles_and_keeps_diagnostics():
-    history = collect(
-        ScriptedEstimator(particles=1000, diagnose=True), stream(6), max_particles=10
-    )
+    history = collect(ScriptedEstimator(particles=1000, diagnose=True), stream(6), max_particles=10)
     assert history.particles.shape == (6, 10, 3) and history.weights.shape == (6, 10)
     assert history.particles[0, 0, 0] == 0.0 and history.particles[0, -1, 0] == 2997.0
     series = history.diagnostic_series()
