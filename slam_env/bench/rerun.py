@@ -5,8 +5,8 @@ recorded seed of ``thesis_synthetic`` (4,000 steps), evaluated, in this process 
 --seeds 1 --workers 1``). The dataset is recorded beforehand, so the run's time is the
 estimators' and the evaluation's only, which makes the ratio below a strict one. Logging it,
 as ``compare --save FILE.rrd`` does: the extra time the run takes to keep its histories (up to
-200 particles per step), plus :func:`slam_env.viz.log_comparison` into an ``.rrd`` file until
-it is flushed. Each figure is the best of a few repeats, since the machine may be shared.
+200 particles per step), plus :func:`slam_env.viz.recorded.log_comparison` into an ``.rrd``
+file until it is flushed. Each figure is the best of a few repeats, since the machine may be shared.
 Target: logging at most half the run's own time. ``--quick`` uses 500 steps.
 """
 
@@ -17,17 +17,18 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from slam_env import viz
 from slam_env.bench import Figure
-from slam_env.dataset import record
-from slam_env.experiments import RunOptions, monte_carlo
+from slam_env.dataset import Dataset, record
+from slam_env.experiments import Comparison, RunOptions, monte_carlo
+from slam_env.viz.recorded import log_comparison
+from slam_env.viz.session import file_recording
 
 SCENARIO = "thesis_synthetic"
 ESTIMATORS = ("ekf", "fastslam1", "fastslam2")
 REPEATS = 3
 
 
-def _compare(dataset, options: RunOptions, *, histories: bool) -> tuple[float, object]:
+def _compare(dataset: Dataset, options: RunOptions, *, histories: bool) -> tuple[float, Comparison]:
     start = time.perf_counter()
     comparison = monte_carlo(
         dataset,
@@ -41,10 +42,10 @@ def _compare(dataset, options: RunOptions, *, histories: bool) -> tuple[float, o
     return time.perf_counter() - start, comparison
 
 
-def _log(comparison, path: Path) -> float:
-    with viz.file_recording(path) as recording:
+def _log(comparison: Comparison, path: Path) -> float:
+    with file_recording(path) as recording:
         start = time.perf_counter()
-        viz.log_comparison(comparison, recording=recording)
+        log_comparison(comparison, recording=recording)
         recording.flush()
         return time.perf_counter() - start
 

@@ -1,11 +1,10 @@
 """Arguments several verbs share: ``KEY=VALUE`` settings (scenario overrides, estimator
-parameters) and the value parsing behind them, and Rerun's script flags.
+parameters) and the value parsing behind them, output-file checks, and the joint between a
+verb's printing and its Rerun logging (:func:`print_and_log`).
 
-The Rerun flags are declared here rather than taken from ``rr.script_add_args`` while the
-parser is built, so that building it (every start of ``slam-env``, ``--help`` included) does not
-import rerun, which costs most of a second; ``tests/slam_env/test_viz.py`` checks that they are
-exactly rerun's. :mod:`slam_env.viz`, and with it rerun, is imported only when one of them is
-used (:func:`print_and_log`).
+Rerun's script flags come from :mod:`slam_env.viz.flags`, which imports no rerun, so building
+the parser (every start of ``slam-env``, ``--help`` included) stays light; the rest of
+:mod:`slam_env.viz`, and with it rerun, is imported only when one of the flags is used.
 """
 
 from __future__ import annotations
@@ -13,9 +12,14 @@ from __future__ import annotations
 import argparse
 import tomllib
 from collections.abc import Callable
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 from slam_env import files
+from slam_env.viz.flags import rerun_requested
+
+if TYPE_CHECKING:
+    import rerun as rr
 
 
 def parse_value(text: str) -> Any:
@@ -84,71 +88,23 @@ def seed(text: str) -> int:
     return _int_at_least(text, 0)
 
 
-RERUN_SCRIPT_FLAGS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("--headless", {"action": "store_true", "help": "Don't show GUI"}),
-    (
-        "--connect",
-        {"dest": "connect", "action": "store_true", "help": "Connect to an external viewer"},
-    ),
-    (
-        "--serve",
-        {
-            "dest": "serve",
-            "action": "store_true",
-            "help": "Host a GRPC & web server and open a web viewer connecting to it.",
-        },
-    ),
-    ("--url", {"type": str, "default": None, "help": "Connect to this Rerun URL"}),
-    ("--save", {"type": str, "default": None, "help": "Save data to a .rrd file at this path"}),
-    (
-        "--stdout",
-        {
-            "dest": "stdout",
-            "action": "store_true",
-            "help": "Log data to standard output, to be piped into a Rerun Viewer",
-        },
-    ),
-)
-"""The flags of ``rr.script_add_args`` (rerun-sdk 0.41), as its ``add_argument`` calls."""
-
-_RERUN_SINKS = ("save", "connect", "serve", "stdout", "spawn")
-
-
-def add_rerun_args(parser: argparse.ArgumentParser) -> None:
-    """Add Rerun's script flags (those of ``rr.script_add_args``: ``--save FILE.rrd``,
-    ``--connect``, ``--url``, ``--serve``, ``--stdout``, ``--headless``) and ``--spawn`` to
-    ``parser``, in their own help group. Without any of them nothing is logged and nothing is
-    paid."""
-    group = parser.add_argument_group(
-        "Rerun viewer",
-        "log the run to Rerun (nothing is logged unless one of these is given; "
-        "open a saved file with `rerun FILE.rrd`)",
-    )
-    for flag, options in RERUN_SCRIPT_FLAGS:
-        group.add_argument(flag, **options)
-    group.add_argument(
-        "--spawn", action="store_true", help="Start a native Rerun Viewer and log to it"
-    )
-
-
-def rerun_requested(args: argparse.Namespace) -> bool:
-    """Whether any Rerun sink was asked for on the command line."""
-    return any(getattr(args, flag, None) for flag in _RERUN_SINKS)
-
-
 def print_and_log(
-    args: argparse.Namespace, text: str, log: Callable[[Any, Any], None] | None = None
+    args: argparse.Namespace,
+    text: str,
+    log: Callable[[ModuleType, rr.RecordingStream], None] | None = None,
 ) -> None:
     """Print ``text`` (unless empty). When a Rerun flag was given, that happens inside
-    ``slam_env.viz.rerun_session(args)``, after ``log(viz, recording)`` (so ``--stdout`` moves
-    the printing to stderr); only then are ``slam_env.viz`` and rerun imported."""
+    ``slam_env.viz.session.rerun_session(args)``, after ``log(recorded, recording)`` with the
+    module :mod:`slam_env.viz.recorded` (so ``--stdout`` moves the printing to stderr); only
+    then are the viewer's modules and rerun imported."""
     if log is None or not rerun_requested(args):
         if text:
             print(text)
         return
-    from slam_env import viz
+    # Deferred: rerun costs most of a second to import and is needed only with a Rerun flag.
+    from slam_env.viz import recorded, session
 
-    with viz.rerun_session(args) as recording:
-        log(viz, recording)
+    with session.rerun_session(args) as recording:
+        log(recorded, recording)
         if text:
             print(text)

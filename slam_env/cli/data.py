@@ -10,13 +10,13 @@ from collections.abc import Callable
 import scenarios
 from slam_env import dataset
 from slam_env.cli.arguments import (
-    add_rerun_args,
     add_settings_argument,
     check_output_files,
     print_and_log,
     seed,
 )
 from slam_env.dataset import gutmann_log, mrclam
+from slam_env.viz.flags import add_rerun_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -128,7 +128,9 @@ def _generate(args: argparse.Namespace) -> int:
     print_and_log(
         args,
         "" if args.quiet else summary,
-        lambda viz, recording: viz.log_dataset(recorded, recording=recording, send_blueprint=True),
+        lambda viewer, recording: viewer.log_dataset(
+            recorded, recording=recording, send_blueprint=True
+        ),
     )
     return 0
 

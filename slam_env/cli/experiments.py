@@ -9,13 +9,11 @@ import sys
 
 from slam_env import files
 from slam_env.cli.arguments import (
-    add_rerun_args,
     add_settings_argument,
     check_output_files,
     parse_value,
     positive_int,
     print_and_log,
-    rerun_requested,
     seed,
 )
 from slam_env.errors import ExperimentError
@@ -23,6 +21,7 @@ from slam_env.evaluation import ALIGNMENTS, MATCHINGS
 from slam_env.experiments import montecarlo, reproduce
 from slam_env.experiments.runs import EstimatorSpec, RunOptions
 from slam_env.experiments.sources import DatasetSource, ScenarioSource
+from slam_env.viz.flags import add_rerun_args, rerun_requested
 
 DEFAULT_ESTIMATORS = "ekf,fastslam1,fastslam2,dead_reckoning"
 DEFAULT_SEEDS = 4
@@ -265,7 +264,7 @@ def _show(args: argparse.Namespace, comparison: montecarlo.Comparison, text: str
     print_and_log(
         args,
         text,
-        lambda viz, recording: viz.log_comparison(comparison, recording=recording),
+        lambda viewer, recording: viewer.log_comparison(comparison, recording=recording),
     )
 
 

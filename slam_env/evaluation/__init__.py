@@ -9,9 +9,11 @@ from slam_env.evaluation.metrics import (
     MATCHINGS,
     Evaluation,
     GroundTruth,
+    PoseErrors,
     evaluate,
     finite_mean,
     nis_from_diagnostics,
+    pose_errors,
 )
 
 __all__ = [
@@ -21,6 +23,7 @@ __all__ = [
     "GroundTruth",
     "History",
     "HistoryRecorder",
+    "PoseErrors",
     "StepDiagnostics",
     "average_nees",
     "chi2_band",
@@ -28,6 +31,7 @@ __all__ = [
     "finite_mean",
     "nees",
     "nis_from_diagnostics",
+    "pose_errors",
     "pose_nees",
     "strided_particles",
     "umeyama_se2",

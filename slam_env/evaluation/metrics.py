@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -169,6 +169,32 @@ class Evaluation:
         }
 
 
+class PoseErrors(NamedTuple):
+    """The robot's errors at T steps (NaN where the truth or a usable covariance is missing).
+
+    Attributes:
+        position: (T,) position error [m].
+        heading: (T,) signed heading error, estimate minus truth, wrapped [rad].
+        nees: (T,) pose NEES (3 dof), see :func:`~slam_env.evaluation.consistency.pose_nees`.
+    """
+
+    position: np.ndarray
+    heading: np.ndarray
+    nees: np.ndarray
+
+
+def pose_errors(poses: np.ndarray, pose_covs: np.ndarray, true_poses: np.ndarray) -> PoseErrors:
+    """The errors of estimated ``poses`` (T, 3) with covariances ``pose_covs`` (T, 3, 3) against
+    ``true_poses`` (T, 3) in the same frame: the per-step errors :func:`evaluate` reports, for a
+    whole run or one step of a live one."""
+    poses = np.asarray(poses, dtype=np.float64)
+    return PoseErrors(
+        position=np.linalg.norm(poses[:, :2] - true_poses[:, :2], axis=1),
+        heading=wrap_angles(poses[:, 2] - true_poses[:, 2]),
+        nees=pose_nees(poses, pose_covs, true_poses),
+    )
+
+
 def evaluate(
     history: Any,
     truth: GroundTruth,
@@ -212,8 +238,7 @@ def evaluate(
     true_poses = apply_to_poses(transform, truth.poses)
     true_landmarks = apply_to_positions(transform, truth.landmark_positions)
 
-    position_error = np.linalg.norm(poses[:, :2] - true_poses[:, :2], axis=1)
-    heading_error = wrap_angles(poses[:, 2] - true_poses[:, 2])
+    errors = pose_errors(poses, history.pose_covs, true_poses)
     if matching == "identity":
         matched = _match_by_identity(labels, landmarks, truth.landmark_ids)
     else:
@@ -224,14 +249,14 @@ def evaluate(
     missing = ((matched < 0) & known_truth).sum(axis=1)
     spurious = estimated.sum(axis=1) - (matched >= 0).sum(axis=1)
     return Evaluation(
-        position_error=position_error,
-        heading_error=heading_error,
+        position_error=errors.position,
+        heading_error=errors.heading,
         landmark_ids=truth.landmark_ids,
         landmark_error=landmark_error,
         matched_labels=matched,
         spurious=spurious.astype(np.int64),
         missing=missing.astype(np.int64),
-        nees=pose_nees(poses, history.pose_covs, true_poses),
+        nees=errors.nees,
         nis=nis_from_diagnostics(getattr(history, "diagnostics", None)),
         alignment=alignment,
         aligned_automatically=aligned_automatically,

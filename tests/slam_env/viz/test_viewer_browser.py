@@ -26,9 +26,14 @@ import rerun as rr
 
 import estimators
 import scenarios
-from slam_env import viz
 from slam_env.dataset import record
-from slam_env.experiments import collect
+from slam_env.evaluation import GroundTruth, evaluate
+from slam_env.experiments.loop import collect
+from slam_env.viz.blueprint import default_blueprint
+from slam_env.viz.layout import dataset_layout
+from slam_env.viz.recorded import log_runs
+from slam_env.viz.session import APPLICATION_ID
+from slam_env.viz.style import POLE_COLORS
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 RERUN_CLI = Path(sys.executable).with_name("rerun")
@@ -65,10 +70,11 @@ def short_run_recording(path: Path) -> Path:
     dataset = record(scenario, 0)
     ekf = estimators.make("ekf", **scenario.estimators.get("ekf", {}))
     history = collect(ekf, dataset.steps(), seed=0)
-    recording = rr.RecordingStream(viz.APPLICATION_ID)
-    layout = viz.dataset_layout(dataset)
-    recording.save(path, default_blueprint=viz.default_blueprint(layout, ["ekf"]))
-    viz.log_runs(dataset, {"ekf": history}, recording=recording)
+    evaluation = evaluate(history, GroundTruth.from_dataset(dataset))
+    recording = rr.RecordingStream(APPLICATION_ID)
+    layout = dataset_layout(dataset)
+    recording.save(path, default_blueprint=default_blueprint(layout, ["ekf"]))
+    log_runs(dataset, {"ekf": history}, evaluations={"ekf": evaluation}, recording=recording)
     recording.flush()
     recording.disconnect()
     return path
@@ -87,9 +93,7 @@ def decode_png(data: bytes) -> np.ndarray:
 
 
 def field_is_drawn(image: np.ndarray) -> bool:
-    return all(
-        len(pixels_of(image, viz.POLE_COLORS[name])) >= MIN_PIXELS for name in POLE_BAND_COLORS
-    )
+    return all(len(pixels_of(image, POLE_COLORS[name])) >= MIN_PIXELS for name in POLE_BAND_COLORS)
 
 
 @pytest.fixture
@@ -172,7 +176,7 @@ def test_the_web_viewer_shows_the_field_with_its_poles(served_viewer, tmp_path):
     # The field view is the left part of the layout, and the poles sit where the field puts
     # them: blue-banded ones at x = -1.5 m, green at 0, yellow at +1.5 m.
     columns = {
-        name: pixels_of(image, viz.POLE_COLORS[name])[:, 1].mean()
+        name: pixels_of(image, POLE_COLORS[name])[:, 1].mean()
         for name in ("blue", "green", "yellow")
     }
     width = image.shape[1]
