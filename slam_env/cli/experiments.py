@@ -9,13 +9,11 @@ import sys
 
 from slam_env import files
 from slam_env.cli.arguments import (
-    add_rerun_args,
     add_settings_argument,
     check_output_files,
     parse_value,
     positive_int,
     print_and_log,
-    rerun_requested,
     seed,
 )
 from slam_env.errors import ExperimentError
@@ -25,6 +23,7 @@ from slam_env.experiments.montecarlo import Comparison, Sweep
 from slam_env.experiments.runs import EstimatorSpec, RunOptions, RunResult
 from slam_env.experiments.sources import DatasetSource, ScenarioSource
 from slam_env.experiments.thesis import report
+from slam_env.viz.flags import add_rerun_args, rerun_requested
 
 DEFAULT_ESTIMATORS = "ekf,fastslam1,fastslam2,dead_reckoning"
 DEFAULT_SEEDS = 4
@@ -267,7 +266,7 @@ def _show(args: argparse.Namespace, comparison: Comparison, text: str) -> None:
     print_and_log(
         args,
         text,
-        lambda viz, recording: viz.log_comparison(comparison, recording=recording),
+        lambda viewer, recording: viewer.log_comparison(comparison, recording=recording),
     )
 
 
