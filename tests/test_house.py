@@ -95,14 +95,18 @@ def _resolve(name: str) -> str | None:
     return name or None
 
 
-def _statements(tree: ast.Module) -> list[tuple[ast.AST, bool]]:
+def _statements(tree: ast.Module) -> list[tuple[ast.AST, bool, bool]]:
+    """Every import with whether it runs at import time (module level, including inside
+    module-level ``if``/``try`` blocks) and whether it is type-checking only."""
     top = {id(node) for node in tree.body}
-    # imports inside ``if TYPE_CHECKING:`` or try/except at module level still run at import
+    typing_only: set[int] = set()
     for node in tree.body:
         if isinstance(node, ast.If | ast.Try):
             top.update(id(child) for child in ast.walk(node))
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            typing_only.update(id(child) for child in ast.walk(node))
     return [
-        (node, id(node) in top)
+        (node, id(node) in top, id(node) in typing_only)
         for node in ast.walk(tree)
         if isinstance(node, ast.Import | ast.ImportFrom)
     ]
@@ -124,7 +128,7 @@ def parse(module: str) -> tuple[list[Import], list[str], list[tuple[str, int]]]:
     tree = ast.parse(text)
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     edges, external, face = [], [], []
-    for node, top_level in _statements(tree):
+    for node, top_level, typing_only in _statements(tree):
         names: list[str] = []
         if isinstance(node, ast.Import):
             names = [alias.name for alias in node.names]
@@ -142,7 +146,8 @@ def parse(module: str) -> tuple[list[Import], list[str], list[tuple[str, int]]]:
         for name in names:
             target = _resolve(name)
             if target is None:
-                external.append(name.split(".")[0])
+                if not typing_only:  # a type-only import loads nothing at run time
+                    external.append(name.split(".")[0])
             elif target != module:
                 edges.append(
                     Import(module, target, node.lineno, top_level, _has_comment(lines, node))

@@ -55,9 +55,7 @@ def monte_carlo(name: str) -> tuple[np.ndarray, np.ndarray]:
     nees, nis = [], []
     for seed in range(seeds):
         dataset = record(scenario, seed)
-        history = collect(
-            estimators.make("ekf", **parameters), Replay(dataset.steps()), seed=seed
-        )
+        history = collect(estimators.make("ekf", **parameters), Replay(dataset.steps()), seed=seed)
         nees.append(evaluate(history, GroundTruth.from_dataset(dataset)).nees)
         nis.append(nis_from_diagnostics(history.diagnostics))
     nis = np.concatenate(nis)
