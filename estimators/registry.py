@@ -5,9 +5,10 @@ factory, usually the estimator class, called with the estimator's keyword parame
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -77,30 +78,99 @@ def factory(name: str) -> Factory:
         ) from None
 
 
-def parameters(name: str) -> dict[str, Any]:
-    """The keyword parameters of estimator ``name`` and their defaults
-    (``inspect.Parameter.empty`` for a parameter without a default)."""
-    signature = inspect.signature(factory(name))
-    return {
+def _signature(build: Factory) -> tuple[dict[str, Any], bool]:
+    """(the keyword parameters of ``build`` and their defaults, whether it takes any keyword
+    through ``**kwargs``)."""
+    signature = inspect.signature(build).parameters.values()
+    named = {
         parameter.name: parameter.default
-        for parameter in signature.parameters.values()
+        for parameter in signature
         if parameter.kind in (parameter.KEYWORD_ONLY, parameter.POSITIONAL_OR_KEYWORD)
     }
+    return named, any(parameter.kind is parameter.VAR_KEYWORD for parameter in signature)
+
+
+def _factory_of(estimator: str | Factory) -> Factory:
+    return factory(estimator) if isinstance(estimator, str) else estimator
+
+
+def parameters(estimator: str | Factory) -> dict[str, Any]:
+    """The keyword parameters of ``estimator`` (a registered name, or a factory such as a
+    user's class) and their defaults (``inspect.Parameter.empty`` for a parameter without a
+    default)."""
+    return _signature(_factory_of(estimator))[0]
+
+
+def takes_parameter(estimator: str | Factory, parameter: str) -> bool:
+    """Whether ``estimator`` (a registered name or a factory) takes the keyword ``parameter``:
+    one of its parameters, or any keyword for a factory taking ``**kwargs``."""
+    named, takes_any = _signature(_factory_of(estimator))
+    return takes_any or parameter in named
+
+
+def parameter_class(estimator: str | Factory) -> type | None:
+    """The dataclass whose constructor the estimator class inherits (a built-in's parameter
+    group of ``estimators.config``), or None for any other factory (a function, a class with
+    its own constructor).
+
+    Constructing that dataclass validates the estimator's parameter values in its
+    ``__post_init__`` without running the estimator's own, which allocates its state (for
+    FastSLAM the whole particle set): the values are checked without building the estimator.
+    """
+    build = _factory_of(estimator)
+    if not isinstance(build, type):
+        return None
+    owner = next(cls for cls in build.__mro__ if "__init__" in vars(cls))
+    if owner is build or not dataclasses.is_dataclass(owner):
+        return None
+    return owner
+
+
+def check_parameters(
+    estimator: str | Factory,
+    params: Mapping[str, Any],
+    *,
+    name: str | None = None,
+    values: bool = True,
+) -> None:
+    """The one check of an estimator's keyword parameters, before it is built.
+
+    Args:
+        estimator: a registered name, or a factory (a user's class or callable).
+        params: the keyword parameters it is to be built with.
+        name: how the messages call it (default: ``estimator`` if a name, else the factory's
+            ``__name__``).
+        values: also check the values, where that needs no estimator: for an estimator with a
+            :func:`parameter_class` (the built-ins), by constructing that class from
+            ``params``; any other factory's values are checked by building it.
+
+    Raises:
+        UnknownEstimatorError, PluginError: ``estimator`` names no loadable estimator.
+        ParameterError: a parameter the estimator does not take (each is named, with the
+            parameters it does take), or, with ``values``, the parameter class's message about
+            a refused value.
+    """
+    build = _factory_of(estimator)
+    if name is None:
+        name = estimator if isinstance(estimator, str) else getattr(build, "__name__", repr(build))
+    named, takes_any = _signature(build)
+    unknown = sorted(set(params) - set(named))
+    if unknown and not takes_any:
+        raise ParameterError(
+            f"estimator {name!r} has no parameter {', '.join(map(repr, unknown))}; "
+            f"its parameters are: {', '.join(sorted(named))}"
+        )
+    group = parameter_class(build) if values else None
+    if group is not None:
+        group(**params)
 
 
 def make(name: str, **params: Any):
     """Build the estimator registered under ``name`` with keyword ``params``.
 
     Raises ``UnknownEstimatorError`` for an unknown name and ``ParameterError`` naming the
-    parameter for a keyword the estimator does not take.
+    parameter for a keyword the estimator does not take (:func:`check_parameters`) or a value
+    it refuses (its own validation, on construction).
     """
-    build = factory(name)
-    accepted = parameters(name)
-    takes_any = any(p.kind is p.VAR_KEYWORD for p in inspect.signature(build).parameters.values())
-    unknown = sorted(set(params) - set(accepted))
-    if unknown and not takes_any:
-        raise ParameterError(
-            f"estimator {name!r} has no parameter {', '.join(map(repr, unknown))}; "
-            f"its parameters are: {', '.join(sorted(accepted))}"
-        )
-    return build(**params)
+    check_parameters(name, params, values=False)
+    return factory(name)(**params)

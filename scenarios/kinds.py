@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 import json
 import math
 from collections.abc import Iterator, Mapping
 from typing import Any
 
+import estimators
+from estimators import registry
 from scenarios.errors import ScenarioError
 
 REQUIRED = dataclasses.MISSING
@@ -270,8 +273,6 @@ def _is_scalar(value: Any) -> bool:
 def _check_estimator_parameter(name: str, value: Any, default: Any) -> str | None:
     """Why ``value`` does not fit an estimator ``name`` parameter whose default is ``default``
     (None when it fits)."""
-    import inspect
-
     if default is inspect.Parameter.empty or default is None:
         return None
     if isinstance(default, bool) or isinstance(value, bool):
@@ -290,14 +291,12 @@ def _check_estimator_parameter(name: str, value: Any, default: Any) -> str | Non
 def _check_estimator_values(
     name: str, table: dict[str, Any], accepted: Mapping[str, Any], key: str, context: Context
 ) -> None:
-    """Build estimator ``name`` from ``table`` (its own validation checks every value and their
-    combinations) and turn what it refuses into a ScenarioError naming ``key.<parameter>``
-    where the estimator's message starts with a parameter of the table, else ``key``.
+    """Check the values of estimator ``name``'s ``table`` (:func:`_estimator_problem`) and turn
+    what it refuses into a ScenarioError naming ``key.<parameter>`` where the estimator's
+    message starts with a parameter of the table, else ``key``.
 
-    A table that leaves out a parameter without a default cannot build the estimator alone
-    (the experiment supplies the rest) and is left to the experiment."""
-    import inspect
-
+    A table that leaves out a parameter without a default cannot build a plug-in alone (the
+    experiment supplies the rest) and is left to the experiment."""
     if any(
         default is inspect.Parameter.empty and parameter not in table
         for parameter, default in accepted.items()
@@ -317,13 +316,20 @@ def _check_estimator_values(
 
 @functools.lru_cache(maxsize=64)
 def _estimator_problem(name: str, items: tuple[tuple[str, type, Any], ...]) -> str | None:
-    """Why ``estimators.make(name, **params)`` fails (its EstimatorError's message), or None;
-    ``items`` are ``(parameter, type, value)``. Cached: scenarios are loaded often (every env,
-    every worker task) and their tables are few; the estimator built is dropped at once."""
-    import estimators
+    """Why estimator ``name`` refuses the parameters ``items`` (``(parameter, type, value)``):
+    its EstimatorError's message, or None.
 
+    An estimator with a parameter class (the built-ins) is checked by the registry without
+    being built, so that a table such as ``n_particles = 1000000`` allocates nothing; only a
+    plug-in with its own constructor, which nothing else can check, is built from the table
+    (and dropped at once). Cached: scenarios are loaded often (every env, every worker task)
+    and their tables are few."""
+    params = {parameter: value for parameter, _type, value in items}
     try:
-        estimators.make(name, **{parameter: value for parameter, _type, value in items})
+        if registry.parameter_class(name) is None:
+            estimators.make(name, **params)
+        else:
+            registry.check_parameters(name, params)
     except estimators.EstimatorError as error:
         return str(error)
     except Exception as error:  # a user's plug-in may raise anything on bad values
@@ -333,9 +339,9 @@ def _estimator_problem(name: str, items: tuple[tuple[str, type, Any], ...]) -> s
 
 @dataclasses.dataclass(frozen=True)
 class EstimatorTables:
-    """``[estimators.<name>]`` tables of scalar parameter values, checked against
-    ``estimators.parameters(name)`` for every registered estimator name, then by building the
-    estimator from the table (its own validation: ranges, choices, combinations)."""
+    """``[estimators.<name>]`` tables of scalar parameter values, for registered estimator
+    names, checked by the registry (``estimators.registry.check_parameters``: the names, then
+    the values, without building a built-in estimator)."""
 
     def describe(self) -> str:
         return "a table of [estimators.<name>] tables"
@@ -345,8 +351,6 @@ class EstimatorTables:
             raise context.fail(key, self.describe(), value)
         if not value:
             return FrozenMap()
-        import estimators
-
         known = estimators.names()
         tables = {}
         for name, table in value.items():
@@ -360,27 +364,27 @@ class EstimatorTables:
             if not isinstance(table, Mapping):
                 raise context.fail(table_key, "a table of parameter values", table)
             accepted = estimators.parameters(name)
-            parameters = {}
+            checked = {}
             for parameter, parameter_value in table.items():
                 parameter_key = join(table_key, parameter)
-                if parameter not in accepted:
-                    raise context.invalid(
-                        parameter_key,
-                        f"estimator {name!r} has no parameter {parameter!r}; its parameters "
-                        f"are: {', '.join(sorted(accepted))}",
-                    )
+                try:
+                    registry.check_parameters(name, {parameter: parameter_value}, values=False)
+                except estimators.ParameterError as error:
+                    raise context.invalid(parameter_key, str(error)) from None
                 if not _is_scalar(parameter_value):
                     raise context.fail(
                         parameter_key,
                         "a scalar (number, string or boolean)",
                         parameter_value,
                     )
-                mismatch = _check_estimator_parameter(name, parameter_value, accepted[parameter])
+                mismatch = _check_estimator_parameter(
+                    name, parameter_value, accepted.get(parameter, inspect.Parameter.empty)
+                )
                 if mismatch:
                     raise context.fail(parameter_key, mismatch, parameter_value)
-                parameters[parameter] = parameter_value
-            _check_estimator_values(name, parameters, accepted, table_key, context)
-            tables[name] = FrozenMap(parameters)
+                checked[parameter] = parameter_value
+            _check_estimator_values(name, checked, accepted, table_key, context)
+            tables[name] = FrozenMap(checked)
         return FrozenMap(tables)
 
     def dump(self, value: Mapping) -> dict:

@@ -26,9 +26,12 @@ from scenarios.kinds import (
     Table,
     Tables,
     Text,
+    build,
+    document,
     join,
     option,
 )
+from scenarios.overrides import apply_overrides
 
 #: Colour bands a pole can carry, in the order of the Gutmann log's colour codes 0..3.
 COLORS = ("green", "magenta", "yellow", "blue")
@@ -359,9 +362,11 @@ class Scenario:
         """A new validated scenario with the dotted ``overrides`` applied, e.g.
         ``{"sensor.misidentification_rate": 0.1, "field.poles.0.radius": 0.04}``. Its ``text``
         is the whole overridden scenario, so ``scenarios.loads(new.text) == new``."""
-        from scenarios.loader import override
-
-        return override(self, overrides)
+        source = f"{self.source} (with overrides)"
+        data = document(self)
+        header = f"Scenario {self.name!r} from {self.source} with overrides:"
+        text = apply_overrides(data, overrides, header=header, source=source)
+        return build_scenario(data, text=text, source=source)
 
     def check(self, key: str, context: Context) -> None:
         frames = 1.0 / (self.sensor.frame_rate * self.substep)
@@ -438,3 +443,10 @@ class Scenario:
 def _inside(field: Field, position: tuple[float, float], margin: float) -> bool:
     x, y = position
     return abs(x) + margin <= field.length / 2 and abs(y) + margin <= field.width / 2
+
+
+def build_scenario(data: Mapping[str, Any], *, text: str, source: str) -> Scenario:
+    """The validated scenario of the TOML ``data`` read from ``text``; ``source`` names it in
+    error messages and becomes ``Scenario.source``."""
+    scenario = build(Scenario, data, "", Context(source))
+    return dataclasses.replace(scenario, text=text, source=source)

@@ -289,12 +289,10 @@ def sweep(
     base_specs = [as_spec(estimator) for estimator in estimators]
     taking, skipped = [], []
     for spec in base_specs:
-        accepted = spec.accepted_parameters()
-        (taking if accepted is None or parameter in accepted else skipped).append(spec)
+        (taking if spec.takes(parameter) else skipped).append(spec)
     if not taking:
         listing = "; ".join(
-            f"{spec.name}: {', '.join(sorted(spec.accepted_parameters() or {}))}"
-            for spec in base_specs
+            f"{spec.name}: {', '.join(sorted(spec.accepted_parameters()))}" for spec in base_specs
         )
         raise UnknownParameterError(
             f"no estimator of {[s.name for s in base_specs]} has a parameter {parameter!r}; "

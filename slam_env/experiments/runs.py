@@ -10,7 +10,6 @@ the summary numbers and the per-step error series.
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import itertools
 import math
 from collections.abc import Callable, Mapping
@@ -50,18 +49,18 @@ class EstimatorSpec:
     def title(self) -> str:
         return self.label or self.name
 
-    def accepted_parameters(self) -> dict[str, Any] | None:
-        """The estimator's keyword parameters and their defaults, or None if it takes any
-        keyword (``**kwargs``)."""
-        build = self.factory or estimators.registry.factory(self.name)
-        parameters = inspect.signature(build).parameters.values()
-        if any(p.kind is p.VAR_KEYWORD for p in parameters):
-            return None
-        return {
-            p.name: p.default
-            for p in parameters
-            if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
-        }
+    @property
+    def estimator(self) -> str | Callable[..., Any]:
+        """What the registry checks: the factory, or the registered name."""
+        return self.factory or self.name
+
+    def accepted_parameters(self) -> dict[str, Any]:
+        """The estimator's named keyword parameters and their defaults."""
+        return estimators.parameters(self.estimator)
+
+    def takes(self, parameter: str) -> bool:
+        """Whether the estimator takes the keyword ``parameter`` (any, for ``**kwargs``)."""
+        return estimators.registry.takes_parameter(self.estimator, parameter)
 
     def resolve(self, defaults: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
         """The parameters a run uses: ``defaults[name]`` updated with ``params``.
@@ -70,15 +69,12 @@ class EstimatorSpec:
             UnknownParameterError: a user parameter the estimator does not take (named, with
                 the parameters it does take).
         """
-        accepted = self.accepted_parameters()
-        if accepted is not None:
-            unknown = sorted(set(self.params) - set(accepted))
-            if unknown:
-                raise UnknownParameterError(
-                    f"estimator {self.name!r} has no parameter "
-                    f"{', '.join(map(repr, unknown))}; its parameters are: "
-                    f"{', '.join(sorted(accepted))}"
-                )
+        try:
+            estimators.registry.check_parameters(
+                self.estimator, self.params, name=self.name, values=False
+            )
+        except estimators.ParameterError as error:
+            raise UnknownParameterError(str(error)) from None
         return {**dict(defaults.get(self.name, {})), **dict(self.params)}
 
     def build(self, params: Mapping[str, Any]) -> Any:

@@ -58,25 +58,25 @@ def test_unknown_parameter_is_named():
         estimators.make("fastslam1", n_particle=10)
 
 
-@pytest.mark.parametrize(
-    ("name", "params", "named"),
-    [
-        ("fastslam1", {"n_particles": 0}, "n_particles"),
-        ("fastslam1", {"n_particles": 2.5}, "n_particles"),
-        ("fastslam2", {"resample_threshold": 1.5}, "resample_threshold"),
-        ("fastslam2", {"resampling": "roulette"}, "resampling"),
-        ("ekf", {"association": "psychic"}, "association"),
-        ("ekf", {"motion_model": "teleport"}, "motion_model"),
-        ("ekf", {"range_noise": -0.1}, "range_noise"),
-        ("ekf", {"bearing_noise": 0.0}, "bearing_noise"),
-        ("ekf", {"bearing_noise": float("nan")}, "bearing_noise"),
-        ("ekf", {"motion_noise": "big"}, "motion_noise"),
-        ("ekf", {"noise_reading": "sigma"}, "noise_reading"),
-        ("ekf", {"gate_probability": 1.0}, "gate_probability"),
-        ("fastslam1", {"min_range_noise": 0.0}, "min_range_noise"),
-        ("dead_reckoning", {"step_length": -1.0}, "step_length"),
-    ],
-)
+BAD_VALUES = [
+    ("fastslam1", {"n_particles": 0}, "n_particles"),
+    ("fastslam1", {"n_particles": 2.5}, "n_particles"),
+    ("fastslam2", {"resample_threshold": 1.5}, "resample_threshold"),
+    ("fastslam2", {"resampling": "roulette"}, "resampling"),
+    ("ekf", {"association": "psychic"}, "association"),
+    ("ekf", {"motion_model": "teleport"}, "motion_model"),
+    ("ekf", {"range_noise": -0.1}, "range_noise"),
+    ("ekf", {"bearing_noise": 0.0}, "bearing_noise"),
+    ("ekf", {"bearing_noise": float("nan")}, "bearing_noise"),
+    ("ekf", {"motion_noise": "big"}, "motion_noise"),
+    ("ekf", {"noise_reading": "sigma"}, "noise_reading"),
+    ("ekf", {"gate_probability": 1.0}, "gate_probability"),
+    ("fastslam1", {"min_range_noise": 0.0}, "min_range_noise"),
+    ("dead_reckoning", {"step_length": -1.0}, "step_length"),
+]
+
+
+@pytest.mark.parametrize(("name", "params", "named"), BAD_VALUES)
 def test_bad_parameter_values_are_named(name, params, named):
     with pytest.raises(estimators.ParameterError, match=named):
         estimators.make(name, **params)
@@ -159,3 +159,61 @@ def test_a_broken_plugin_is_named_and_leaves_the_others_working(monkeypatch):
     with pytest.raises(estimators.PluginError, match=r"no_such_module_anywhere.*failed to load"):
         estimators.make("broken")
     assert isinstance(estimators.make("ekf"), estimators.Estimator)
+
+
+@pytest.mark.parametrize("name", estimators.names())
+def test_check_parameters_accepts_every_parameter_with_its_default(name):
+    defaults = estimators.parameters(name)
+    registry.check_parameters(name, {})
+    registry.check_parameters(name, defaults)
+    assert all(registry.takes_parameter(name, parameter) for parameter in defaults)
+    assert not registry.takes_parameter(name, "no_such_parameter")
+
+
+@pytest.mark.parametrize("name", estimators.names())
+def test_check_parameters_names_an_unknown_parameter_as_make_does(name):
+    params = {"no_such_parameter": 1, "another_one": 2}
+    with pytest.raises(estimators.ParameterError) as checked:
+        registry.check_parameters(name, params)
+    with pytest.raises(estimators.ParameterError) as made:
+        estimators.make(name, **params)
+    assert str(checked.value) == str(made.value)
+    assert str(checked.value) == (
+        f"estimator {name!r} has no parameter 'another_one', 'no_such_parameter'; "
+        f"its parameters are: {', '.join(sorted(estimators.parameters(name)))}"
+    )
+
+
+@pytest.mark.parametrize(("name", "params", "named"), BAD_VALUES)
+def test_check_parameters_refuses_a_bad_value_as_make_does_without_building(
+    name, params, named, monkeypatch
+):
+    with pytest.raises(estimators.ParameterError) as made:
+        estimators.make(name, **params)
+    build = registry.factory(name)
+    monkeypatch.setattr(build, "reset", lambda self, **_: pytest.fail("built the estimator"))
+    assert registry.parameter_class(name) is not None
+    with pytest.raises(estimators.ParameterError, match=named) as checked:
+        registry.check_parameters(name, params)
+    assert str(checked.value) == str(made.value)
+    registry.check_parameters(name, params, values=False)  # names only
+
+
+def test_check_parameters_of_a_user_factory():
+    def factory(*, gain: float = 1.0):
+        raise AssertionError("a factory's values are checked by building it, not here")
+
+    def anything(**params):
+        return params
+
+    registry.check_parameters(factory, {"gain": -5.0})
+    assert registry.parameter_class(factory) is None
+    assert registry.parameters(factory) == {"gain": 1.0}
+    with pytest.raises(estimators.ParameterError, match=r"estimator 'factory' has no parameter"):
+        registry.check_parameters(factory, {"gian": 2.0})
+    with pytest.raises(estimators.ParameterError, match=r"estimator 'mine' has no parameter"):
+        registry.check_parameters(factory, {"gian": 2.0}, name="mine")
+    registry.check_parameters(anything, {"whatever": 1})
+    assert registry.takes_parameter(anything, "whatever")
+    with pytest.raises(estimators.UnknownEstimatorError, match="fastslam3"):
+        registry.check_parameters("fastslam3", {})

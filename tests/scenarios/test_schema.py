@@ -1,4 +1,5 @@
-"""The scenario loader: shipped scenarios, round trips, overrides and clear errors."""
+"""The scenario schema: shipped scenarios typed and frozen, every rule with a message that names
+the file and the key, every key documented."""
 
 from __future__ import annotations
 
@@ -7,20 +8,20 @@ import pickle
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-import estimators
 import scenarios
 from scenarios import Scenario, ScenarioError
 from scenarios.kinds import OptionalTable, Table, Tables, schema_fields
+from tests.scenarios.texts import BASE
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "scenarios.md"
 
 
-def test_names_lists_the_shipped_scenarios():
-    assert {"gutmann", "thesis_synthetic"} <= set(scenarios.names())
-    assert scenarios.names() == sorted(scenarios.names())
+def _edit(pattern: str, replacement: str) -> str:
+    text, count = re.subn(pattern, replacement, BASE, count=1, flags=re.MULTILINE)
+    assert count == 1, pattern
+    return text
 
 
 @pytest.mark.parametrize("name", scenarios.names())
@@ -55,58 +56,6 @@ def test_gutmann_field_is_the_one_of_the_design():
         (x, y) for x in (-1.5, 0.0, 1.5) for y in (-1.0, 1.0)
     }
     assert field.marked_points == ((0.0, 0.0), (0.5, 0.0), (0.5, -0.5), (-1.0, 0.5), (-1.0, 0.0))
-
-
-@pytest.mark.parametrize("name", scenarios.names())
-def test_text_and_dumps_round_trip(name):
-    scenario = scenarios.load(name)
-    assert scenarios.loads(scenario.text) == scenario
-    again = scenarios.loads(scenarios.dumps(scenario))
-    assert again == scenario and again.source == "<string>"
-
-
-@pytest.mark.parametrize("name", scenarios.names())
-def test_overrides_give_a_new_validated_scenario_that_round_trips(name):
-    scenario = scenarios.load(name)
-    changed = scenario.with_overrides(
-        {
-            "sensor.misidentification_rate": 0.1,
-            "field.poles.0.radius": np.float64(0.04),
-            "sensor.max_detections": np.int64(40),
-            "robot.start_position": (0.1, -0.2) if name == "gutmann" else [0.0, -0.75],
-        }
-    )
-    assert changed.sensor.misidentification_rate == 0.1
-    assert changed.field.poles[0].radius == 0.04
-    assert changed.sensor.max_detections == 40 and isinstance(changed.sensor.max_detections, int)
-    assert changed != scenario and scenario.sensor.max_detections != 40
-    assert scenarios.loads(changed.text) == changed
-    assert "sensor.misidentification_rate = 0.1" in changed.text
-
-
-def test_override_errors_use_the_same_messages():
-    scenario = scenarios.load("gutmann")
-    with pytest.raises(
-        ScenarioError, match=r'sensor\.fov_deg: expected a number in \(0, 180\], got "wide"'
-    ):
-        scenario.with_overrides({"sensor.fov_deg": "wide"})
-    with pytest.raises(ScenarioError, match=r"sensor\.fov: unknown key"):
-        scenario.with_overrides({"sensor.fov": 50.0})
-    with pytest.raises(ScenarioError, match=r"field\.poles\.9: no such key or array index"):
-        scenario.with_overrides({"field.poles.9.radius": 0.1})
-    with pytest.raises(ScenarioError, match="with overrides"):
-        scenario.with_overrides({"dt": -1.0})
-    with pytest.raises(ScenarioError, match=r"with overrides\): dt: expected a number, boolean"):
-        scenario.with_overrides({"dt": None})
-
-
-BASE = scenarios.load("gutmann").text
-
-
-def _edit(pattern: str, replacement: str) -> str:
-    text, count = re.subn(pattern, replacement, BASE, count=1, flags=re.MULTILINE)
-    assert count == 1, pattern
-    return text
 
 
 BAD_FILES = {
@@ -212,79 +161,6 @@ def test_bad_file_raises_scenario_error_naming_file_and_key(case, tmp_path):
     assert str(path) in str(error.value)
     with pytest.raises(ScenarioError, match=expected):
         scenarios.loads(text)
-
-
-def test_unknown_name_and_missing_file():
-    with pytest.raises(ScenarioError, match=r"unknown scenario 'nope'.*gutmann"):
-        scenarios.load("nope")
-    with pytest.raises(ScenarioError, match="unknown scenario"):
-        scenarios.load(Path("/nonexistent/dir/x.toml"))
-
-
-def _fake_estimator(*, n_particles: int = 100, range_noise: float = 0.15, association="known"):
-    """A plug-in that validates as the built-ins do: one message names its parameter, the
-    other does not."""
-    if range_noise > 10:
-        raise estimators.ParameterError(f"range_noise: expected at most 10, got {range_noise}")
-    if association == "known" and n_particles == 13:
-        raise estimators.ParameterError("13 particles bring bad luck with known association")
-    if n_particles == 0:
-        raise ValueError("no particles")  # a plug-in's own error, not of estimators' hierarchy
-    return object()
-
-
-def test_estimator_tables_are_checked_against_the_registry(monkeypatch):
-    monkeypatch.setitem(estimators.registry._factories, "fake_for_scenarios", _fake_estimator)
-    good = BASE + "\n[estimators.fake_for_scenarios]\nn_particles = 10\nrange_noise = 1\n"
-    scenario = scenarios.loads(good)
-    assert dict(scenario.estimators["fake_for_scenarios"]) == {
-        "n_particles": 10,
-        "range_noise": 1,
-    }
-    assert scenarios.loads(scenario.text) == scenario
-    assert scenarios.loads(scenarios.dumps(scenario)) == scenario
-    cases = {
-        "n_particles = 10.5": r"fake_for_scenarios\.n_particles: expected a value of the type",
-        "sigma = 1.0": r"fake_for_scenarios\.sigma: estimator 'fake_for_scenarios' has no",
-        "n_particles = [1, 2]": r"fake_for_scenarios\.n_particles: expected a scalar",
-        "range_noise = 11.0": r"fake_for_scenarios\.range_noise: expected at most 10, got 11",
-        "n_particles = 13": r"estimators\.fake_for_scenarios: estimator 'fake_for_scenarios' "
-        r"refuses these values: 13 particles bring bad luck",
-        "n_particles = 0": r"estimators\.fake_for_scenarios: estimator 'fake_for_scenarios' "
-        r"refuses these values: ValueError: no particles",
-    }
-    for line, expected in cases.items():
-        with pytest.raises(ScenarioError, match=expected):
-            scenarios.loads(BASE + f"\n[estimators.fake_for_scenarios]\n{line}\n")
-
-
-@pytest.mark.parametrize(
-    "name", [name for name in estimators.names() if "motion_noise" in estimators.parameters(name)]
-)
-def test_every_estimators_own_validation_runs_at_load(name):
-    text = BASE + f"\n[estimators.{name}]\nmotion_noise = -0.5\n"
-    text = re.sub(rf"^\[estimators\.{name}\]$(.|\n)*?(?=^\[|\Z)", "", text, count=1, flags=re.M)
-    with pytest.raises(ScenarioError, match=rf"<string>: estimators\.{name}\.motion_noise: "):
-        scenarios.loads(text)
-
-
-def test_an_estimator_table_is_built_once_however_often_it_is_loaded(monkeypatch):
-    built = []
-
-    def counting(*, n_particles: int = 100):
-        built.append({"n_particles": n_particles})
-        return object()
-
-    monkeypatch.setitem(estimators.registry._factories, "counting_for_scenarios", counting)
-    text = BASE + "\n[estimators.counting_for_scenarios]\nn_particles = 7\n"
-    first = scenarios.loads(text)
-    assert scenarios.loads(text) == first
-    assert first.with_overrides({"sensor.misidentification_rate": 0.1}).estimators == (
-        first.estimators
-    )
-    assert built == [{"n_particles": 7}]
-    scenarios.loads(text.replace("n_particles = 7", "n_particles = 8"))
-    assert built == [{"n_particles": 7}, {"n_particles": 8}]
 
 
 def _dotted_keys(cls: type, prefix: str = "") -> list[str]:
