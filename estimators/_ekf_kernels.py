@@ -8,11 +8,13 @@ rows and columns, a measurement's Jacobian H has five non-zero columns.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
 from estimators import validation
-from estimators._linalg import inverse_2x2, inverse_2x2_log_det, quadratic_form
+from estimators._linalg import Symmetric2x2, inverse_2x2, inverse_2x2_log_det, quadratic_form
 from estimators.association import (
     GATED,
     NEW_LANDMARK,
@@ -26,6 +28,8 @@ from estimators.association import (
     start_tally,
 )
 from estimators.models import (
+    Innovation,
+    LandmarkJacobian,
     innovation_kernel,
     inverse_range_bearing_kernel,
     measurement_variances_kernel,
@@ -90,11 +94,28 @@ def predict(mu, Sigma, dim, motion, odometry) -> None:
         predict_move_forward(mu, Sigma, dim, motion.step_length, motion.coefficients)
 
 
+class StateInnovation(NamedTuple):
+    """A measurement of a landmark of the joint state: its :class:`~estimators.models.Innovation`
+    (nu, H_m, Q at the predicted range) and S = H Sigma H^T + Q (3.17), a
+    :class:`~estimators._linalg.Symmetric2x2`."""
+
+    measurement: Innovation
+    S: Symmetric2x2
+
+
+# the innovation of a landmark on the robot, which gives no bearing
+_NO_INNOVATION = StateInnovation(
+    Innovation(0.0, 0.0, LandmarkJacobian(0.0, 0.0, 0.0, 0.0), 1.0, 1.0, False),
+    Symmetric2x2(1.0, 0.0, 1.0),
+)
+
+
 @njit(cache=True)
-def _times_H_transpose(A, dim, offset, h11, h12, h21, h22, out):
+def _times_H_transpose(A, dim, offset, H, out):
     """out[:dim] = A H^T for the five-column H = [H_x, 0, H_m, 0] of the landmark at indices
-    (offset, offset + 1): H = [[-h11, -h12, 0, .., h11, h12, ..], [-h21, -h22, -1, .., h21,
-    h22, ..]] (4.7, 4.8)."""
+    (offset, offset + 1), with H_m = H (a ``LandmarkJacobian``): H = [[-h11, -h12, 0, .., h11,
+    h12, ..], [-h21, -h22, -1, .., h21, h22, ..]] (4.7, 4.8)."""
+    h11, h12, h21, h22 = H
     for i in range(dim):
         a = A[i, offset] - A[i, 0]
         b = A[i, offset + 1] - A[i, 1]
@@ -103,24 +124,25 @@ def _times_H_transpose(A, dim, offset, h11, h12, h21, h22, out):
 
 
 @njit(cache=True, inline="always")
-def _mahalanobis(nu_r, nu_phi, S00, S01, S11):
-    """(d^2 = nu^T S^-1 nu, log |S|) with the closed-form 2x2 inverse."""
-    i00, i01, i11, log_det = inverse_2x2_log_det(S00, S01, S11)
-    return quadratic_form(i00, i01, i11, nu_r, nu_phi), log_det
+def _mahalanobis(innovation):
+    """(d^2 = nu^T S^-1 nu, log |S|) of a :class:`StateInnovation`, with the closed-form 2x2
+    inverse."""
+    S_inverse, log_det = inverse_2x2_log_det(innovation.S)
+    nu = innovation.measurement
+    return quadratic_form(S_inverse, nu.nu_r, nu.nu_phi), log_det
 
 
 @njit(cache=True)
 def _innovation(mu, Sigma, landmark, r, phi, coefficients):
-    """Innovation of z = (r, phi) against landmark ``landmark``, from the 5x5 block of Sigma:
-    (nu_r, nu_phi, S00, S01, S11, h11, h12, h21, h22, var_r, var_phi, valid) with
-    S = H Sigma H^T + Q (3.17), Q at the predicted range, and H_m = [[h11, h12], [h21, h22]].
-    ``valid`` is False for a landmark on the robot."""
+    """The :class:`StateInnovation` of z = (r, phi) against landmark ``landmark``, S from the 5x5
+    block of Sigma; Q at the predicted range. Not ``valid`` for a landmark on the robot."""
     offset = 3 + 2 * landmark
-    nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid = innovation_kernel(
+    innovation = innovation_kernel(
         mu[0], mu[1], mu[2], mu[offset], mu[offset + 1], r, phi, coefficients
     )
-    if not valid:
-        return 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, False
+    if not innovation.valid:
+        return _NO_INNOVATION
+    h11, h12, h21, h22 = innovation.H
     index = (0, 1, 2, offset, offset + 1)
     rows = ((-h11, -h12, 0.0, h11, h12), (-h21, -h22, -1.0, h21, h22))
     S00 = S01 = S11 = 0.0
@@ -130,20 +152,8 @@ def _innovation(mu, Sigma, landmark, r, phi, coefficients):
             S00 += rows[0][i] * sigma * rows[0][j]
             S01 += rows[0][i] * sigma * rows[1][j]
             S11 += rows[1][i] * sigma * rows[1][j]
-    return (
-        nu_r,
-        nu_phi,
-        S00 + var_r,
-        S01,
-        S11 + var_phi,
-        h11,
-        h12,
-        h21,
-        h22,
-        var_r,
-        var_phi,
-        True,
-    )
+    S = Symmetric2x2(S00 + innovation.var_r, S01, S11 + innovation.var_phi)
+    return StateInnovation(innovation, S)
 
 
 @njit(cache=True)
@@ -154,23 +164,24 @@ def _update_landmark(mu, Sigma, dim, landmark, r, phi, coefficients, P, K):
     B = Sigma - K P^T, Sigma <- B - (B H^T) K^T + K Q K^T, then symmetrised.
     P, K: (capacity, 2) scratch. Returns the NIS d^2, NaN if the landmark is on the robot."""
     offset = 3 + 2 * landmark
-    nu_r, nu_phi, S00, S01, S11, h11, h12, h21, h22, var_r, var_phi, valid = _innovation(
-        mu, Sigma, landmark, r, phi, coefficients
-    )
-    if not valid:
+    innovation = _innovation(mu, Sigma, landmark, r, phi, coefficients)
+    nu = innovation.measurement
+    if not nu.valid:
         return np.nan
-    i00, i01, i11 = inverse_2x2(S00, S01, S11)
-    d2 = quadratic_form(i00, i01, i11, nu_r, nu_phi)
-    _times_H_transpose(Sigma, dim, offset, h11, h12, h21, h22, P)
+    S_inverse = inverse_2x2(innovation.S)
+    i00, i01, i11 = S_inverse
+    d2 = quadratic_form(S_inverse, nu.nu_r, nu.nu_phi)
+    _times_H_transpose(Sigma, dim, offset, nu.H, P)
     for i in range(dim):
         K[i, 0] = P[i, 0] * i00 + P[i, 1] * i01
         K[i, 1] = P[i, 0] * i01 + P[i, 1] * i11
-        mu[i] += K[i, 0] * nu_r + K[i, 1] * nu_phi
+        mu[i] += K[i, 0] * nu.nu_r + K[i, 1] * nu.nu_phi
     mu[2] = wrap_angle_kernel(mu[2])
     for i in range(dim):
         for j in range(dim):
             Sigma[i, j] -= K[i, 0] * P[j, 0] + K[i, 1] * P[j, 1]
-    _times_H_transpose(Sigma, dim, offset, h11, h12, h21, h22, P)  # P <- B H^T
+    _times_H_transpose(Sigma, dim, offset, nu.H, P)  # P <- B H^T
+    var_r, var_phi = nu.var_r, nu.var_phi
     for i in range(dim):
         for j in range(dim):
             Sigma[i, j] += (
@@ -217,23 +228,7 @@ def _initialise_landmark(mu, Sigma, dim, offset, r, phi, var_r, var_phi):
 
 
 @njit(cache=True)
-def update(
-    mu,
-    Sigma,
-    n_landmarks,
-    tally,
-    ranges,
-    bearings,
-    targets,
-    mode,
-    gate,
-    new_threshold,
-    replace_after,
-    coefficients,
-    action,
-    nis,
-    associated,
-):
+def update(mu, Sigma, n_landmarks, tally, observations, coefficients, association, outcomes):
     """Process the k measurements in turn (sequential EKF updates, relinearised each time).
 
     Args:
@@ -242,23 +237,23 @@ def update(
         n_landmarks: landmarks in the state before the update.
         tally: (capacity landmarks, 3) int64 per landmark: measurements accepted, rejected by the
             gate, and rejected since the last acceptance (updated in place).
-        ranges, bearings: (k,) the measurements z.
-        targets: (k,) int64 landmark index per measurement from its signature (-1: unidentified
-            or ``unknown`` association); an index >= the current count starts a landmark in
-            the next free slot, which is that index (``LandmarkLabels`` hands out slots in
-            order of first sight).
-        mode: association code (``association.KNOWN``, ``GATED``, ``UNKNOWN``).
-        gate, new_threshold: chi-square thresholds on d^2.
-        replace_after: ``gated``: a landmark whose last ``replace_after`` measurements all failed
-            the gate, and which has failed more often than passed, was started from a
-            misidentified detection: it is re-initialised from the current measurement
-            (0: never).
+        observations: the measurements z and their targets (``association.Observations``): a
+            target >= the current count starts a landmark in the next free slot, which is that
+            index (``LandmarkLabels`` hands out slots in order of first sight).
         coefficients: (4,) of Q (``models.measurement_coefficients``).
-        action, nis, associated: (k,) outputs: UPDATE / NEW_LANDMARK / REJECTED / REPLACED, the
-            NIS of updates (NaN otherwise), the landmark index used (-1 if rejected).
+        association: the rule (``association.Association``); under ``gated`` a landmark whose
+            last ``replace_after`` measurements all failed the gate, and which has failed more
+            often than passed, was started from a misidentified detection: it is re-initialised
+            from the current measurement.
+        outcomes: (k,) ``association.Outcomes``, written: UPDATE / NEW_LANDMARK / REJECTED /
+            REPLACED, the NIS of updates (NaN otherwise), the landmark index used (-1 if
+            rejected).
 
     Returns the number of landmarks after the update.
     """
+    ranges, bearings, targets = observations.ranges, observations.bearings, observations.targets
+    action, nis, associated = outcomes.action, outcomes.nis, outcomes.slots
+    gate = association.gate
     capacity = mu.shape[0]
     P = np.empty((capacity, 2))
     K = np.empty((capacity, 2))
@@ -277,12 +272,10 @@ def update(
             best_log_likelihood = -np.inf
             nearest = np.inf
             for i in range(n):
-                nu_r, nu_phi, S00, S01, S11, _, _, _, _, _, _, valid = _innovation(
-                    mu, Sigma, i, r, phi, coefficients
-                )
-                if not valid:
+                innovation = _innovation(mu, Sigma, i, r, phi, coefficients)
+                if not innovation.measurement.valid:
                     continue
-                d2, log_det = _mahalanobis(nu_r, nu_phi, S00, S01, S11)
+                d2, log_det = _mahalanobis(innovation)
                 nearest = min(nearest, d2)
                 log_likelihood = gaussian_log_likelihood(d2, log_det)
                 if d2 <= gate and log_likelihood > best_log_likelihood:
@@ -290,7 +283,7 @@ def update(
                     best_log_likelihood = log_likelihood
             if best >= 0:
                 target = best
-            elif mode == UNKNOWN and nearest > new_threshold:
+            elif association.mode == UNKNOWN and nearest > association.new_threshold:
                 target = n
             else:
                 continue
@@ -301,12 +294,11 @@ def update(
             action[j] = NEW_LANDMARK
             n += 1
             continue
-        if mode == GATED and targets[j] >= 0:
-            nu_r, nu_phi, S00, S01, S11, _, _, _, _, _, _, valid = _innovation(
-                mu, Sigma, target, r, phi, coefficients
-            )
-            if not valid or not _mahalanobis(nu_r, nu_phi, S00, S01, S11)[0] <= gate:
-                if count_rejection(tally[target], replace_after):
+        if association.mode == GATED and targets[j] >= 0:
+            innovation = _innovation(mu, Sigma, target, r, phi, coefficients)
+            d2, _ = _mahalanobis(innovation)
+            if not (innovation.measurement.valid and d2 <= gate):
+                if count_rejection(tally[target], association.replace_after):
                     _initialise_landmark(
                         mu, Sigma, 3 + 2 * n, 3 + 2 * target, r, phi, var_r, var_phi
                     )

@@ -10,31 +10,29 @@ threads (a launcher taking the kernel as an argument would be recompiled in ever
 numba cannot cache it); the particles being independent, the result is bit-identical on any
 number of threads.
 
-The particle set is held in arrays:
+The kernels take named structures: the particle set (:class:`ParticleSet`), the motion model
+(:class:`MotionModel`), the step's measurements and the association rule
+(``association.Observations``, ``association.Association``) and the arrays they write
+(``association.Outcomes``); inside, a pose travels with its covariance as a
+:class:`PoseGaussian`, a measurement's innovation against a landmark as a
+:class:`LandmarkInnovation`.
 
-* ``poses`` (M, 3): x^[k] = (x, y, theta);
-* ``mu`` (M, C, 2) and ``Sigma`` (M, C, 2, 2): the landmark EKFs mu_i^[k], Sigma_i^[k] of each
-  particle, of which the first ``n_landmarks[k]`` of the capacity C are in use;
-* ``tally`` (M, C, 3) int64: per landmark, measurements accepted, rejected by the gate, and
-  rejected since the last acceptance (``gated`` association's replacement rule);
-* ``log_w`` (M,): log importance weights, normalised so that sum(exp) = 1.
-
-A symmetric 3x3 pose covariance travels as the 6-tuple (s00, s01, s02, s11, s12, s22), the
-landmark Jacobian H_m (4.7, corrected) as (h11, h12, h21, h22); the pose Jacobian (4.8,
-corrected) is then H_x = [[-h11, -h12, 0], [-h21, -h22, -1]].
-
-Every step kernel takes the particle range ``first, stop`` last; its ``*_parallel`` twin takes
-the same arguments with the bounds of :func:`chunks` in their place.
+Each step kernel runs its per-particle body (``_*_particles``, on the particles
+``first .. stop - 1``) on all particles; its ``*_parallel`` twin takes the same arguments and
+the bounds of :func:`chunks`, and runs the body chunk by chunk. The update kernels then
+normalise the weights (:func:`normalise_weights`) and return N_eff, so that an update is one
+compiled call.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
-from estimators._linalg import inverse_2x2, inverse_2x2_log_det, quadratic_form
+from estimators._linalg import Symmetric2x2, inverse_2x2, inverse_2x2_log_det, quadratic_form
 from estimators._random import standard_normal, stream_start
 from estimators.association import (
     GATED,
@@ -50,6 +48,8 @@ from estimators.association import (
     start_tally,
 )
 from estimators.models import (
+    Innovation,
+    LandmarkJacobian,
     innovation_kernel,
     inverse_range_bearing_kernel,
     measurement_variances_kernel,
@@ -63,7 +63,96 @@ from estimators.models import (
 ODOMETRY, MOVE_FORWARD = 0, 1
 MOTION_CODES = {"odometry": ODOMETRY, "move_forward": MOVE_FORWARD}
 
-ZERO_COVARIANCE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+class ParticleSet(NamedTuple):
+    """The particles, updated in place by the kernels.
+
+    Attributes:
+        poses: (M, 3) x^[k] = (x, y, theta).
+        mu, Sigma: (M, C, 2) and (M, C, 2, 2): the landmark EKFs mu_i^[k], Sigma_i^[k] of each
+            particle, of which the first ``n_landmarks[k]`` of the capacity C are in use.
+        n_landmarks: (M,) int64.
+        tally: (M, C, 3) int64: per landmark, measurements accepted, rejected by the gate, and
+            rejected since the last acceptance (``gated`` association's replacement rule).
+        log_w: (M,) log importance weights, normalised so that sum(exp) = 1.
+    """
+
+    poses: np.ndarray
+    mu: np.ndarray
+    Sigma: np.ndarray
+    n_landmarks: np.ndarray
+    tally: np.ndarray
+    log_w: np.ndarray
+
+
+class MotionModel(NamedTuple):
+    """The motion model g and its noise (from ``config.MotionConfig``).
+
+    Attributes:
+        code: ``ODOMETRY`` or ``MOVE_FORWARD``.
+        step_length: d of the move-forward model [m].
+        coefficients: (6,) odometry noise coefficients (``models.odometry_variances_kernel``)
+            or (3,) variances of R (5.2) for the move-forward model.
+    """
+
+    code: int
+    step_length: float
+    coefficients: np.ndarray
+
+
+class MotionStep(NamedTuple):
+    """One step's motion as the per-particle loops read it: the :class:`MotionModel`'s code and
+    step length with the odometry u = (u_x, u_y, u_theta) (scalars only: a structure holding an
+    array costs reference counting wherever the loops pass it on)."""
+
+    code: int
+    step_length: float
+    u_x: float
+    u_y: float
+    u_theta: float
+
+
+class PoseCovariance(NamedTuple):
+    """A symmetric 3x3 pose covariance by its upper triangle."""
+
+    s00: float
+    s01: float
+    s02: float
+    s11: float
+    s12: float
+    s22: float
+
+
+ZERO_COVARIANCE = PoseCovariance(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+class PoseGaussian(NamedTuple):
+    """N((x, y, theta), S): a particle's pose with covariance S (zero for FastSLAM 1.0, the
+    proposal N(mu_x, Sigma_x) for FastSLAM 2.0), or a noisy motion."""
+
+    x: float
+    y: float
+    theta: float
+    S: PoseCovariance
+
+
+class LandmarkInnovation(NamedTuple):
+    """A measurement z against landmark i of particle k, seen from a :class:`PoseGaussian`.
+
+    Attributes:
+        measurement: nu, H_m and Q = diag(var_r, var_phi) (``models.Innovation``); not
+            ``valid`` for a landmark on the robot.
+        Q_j: H_m Sigma_i H_m^T + Q (3.31; the Q of 3.36).
+        L_inverse: L^-1 for L = H_x S H_x^T + Q_j (3.40, corrected).
+        log_det: log |L|.
+        d2: nu^T L^-1 nu.
+    """
+
+    measurement: Innovation
+    Q_j: Symmetric2x2
+    L_inverse: Symmetric2x2
+    log_det: float
+    d2: float
 
 
 # ---------------------------------------------------------------------------------------------
@@ -88,33 +177,35 @@ def chunks(m: int) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def motion_noise(model, u, coefficients):
-    """R of the motion prior (3.34), the same for every particle, as a 6-tuple: R = V M V^T
-    for the odometry model, where M is isotropic in (dx, dy) (``odometry_variances_kernel``), so
-    that the rotation V leaves it unchanged and R = M; diag(coefficients) (5.2) for the
-    move-forward model."""
-    if model == ODOMETRY:
+def motion_noise(motion, u):
+    """R of the motion prior (3.34) for the motion u (3,), the same for every particle: R =
+    V M V^T for the odometry model, where M is isotropic in (dx, dy)
+    (``odometry_variances_kernel``), so that the rotation V leaves it unchanged and R = M;
+    diag(coefficients) (5.2) for the move-forward model."""
+    coefficients = motion.coefficients
+    if motion.code == ODOMETRY:
         var_xy, _, var_theta = odometry_variances_kernel(u[0], u[1], u[2], coefficients)
-        return var_xy, 0.0, 0.0, var_xy, 0.0, var_theta
-    return coefficients[0], 0.0, 0.0, coefficients[1], 0.0, coefficients[2]
+        return PoseCovariance(var_xy, 0.0, 0.0, var_xy, 0.0, var_theta)
+    return PoseCovariance(coefficients[0], 0.0, 0.0, coefficients[1], 0.0, coefficients[2])
 
 
 @njit(cache=True, inline="always")
-def motion_mean(x, y, theta, model, u, d):
-    """mu_x = g(x_{t-1}, u) (3.33) of one particle: (x, y, theta)."""
-    if model == ODOMETRY:
-        x, y, theta, _, _ = odometry_motion_kernel(x, y, theta, u[0], u[1], u[2])
+def motion_mean(x, y, theta, step):
+    """mu_x = g(x_{t-1}, u) (3.33) of one particle under the :class:`MotionStep` ``step``:
+    (x, y, theta)."""
+    if step.code == ODOMETRY:
+        x, y, theta, _, _ = odometry_motion_kernel(x, y, theta, step.u_x, step.u_y, step.u_theta)
     else:
-        x, y, theta, _, _ = move_forward_kernel(x, y, theta, d)
+        x, y, theta, _, _ = move_forward_kernel(x, y, theta, step.step_length)
     return x, y, theta
 
 
 @njit(cache=True, inline="always")
 def _draw(S, n0, n1, n2):
-    """A draw from N(0, S), S a 6-tuple, from standard normals n = (n0, n1, n2): L D^(1/2) n
-    with S = L D L^T (unit lower triangular L, diagonal D), whose square roots run beside the
-    elimination instead of after each step of it as in a Cholesky factor. Pivots that rounding
-    drives to <= 0 (a singular S) contribute nothing."""
+    """A draw from N(0, S), S a :class:`PoseCovariance`, from standard normals
+    n = (n0, n1, n2): L D^(1/2) n with S = L D L^T (unit lower triangular L, diagonal D), whose
+    square roots run beside the elimination instead of after each step of it as in a Cholesky
+    factor. Pivots that rounding drives to <= 0 (a singular S) contribute nothing."""
     s00, s01, s02, s11, s12, s22 = S
     inverse_d0 = 1.0 / s00 if s00 > 0.0 else 0.0
     l10, l20 = s01 * inverse_d0, s02 * inverse_d0
@@ -129,42 +220,50 @@ def _draw(S, n0, n1, n2):
 
 
 @njit(cache=True, inline="always")
-def _sample(x, y, theta, S, key, counter):
-    """(x, y, theta, next counter): a draw from N((x, y, theta), S) on the stream ``counter``,
-    heading wrapped."""
+def _sample(gaussian, key, counter):
+    """(x, y, theta): a draw from the :class:`PoseGaussian` on the stream ``counter``, heading
+    wrapped."""
     n0, counter = standard_normal(key, counter)
     n1, counter = standard_normal(key, counter)
     n2, counter = standard_normal(key, counter)
-    e0, e1, e2 = _draw(S, n0, n1, n2)
-    return x + e0, y + e1, wrap_angle_kernel(theta + e2), counter
+    e0, e1, e2 = _draw(gaussian.S, n0, n1, n2)
+    return gaussian.x + e0, gaussian.y + e1, wrap_angle_kernel(gaussian.theta + e2)
 
 
 @njit(cache=True)
-def sample_motion(poses, model, u, d, coefficients, key, first, stop):
+def _sample_motion_particles(poses, motion, u, key, first, stop):
     """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for particles first .. stop - 1 of poses
-    (M, 3), in place, on the streams of ``key``. The odometry model draws the noisy motion
-    u + N(0, M) and composes it (exact); the move-forward model adds N(0, R) (5.2) to the
-    step."""
-    noise = motion_noise(model, u, coefficients)  # M = R (odometry) or R (move-forward)
+    (M, 3), in place, on the streams of ``key``, with the :class:`MotionModel` ``motion`` and
+    the odometry u (3,). The odometry model draws the noisy motion u + N(0, M) and composes it
+    (exact); the move-forward model adds N(0, R) (5.2) to the step."""
+    noise = motion_noise(motion, u)  # M = R (odometry) or R (move-forward)
+    step = MotionStep(motion.code, motion.step_length, u[0], u[1], u[2])
     for k in range(first, stop):
-        if model == ODOMETRY:
-            u_x, u_y, u_theta, _ = _sample(u[0], u[1], u[2], noise, key, stream_start(k))
+        if step.code == ODOMETRY:
+            u_x, u_y, u_theta = _sample(
+                PoseGaussian(step.u_x, step.u_y, step.u_theta, noise), key, stream_start(k)
+            )
             x, y, theta, _, _ = odometry_motion_kernel(
                 poses[k, 0], poses[k, 1], poses[k, 2], u_x, u_y, u_theta
             )
         else:
-            x, y, theta = motion_mean(poses[k, 0], poses[k, 1], poses[k, 2], model, u, d)
-            x, y, theta, _ = _sample(x, y, theta, noise, key, stream_start(k))
+            x, y, theta = motion_mean(poses[k, 0], poses[k, 1], poses[k, 2], step)
+            x, y, theta = _sample(PoseGaussian(x, y, theta, noise), key, stream_start(k))
         poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
 
 
+@njit(cache=True)
+def sample_motion(poses, motion, u, key):
+    """Every particle's pose drawn from the motion model (3.25): poses (M, 3) in place, u (3,)
+    under the :class:`MotionModel` ``motion``, on the streams of ``key``."""
+    _sample_motion_particles(poses, motion, u, key, 0, poses.shape[0])
+
+
 @njit(cache=True, parallel=True)
-def sample_motion_parallel(*args):
-    """:func:`sample_motion` on numba's threads, chunk by chunk: ``args`` as for it, with the
-    bounds of :func:`chunks` for ``first, stop``."""
-    bounds = args[-1]
+def sample_motion_parallel(poses, motion, u, key, bounds):
+    """:func:`sample_motion` on numba's threads, chunk by chunk (``bounds`` of :func:`chunks`)."""
     for b in prange(bounds.shape[0] - 1):
-        sample_motion(*args[:-1], bounds[b], bounds[b + 1])
+        _sample_motion_particles(poses, motion, u, key, bounds[b], bounds[b + 1])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -172,8 +271,9 @@ def sample_motion_parallel(*args):
 
 
 @njit(cache=True, inline="always")
-def _landmark_covariance_in_z(Sigma, k, i, h11, h12, h21, h22):
-    """H_m Sigma_i^[k] H_m^T as (A00, A01, A11)."""
+def _landmark_covariance_in_z(Sigma, k, i, H):
+    """H_m Sigma_i^[k] H_m^T (:class:`~estimators._linalg.Symmetric2x2`), H = H_m."""
+    h11, h12, h21, h22 = H
     s00 = Sigma[k, i, 0, 0]
     s01 = Sigma[k, i, 0, 1]
     s11 = Sigma[k, i, 1, 1]
@@ -181,12 +281,14 @@ def _landmark_covariance_in_z(Sigma, k, i, h11, h12, h21, h22):
     b01 = h11 * s01 + h12 * s11
     b10 = h21 * s00 + h22 * s01
     b11 = h21 * s01 + h22 * s11
-    return b00 * h11 + b01 * h12, b00 * h21 + b01 * h22, b10 * h21 + b11 * h22
+    return Symmetric2x2(b00 * h11 + b01 * h12, b00 * h21 + b01 * h22, b10 * h21 + b11 * h22)
 
 
 @njit(cache=True, inline="always")
-def _pose_covariance_in_z(S, h11, h12, h21, h22):
-    """H_x S H_x^T as (X00, X01, X11), S a 6-tuple."""
+def _pose_covariance_in_z(S, H):
+    """H_x S H_x^T (:class:`~estimators._linalg.Symmetric2x2`) of a :class:`PoseCovariance`
+    S, with H_x from H = H_m."""
+    h11, h12, h21, h22 = H
     s00, s01, s02, s11, s12, s22 = S
     # columns of S H_x^T
     p00 = -h11 * s00 - h12 * s01
@@ -194,45 +296,37 @@ def _pose_covariance_in_z(S, h11, h12, h21, h22):
     p01 = -h21 * s00 - h22 * s01 - s02
     p11 = -h21 * s01 - h22 * s11 - s12
     p21 = -h21 * s02 - h22 * s12 - s22
-    return -h11 * p00 - h12 * p10, -h11 * p01 - h12 * p11, -h21 * p01 - h22 * p11 - p21
-
-
-@njit(cache=True, inline="always")
-def _innovation(mu, Sigma, k, i, x, y, theta, S, r, phi, coefficients):
-    """z = (r, phi) against landmark i of particle k seen from the pose mean (x, y, theta) with
-    covariance S (zero for FastSLAM 1.0): the innovation nu, H_m, Q = diag(var_r, var_phi),
-    Q_j = H_m Sigma_i H_m^T + Q (3.31; the Q of 3.36), L^-1 and log |L| for
-    L = H_x S H_x^T + Q_j (3.40, corrected), and d^2 = nu^T L^-1 nu:
-    (nu_r, nu_phi, (h11, h12, h21, h22), (var_r, var_phi), (Q00, Q01, Q11), (i00, i01, i11),
-    log_det, d2, valid); ``valid`` is False for a landmark on the robot."""
-    nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid = innovation_kernel(
-        x, y, theta, mu[k, i, 0], mu[k, i, 1], r, phi, coefficients
-    )
-    A00, A01, A11 = _landmark_covariance_in_z(Sigma, k, i, h11, h12, h21, h22)
-    X00, X01, X11 = _pose_covariance_in_z(S, h11, h12, h21, h22)
-    Q00, Q01, Q11 = A00 + var_r, A01, A11 + var_phi
-    i00, i01, i11, log_det = inverse_2x2_log_det(Q00 + X00, Q01 + X01, Q11 + X11)
-    return (
-        nu_r,
-        nu_phi,
-        (h11, h12, h21, h22),
-        (var_r, var_phi),
-        (Q00, Q01, Q11),
-        (i00, i01, i11),
-        log_det,
-        quadratic_form(i00, i01, i11, nu_r, nu_phi),
-        valid,
+    return Symmetric2x2(
+        -h11 * p00 - h12 * p10, -h11 * p01 - h12 * p11, -h21 * p01 - h22 * p11 - p21
     )
 
 
 @njit(cache=True, inline="always")
-def _update_landmark(mu, Sigma, k, i, nu_r, nu_phi, H, Q, L_inverse):
-    """The landmark EKF update (3.28-3.30) of mu_i^[k], Sigma_i^[k] given the innovation nu,
-    H = H_m, Q = (var_r, var_phi) and L^-1 = (i00, i01, i11) with L = H_m Sigma H_m^T + Q
+def _innovation(mu, Sigma, k, i, pose, r, phi, coefficients):
+    """The :class:`LandmarkInnovation` of z = (r, phi) against landmark i of particle k seen
+    from the :class:`PoseGaussian` ``pose``; ``coefficients`` (4,) of Q."""
+    measurement = innovation_kernel(
+        pose.x, pose.y, pose.theta, mu[k, i, 0], mu[k, i, 1], r, phi, coefficients
+    )
+    A = _landmark_covariance_in_z(Sigma, k, i, measurement.H)
+    X = _pose_covariance_in_z(pose.S, measurement.H)
+    Q_j = Symmetric2x2(A.s00 + measurement.var_r, A.s01, A.s11 + measurement.var_phi)
+    L_inverse, log_det = inverse_2x2_log_det(
+        Symmetric2x2(Q_j.s00 + X.s00, Q_j.s01 + X.s01, Q_j.s11 + X.s11)
+    )
+    d2 = quadratic_form(L_inverse, measurement.nu_r, measurement.nu_phi)
+    return LandmarkInnovation(measurement, Q_j, L_inverse, log_det, d2)
+
+
+@njit(cache=True, inline="always")
+def _update_landmark(mu, Sigma, k, i, measurement, L_inverse):
+    """The landmark EKF update (3.28-3.30) of mu_i^[k], Sigma_i^[k] given the
+    ``models.Innovation`` ``measurement`` (nu, H_m, Q) and L^-1 with L = H_m Sigma H_m^T + Q
     (3.31): K = Sigma H_m^T L^-1, mu <- mu + K nu, and the Joseph form
     (I - K H_m) Sigma (I - K H_m)^T + K Q K^T."""
-    h11, h12, h21, h22 = H
-    var_r, var_phi = Q
+    h11, h12, h21, h22 = measurement.H
+    nu_r, nu_phi = measurement.nu_r, measurement.nu_phi
+    var_r, var_phi = measurement.var_r, measurement.var_phi
     i00, i01, i11 = L_inverse
     s00 = Sigma[k, i, 0, 0]
     s01 = Sigma[k, i, 0, 1]
@@ -268,16 +362,14 @@ def _update_landmark(mu, Sigma, k, i, nu_r, nu_phi, H, Q, L_inverse):
 def _update_landmark_from(mu, Sigma, k, i, x, y, theta, r, phi, coefficients):
     """The landmark EKF update (3.28-3.31) of mu_i^[k], Sigma_i^[k] with z = (r, phi) seen from
     pose (x, y, theta)."""
-    nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid = innovation_kernel(
-        x, y, theta, mu[k, i, 0], mu[k, i, 1], r, phi, coefficients
-    )
-    if not valid:
+    measurement = innovation_kernel(x, y, theta, mu[k, i, 0], mu[k, i, 1], r, phi, coefficients)
+    if not measurement.valid:
         return
-    A00, A01, A11 = _landmark_covariance_in_z(Sigma, k, i, h11, h12, h21, h22)
-    L_inverse = inverse_2x2(A00 + var_r, A01, A11 + var_phi)
-    _update_landmark(
-        mu, Sigma, k, i, nu_r, nu_phi, (h11, h12, h21, h22), (var_r, var_phi), L_inverse
+    A = _landmark_covariance_in_z(Sigma, k, i, measurement.H)
+    L_inverse = inverse_2x2(
+        Symmetric2x2(A.s00 + measurement.var_r, A.s01, A.s11 + measurement.var_phi)
     )
+    _update_landmark(mu, Sigma, k, i, measurement, L_inverse)
 
 
 @njit(cache=True, inline="always")
@@ -302,20 +394,20 @@ def _add_landmark(mu, Sigma, tally, k, i, x, y, theta, r, phi, coefficients):
 
 
 @njit(cache=True, inline="always")
-def _nearest_landmark(mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S, gate):
-    """Maximum-likelihood association of z among the n landmarks of particle k, with the
-    innovation covariance L of :func:`_innovation`. Returns (the most likely index among the
+def _nearest_landmark(mu, Sigma, k, n, pose, r, phi, coefficients, gate):
+    """Maximum-likelihood association of z = (r, phi) among the n landmarks of particle k, with
+    the innovation covariance L of :func:`_innovation`. Returns (the most likely index among the
     landmarks inside the gate d^2 <= ``gate`` or -1, the most likely index overall or -1, the
     smallest d^2)."""
     best_in_gate = best = -1
     best_in_gate_log_likelihood = best_log_likelihood = -np.inf
     nearest = np.inf
     for i in range(n):
-        innovation = _innovation(mu, Sigma, k, i, x, y, theta, S, r, phi, coefficients)
-        log_det, d2, valid = innovation[6], innovation[7], innovation[8]
-        if not valid:
+        innovation = _innovation(mu, Sigma, k, i, pose, r, phi, coefficients)
+        if not innovation.measurement.valid:
             continue
-        log_likelihood = gaussian_log_likelihood(d2, log_det)
+        d2 = innovation.d2
+        log_likelihood = gaussian_log_likelihood(d2, innovation.log_det)
         nearest = min(nearest, d2)
         if log_likelihood > best_log_likelihood:
             best, best_log_likelihood = i, log_likelihood
@@ -325,10 +417,9 @@ def _nearest_landmark(mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S, gat
 
 
 @njit(cache=True, inline="always")
-def _resolve_target(
-    mu, Sigma, k, n, pending, target, x, y, theta, r, phi, coefficients, S, mode, gate, new_thr
-):
-    """Data association of one measurement for particle k (``estimators.association``).
+def _resolve_target(mu, Sigma, k, n, pending, target, pose, r, phi, coefficients, association):
+    """Data association of one measurement z = (r, phi) for particle k seen from ``pose``
+    (``estimators.association``).
 
     ``target`` is the slot from the signature (-1: none, associate by maximum likelihood);
     ``pending`` landmarks already decided new in this step occupy slots n .. n + pending - 1.
@@ -339,93 +430,89 @@ def _resolve_target(
     if target >= 0:
         return UPDATE, target
     best_in_gate, best, nearest = _nearest_landmark(
-        mu, Sigma, k, n, x, y, theta, r, phi, coefficients, S, gate
+        mu, Sigma, k, n, pose, r, phi, coefficients, association.gate
     )
     if best_in_gate >= 0:
         return UPDATE, best_in_gate
-    if mode == UNKNOWN and nearest > new_thr:
+    if association.mode == UNKNOWN and nearest > association.new_threshold:
         return NEW_LANDMARK, n + pending
     return REJECTED, best
 
 
 @njit(cache=True, inline="always")
-def _measurement_log_likelihood(decision, from_signature, d2, log_det, mode, gate, log_p0):
+def _measurement_log_likelihood(decision, from_signature, innovation, association, log_p0):
     """The factor of one measurement in the importance weight, in log space (3.32, 3.40):
     log N(nu; 0, L) = -d^2 / 2 - log(2 pi) - log|L| / 2, with two robust variants that keep the
     weights of all particles comparable: a measurement rejected by the gate counts as if at the
     gate boundary (one outlier wipes out no particle); under ``unknown`` association the factor
     is at least p0, the likelihood of a new landmark (Montemerlo et al. 2003)."""
+    d2, log_det = innovation.d2, innovation.log_det
     log_likelihood = gaussian_log_likelihood(d2, log_det)
-    if mode == UNKNOWN:
+    if association.mode == UNKNOWN:
         return max(log_likelihood, log_p0)
-    if decision != UPDATE or (mode == GATED and from_signature):
-        return outlier_log_likelihood(d2, gate, log_det)
+    if decision != UPDATE or (association.mode == GATED and from_signature):
+        return outlier_log_likelihood(d2, association.gate, log_det)
     return log_likelihood
 
 
 @njit(cache=True, inline="always")
-def _validate(decision, from_signature, d2, log_det, log_p0, tally, mode, gate, replace_after):
+def _validate(decision, from_signature, innovation, log_p0, tally, association):
     """The validation gate and the weight factor of a measurement of a mapped landmark whose
     association gave ``decision`` (UPDATE or REJECTED): a measurement identified by its
     signature that fails the ``gated`` chi-square gate is REJECTED, or REPLACED when the
     landmark is to be re-initialised (``association.count_rejection`` on its ``tally``).
     Returns (decision, log-likelihood factor)."""
-    if mode == GATED and from_signature and not d2 <= gate:
-        decision = REPLACED if count_rejection(tally, replace_after) else REJECTED
+    if association.mode == GATED and from_signature and not innovation.d2 <= association.gate:
+        decision = REPLACED if count_rejection(tally, association.replace_after) else REJECTED
     elif decision == UPDATE:
         count_acceptance(tally)
     log_likelihood = _measurement_log_likelihood(
-        decision, from_signature, d2, log_det, mode, gate, log_p0
+        decision, from_signature, innovation, association, log_p0
     )
     return decision, log_likelihood
 
 
 # the innovation of no landmark: REJECTED measurements that concern none
-_NO_INNOVATION = (
+_NO_INNOVATION = LandmarkInnovation(
+    Innovation(0.0, 0.0, LandmarkJacobian(0.0, 0.0, 0.0, 0.0), 1.0, 1.0, False),
+    Symmetric2x2(0.0, 0.0, 0.0),
+    Symmetric2x2(0.0, 0.0, 0.0),
     0.0,
     0.0,
-    (0.0, 0.0, 0.0, 0.0),
-    (1.0, 1.0),
-    (0.0, 0.0, 0.0),
-    (0.0, 0.0, 0.0),
-    0.0,
-    0.0,
-    False,
 )
 
 
 @njit(cache=True, inline="always")
 def _weigh(
-    mu, Sigma, tally, log_w, k, slot, decision, from_signature, x, y, theta, S, r, phi,
-    coefficients, mode, gate, replace_after, log_p0,
+    mu, Sigma, tally, log_w, k, slot, decision, from_signature, pose, r, phi, coefficients,
+    association, log_p0,
 ):  # fmt: skip
     """Gate and weigh one measurement z = (r, phi) that association gave to landmark ``slot``
-    of particle k (``decision`` UPDATE or REJECTED; slot -1: to none), seen from the pose mean
-    (x, y, theta) with covariance S: the validation gate (:func:`_validate`), then the weight
-    times the measurement's likelihood (3.32, 3.40). Returns (the final decision, UPDATE,
-    REJECTED or REPLACED, and the innovation of :func:`_innovation`); a measurement of no
-    landmark, or of one on the robot, is REJECTED and leaves the weight as it was."""
+    of particle k (``decision`` UPDATE or REJECTED; slot -1: to none), seen from ``pose``: the
+    validation gate (:func:`_validate`), then the weight times the measurement's likelihood
+    (3.32, 3.40). Returns (the final decision, UPDATE, REJECTED or REPLACED, and the
+    :class:`LandmarkInnovation`); a measurement of no landmark, or of one on the robot, is
+    REJECTED and leaves the weight as it was."""
     if slot < 0:
         return REJECTED, _NO_INNOVATION
-    innovation = _innovation(mu, Sigma, k, slot, x, y, theta, S, r, phi, coefficients)
-    log_det, d2, valid = innovation[6], innovation[7], innovation[8]
-    if not valid:
+    innovation = _innovation(mu, Sigma, k, slot, pose, r, phi, coefficients)
+    if not innovation.measurement.valid:
         return REJECTED, innovation
     decision, log_likelihood = _validate(
-        decision, from_signature, d2, log_det, log_p0, tally[k, slot], mode, gate, replace_after
+        decision, from_signature, innovation, log_p0, tally[k, slot], association
     )
     log_w[k] += log_likelihood
     return decision, innovation
 
 
 @njit(cache=True, inline="always")
-def _new_landmark_log_likelihood(r, coefficients, new_thr, mode):
+def _new_landmark_log_likelihood(r, coefficients, association):
     """log p0 (``unknown`` association, 0 otherwise): the Gaussian density at the new-landmark
     threshold under the measurement noise Q alone, the same for every particle."""
-    if mode != UNKNOWN:
+    if association.mode != UNKNOWN:
         return 0.0
     var_r, var_phi = measurement_variances_kernel(r, coefficients)
-    return gaussian_log_likelihood(new_thr, math.log(var_r * var_phi))
+    return gaussian_log_likelihood(association.new_threshold, math.log(var_r * var_phi))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -433,40 +520,27 @@ def _new_landmark_log_likelihood(r, coefficients, new_thr, mode):
 
 
 @njit(cache=True)
-def fastslam1_update(
-    poses, mu, Sigma, n_landmarks, tally, log_w, ranges, bearings, targets, coefficients,
-    mode, gate, new_thr, replace_after, action, nis, slots, first, stop,
-):  # fmt: skip
-    """FastSLAM 1.0 update (3.28-3.32) of particles first .. stop - 1 with the k measurements
-    z = (r, phi).
-
-    Args:
-        poses (M, 3), mu (M, C, 2), Sigma (M, C, 2, 2), n_landmarks (M,), tally (M, C, 3),
-            log_w (M,): the particle set, updated in place; C must hold n_landmarks + k.
-        ranges, bearings: (k,) the measurements; targets (k,) slots from the signatures.
-        coefficients: (4,) of Q (``models.measurement_coefficients``).
-        mode, gate, new_thr, replace_after: association code, chi-square thresholds and the
-            replacement rule (``estimators.association``).
-        action, nis, slots: (M, k) outputs per particle and measurement: the decision, the NIS
-            of updates (NaN otherwise), the landmark slot concerned (-1: none).
-
-    Each measurement of a mapped landmark multiplies the weight by N(z; h(mu_i), L_i),
-    L_i = H_m Sigma_i H_m^T + Q (3.31, 3.32, robust variants in
-    ``_measurement_log_likelihood``), then updates the landmark's EKF (3.28-3.30); a new
-    landmark is initialised from the particle's pose.
-    """
+def _fastslam1_particles(particles, observations, coefficients, association, outcomes, first, stop):
+    """:func:`fastslam1_update` of particles first .. stop - 1, without normalising the
+    weights."""
+    # the arrays one by one: a helper given the whole set would reference-count all six at
+    # every call, inside the loop over the particles
+    poses, mu, Sigma = particles.poses, particles.mu, particles.Sigma
+    n_landmarks, tally, log_w = particles.n_landmarks, particles.tally, particles.log_w
+    ranges, bearings, targets = observations.ranges, observations.bearings, observations.targets
+    action, nis, slots = outcomes.action, outcomes.nis, outcomes.slots
     for k in range(first, stop):
         x, y, theta = poses[k, 0], poses[k, 1], poses[k, 2]
+        pose = PoseGaussian(x, y, theta, ZERO_COVARIANCE)
         for j in range(ranges.shape[0]):
             r, phi = ranges[j], bearings[j]
             n = n_landmarks[k]
             decision, slot = _resolve_target(
-                mu, Sigma, k, n, 0, targets[j], x, y, theta, r, phi, coefficients,
-                ZERO_COVARIANCE, mode, gate, new_thr,
-            )  # fmt: skip
+                mu, Sigma, k, n, 0, targets[j], pose, r, phi, coefficients, association
+            )
             nis[k, j] = np.nan
             slots[k, j] = slot
-            log_p0 = _new_landmark_log_likelihood(r, coefficients, new_thr, mode)
+            log_p0 = _new_landmark_log_likelihood(r, coefficients, association)
             if decision == NEW_LANDMARK:
                 action[k, j] = NEW_LANDMARK
                 _add_landmark(mu, Sigma, tally, k, n, x, y, theta, r, phi, coefficients)
@@ -474,25 +548,52 @@ def fastslam1_update(
                 log_w[k] += log_p0
                 continue
             decision, innovation = _weigh(
-                mu, Sigma, tally, log_w, k, slot, decision, targets[j] >= 0, x, y, theta,
-                ZERO_COVARIANCE, r, phi, coefficients, mode, gate, replace_after, log_p0,
+                mu, Sigma, tally, log_w, k, slot, decision, targets[j] >= 0, pose, r, phi,
+                coefficients, association, log_p0,
             )  # fmt: skip
             action[k, j] = decision
             if decision == UPDATE:
-                nu_r, nu_phi, H, Q, _, L_inverse, _, d2, _ = innovation
-                nis[k, j] = d2
-                _update_landmark(mu, Sigma, k, slot, nu_r, nu_phi, H, Q, L_inverse)
+                nis[k, j] = innovation.d2
+                _update_landmark(mu, Sigma, k, slot, innovation.measurement, innovation.L_inverse)
             elif decision == REPLACED:
                 _add_landmark(mu, Sigma, tally, k, slot, x, y, theta, r, phi, coefficients)
 
 
+@njit(cache=True)
+def fastslam1_update(particles, observations, coefficients, association, outcomes, w):
+    """FastSLAM 1.0 update (3.28-3.32) of every particle with the k measurements z = (r, phi),
+    then the weights normalised. Returns N_eff (5.5).
+
+    Args:
+        particles: the :class:`ParticleSet`, updated in place; C must hold n_landmarks + k.
+        observations: the measurements and their targets (``association.Observations``).
+        coefficients: (4,) of Q (``models.measurement_coefficients``).
+        association: the rule (``association.Association``).
+        outcomes: (M, k) ``association.Outcomes``, written.
+        w: (M,) written with the normalised weights (:func:`normalise_weights`).
+
+    Each measurement of a mapped landmark multiplies the weight by N(z; h(mu_i), L_i),
+    L_i = H_m Sigma_i H_m^T + Q (3.31, 3.32, robust variants in
+    ``_measurement_log_likelihood``), then updates the landmark's EKF (3.28-3.30); a new
+    landmark is initialised from the particle's pose.
+    """
+    _fastslam1_particles(
+        particles, observations, coefficients, association, outcomes, 0, w.shape[0]
+    )
+    return normalise_weights(particles.log_w, w)
+
+
 @njit(cache=True, parallel=True)
-def fastslam1_update_parallel(*args):
-    """:func:`fastslam1_update` on numba's threads, chunk by chunk: ``args`` as for it, with the
-    bounds of :func:`chunks` for ``first, stop``."""
-    bounds = args[-1]
+def fastslam1_update_parallel(
+    particles, observations, coefficients, association, outcomes, w, bounds
+):
+    """:func:`fastslam1_update` on numba's threads, chunk by chunk (``bounds`` of
+    :func:`chunks`)."""
     for b in prange(bounds.shape[0] - 1):
-        fastslam1_update(*args[:-1], bounds[b], bounds[b + 1])
+        _fastslam1_particles(
+            particles, observations, coefficients, association, outcomes, bounds[b], bounds[b + 1]
+        )
+    return normalise_weights(particles.log_w, w)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -500,19 +601,21 @@ def fastslam1_update_parallel(*args):
 
 
 @njit(cache=True, inline="always")
-def _proposal_update(S, x, y, theta, nu_r, nu_phi, H, Q_j):
-    """One measurement's update of the proposal N(mu_x, Sigma_x) (3.36-3.38), in the Kalman
-    form, which needs no inverse of Sigma_x and equals (3.37, 3.38) by the matrix inversion
-    lemma: K = Sigma_x H_x^T L^-1 with L = H_x Sigma_x H_x^T + Q_j, mu_x <- mu_x + K nu and
+def _proposal_update(proposal, innovation):
+    """One measurement's update of the proposal N(mu_x, Sigma_x) (3.36-3.38), a
+    :class:`PoseGaussian`, with its :class:`LandmarkInnovation`, in the Kalman form, which
+    needs no inverse of Sigma_x and equals (3.37, 3.38) by the matrix inversion lemma:
+    K = Sigma_x H_x^T L^-1 with L = H_x Sigma_x H_x^T + Q_j, mu_x <- mu_x + K nu and
     Sigma_x <- Sigma_x - K (Sigma_x H_x^T)^T, where Q_j = H_m Sigma_i H_m^T + Q is the thesis'
     Q of (3.36). Only the upper triangle is formed, so Sigma_x stays symmetric; it lives for
     one step, from R, so rounding cannot accumulate in it as in a landmark's covariance (the
     landmark EKFs use the Joseph form), and :func:`_draw` tolerates a pivot rounded below 0.
 
-    S is Sigma_x as a 6-tuple; returns (x, y, theta, the new S)."""
-    s00, s01, s02, s11, s12, s22 = S
-    h11, h12, h21, h22 = H
-    Q00, Q01, Q11 = Q_j
+    Returns the updated proposal."""
+    s00, s01, s02, s11, s12, s22 = proposal.S
+    h11, h12, h21, h22 = innovation.measurement.H
+    nu_r, nu_phi = innovation.measurement.nu_r, innovation.measurement.nu_phi
+    Q00, Q01, Q11 = innovation.Q_j
     # P = Sigma_x H_x^T (3x2)
     p00 = -h11 * s00 - h12 * s01
     p10 = -h11 * s01 - h12 * s11
@@ -521,17 +624,16 @@ def _proposal_update(S, x, y, theta, nu_r, nu_phi, H, Q_j):
     p11 = -h21 * s01 - h22 * s11 - s12
     p21 = -h21 * s02 - h22 * s12 - s22
     i00, i01, i11 = inverse_2x2(
-        -h11 * p00 - h12 * p10 + Q00,
-        -h11 * p01 - h12 * p11 + Q01,
-        -h21 * p01 - h22 * p11 - p21 + Q11,
+        Symmetric2x2(
+            -h11 * p00 - h12 * p10 + Q00,
+            -h11 * p01 - h12 * p11 + Q01,
+            -h21 * p01 - h22 * p11 - p21 + Q11,
+        )
     )
     k00, k01 = p00 * i00 + p01 * i01, p00 * i01 + p01 * i11
     k10, k11 = p10 * i00 + p11 * i01, p10 * i01 + p11 * i11
     k20, k21 = p20 * i00 + p21 * i01, p20 * i01 + p21 * i11
-    x += k00 * nu_r + k01 * nu_phi
-    y += k10 * nu_r + k11 * nu_phi
-    theta = wrap_angle_kernel(theta + k20 * nu_r + k21 * nu_phi)
-    S = (
+    S = PoseCovariance(
         s00 - (k00 * p00 + k01 * p01),
         s01 - (k00 * p10 + k01 * p11),
         s02 - (k00 * p20 + k01 * p21),
@@ -539,20 +641,80 @@ def _proposal_update(S, x, y, theta, nu_r, nu_phi, H, Q_j):
         s12 - (k10 * p20 + k11 * p21),
         s22 - (k20 * p20 + k21 * p21),
     )
-    return x, y, theta, S
+    return PoseGaussian(
+        proposal.x + (k00 * nu_r + k01 * nu_phi),
+        proposal.y + (k10 * nu_r + k11 * nu_phi),
+        wrap_angle_kernel(proposal.theta + k20 * nu_r + k21 * nu_phi),
+        S,
+    )
+
+
+@njit(cache=True)
+def _fastslam2_particles(
+    particles, motion, u, key, observations, coefficients, association, outcomes, first, stop
+):
+    """:func:`fastslam2_update` of particles first .. stop - 1, without normalising the
+    weights."""
+    # the arrays one by one: a helper given the whole set would reference-count all six at
+    # every call, inside the loop over the particles
+    poses, mu, Sigma = particles.poses, particles.mu, particles.Sigma
+    n_landmarks, tally, log_w = particles.n_landmarks, particles.tally, particles.log_w
+    ranges, bearings, targets = observations.ranges, observations.bearings, observations.targets
+    action, nis, slots = outcomes.action, outcomes.nis, outcomes.slots
+    R = motion_noise(motion, u)
+    step = MotionStep(motion.code, motion.step_length, u[0], u[1], u[2])
+    for k in range(first, stop):
+        x, y, theta = motion_mean(poses[k, 0], poses[k, 1], poses[k, 2], step)
+        proposal = PoseGaussian(x, y, theta, R)
+        n = n_landmarks[k]
+        pending = 0
+        for j in range(ranges.shape[0]):
+            r, phi = ranges[j], bearings[j]
+            decision, slot = _resolve_target(
+                mu, Sigma, k, n, pending, targets[j], proposal, r, phi, coefficients, association
+            )
+            nis[k, j] = np.nan
+            slots[k, j] = slot
+            action[k, j] = decision
+            log_p0 = _new_landmark_log_likelihood(r, coefficients, association)
+            if decision == NEW_LANDMARK:
+                if association.mode == UNKNOWN:
+                    pending += 1
+                    log_w[k] += log_p0
+                continue
+            decision, innovation = _weigh(
+                mu, Sigma, tally, log_w, k, slot, decision, targets[j] >= 0, proposal, r, phi,
+                coefficients, association, log_p0,
+            )  # fmt: skip
+            action[k, j] = decision
+            if decision == UPDATE:
+                nis[k, j] = innovation.d2
+                proposal = _proposal_update(proposal, innovation)
+        # (3.39): draw the pose from the proposal
+        x, y, theta = _sample(proposal, key, stream_start(k))
+        poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
+        # the landmark EKFs from the drawn pose (3.28-3.30); new landmarks initialised from it
+        for j in range(ranges.shape[0]):
+            slot = slots[k, j]
+            decision = action[k, j]
+            r, phi = ranges[j], bearings[j]
+            if decision == UPDATE or (decision == NEW_LANDMARK and slot < n_landmarks[k]):
+                _update_landmark_from(mu, Sigma, k, slot, x, y, theta, r, phi, coefficients)
+            elif decision == NEW_LANDMARK or decision == REPLACED:
+                _add_landmark(mu, Sigma, tally, k, slot, x, y, theta, r, phi, coefficients)
+                if decision == NEW_LANDMARK:
+                    n_landmarks[k] += 1
 
 
 @njit(cache=True)
 def fastslam2_update(
-    poses, mu, Sigma, n_landmarks, tally, log_w, model, u, d, motion_coefficients, key,
-    ranges, bearings, targets, coefficients, mode, gate, new_thr, replace_after, action, nis,
-    slots, first, stop,
-):  # fmt: skip
-    """FastSLAM 2.0 step (3.33-3.40) of particles first .. stop - 1: motion and measurement
-    update at once.
+    particles, motion, u, key, observations, coefficients, association, outcomes, w
+):
+    """FastSLAM 2.0 step (3.33-3.40) of every particle, motion and measurement update at once,
+    then the weights normalised. Returns N_eff (5.5).
 
-    Args as :func:`fastslam1_update`, plus the pending motion (model code, u (3,), step d,
-    motion_coefficients) and the step's random ``key`` (``estimators._random``).
+    Args as :func:`fastslam1_update`, plus the pending motion u (3,) under the
+    :class:`MotionModel` ``motion`` and the step's random ``key`` (``estimators._random``).
 
     Per particle: the motion prior N(g(x_{t-1}, u), R) (3.33, 3.34) is refined by each
     measurement of a mapped landmark in turn (3.36-3.38, relinearised at the current mean),
@@ -562,62 +724,25 @@ def fastslam2_update(
     likelihood); then the pose is drawn from the proposal (3.39) and the landmark EKFs are
     updated (3.28-3.30), or initialised, from the drawn pose.
     """
-    R = motion_noise(model, u, motion_coefficients)
-    for k in range(first, stop):
-        x, y, theta = motion_mean(poses[k, 0], poses[k, 1], poses[k, 2], model, u, d)
-        S = R
-        n = n_landmarks[k]
-        pending = 0
-        for j in range(ranges.shape[0]):
-            r, phi = ranges[j], bearings[j]
-            decision, slot = _resolve_target(
-                mu, Sigma, k, n, pending, targets[j], x, y, theta, r, phi, coefficients, S,
-                mode, gate, new_thr,
-            )  # fmt: skip
-            nis[k, j] = np.nan
-            slots[k, j] = slot
-            action[k, j] = decision
-            log_p0 = _new_landmark_log_likelihood(r, coefficients, new_thr, mode)
-            if decision == NEW_LANDMARK:
-                if mode == UNKNOWN:
-                    pending += 1
-                    log_w[k] += log_p0
-                continue
-            decision, innovation = _weigh(
-                mu, Sigma, tally, log_w, k, slot, decision, targets[j] >= 0, x, y, theta, S,
-                r, phi, coefficients, mode, gate, replace_after, log_p0,
-            )  # fmt: skip
-            action[k, j] = decision
-            if decision == UPDATE:
-                nu_r, nu_phi, H, _, Q_j, _, _, d2, _ = innovation
-                nis[k, j] = d2
-                x, y, theta, S = _proposal_update(S, x, y, theta, nu_r, nu_phi, H, Q_j)
-        # (3.39): draw the pose from the proposal
-        x, y, theta, _ = _sample(x, y, theta, S, key, stream_start(k))
-        poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
-        # the landmark EKFs from the drawn pose (3.28-3.30); new landmarks initialised from it
-        for j in range(ranges.shape[0]):
-            slot = slots[k, j]
-            decision = action[k, j]
-            if decision == UPDATE or (decision == NEW_LANDMARK and slot < n_landmarks[k]):
-                _update_landmark_from(
-                    mu, Sigma, k, slot, x, y, theta, ranges[j], bearings[j], coefficients
-                )
-            elif decision == NEW_LANDMARK or decision == REPLACED:
-                _add_landmark(
-                    mu, Sigma, tally, k, slot, x, y, theta, ranges[j], bearings[j], coefficients
-                )
-                if decision == NEW_LANDMARK:
-                    n_landmarks[k] += 1
+    _fastslam2_particles(
+        particles, motion, u, key, observations, coefficients, association, outcomes, 0,
+        w.shape[0],
+    )  # fmt: skip
+    return normalise_weights(particles.log_w, w)
 
 
 @njit(cache=True, parallel=True)
-def fastslam2_update_parallel(*args):
-    """:func:`fastslam2_update` on numba's threads, chunk by chunk: ``args`` as for it, with the
-    bounds of :func:`chunks` for ``first, stop``."""
-    bounds = args[-1]
+def fastslam2_update_parallel(
+    particles, motion, u, key, observations, coefficients, association, outcomes, w, bounds
+):
+    """:func:`fastslam2_update` on numba's threads, chunk by chunk (``bounds`` of
+    :func:`chunks`)."""
     for b in prange(bounds.shape[0] - 1):
-        fastslam2_update(*args[:-1], bounds[b], bounds[b + 1])
+        _fastslam2_particles(
+            particles, motion, u, key, observations, coefficients, association, outcomes,
+            bounds[b], bounds[b + 1],
+        )  # fmt: skip
+    return normalise_weights(particles.log_w, w)
 
 
 # ---------------------------------------------------------------------------------------------

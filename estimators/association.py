@@ -32,7 +32,9 @@ for a consistent filter it is chi-square distributed with 2 degrees of freedom.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
 from numba import njit
 from scipy.special import chdtri
 
@@ -43,6 +45,51 @@ MODE_CODES = {"known": KNOWN, "gated": GATED, "unknown": UNKNOWN}
 # what the kernels decide for one measurement: update a landmark, start one, reject the
 # measurement, or re-initialise a landmark that was started from a misidentified detection
 UPDATE, NEW_LANDMARK, REJECTED, REPLACED = 0, 1, 2, 3
+
+
+class Association(NamedTuple):
+    """The association rule as the compiled steps take it (``config.AssociationConfig.rule``):
+    the mode's code (``KNOWN``, ``GATED``, ``UNKNOWN``), then the thresholds and the replacement
+    rule as :class:`~estimators.config.AssociationConfig` describes them."""
+
+    mode: int
+    gate: float
+    new_threshold: float
+    replace_after: int
+
+
+class Observations(NamedTuple):
+    """One update's k measurements as the compiled steps read them.
+
+    Attributes:
+        ranges, bearings: (k,) z = (r [m], phi [rad]).
+        targets: (k,) int64 map slot of each measurement from its signature
+            (``config.LandmarkLabels``), -1 where it is to be associated by maximum likelihood.
+    """
+
+    ranges: np.ndarray
+    bearings: np.ndarray
+    targets: np.ndarray
+
+
+class Outcomes(NamedTuple):
+    """What an update did with each measurement, written by the compiled steps: (k,) arrays
+    for EKF-SLAM, (M, k) (per particle) for FastSLAM.
+
+    Attributes:
+        action: int64 ``UPDATE``, ``NEW_LANDMARK``, ``REJECTED`` or ``REPLACED``.
+        nis: the NIS d^2 of the measurements that updated a landmark, NaN elsewhere.
+        slots: int64 the landmark concerned, -1 for none.
+    """
+
+    action: np.ndarray
+    nis: np.ndarray
+    slots: np.ndarray
+
+    @classmethod
+    def empty(cls, shape: tuple[int, ...]) -> Outcomes:
+        """Unwritten outcome arrays of ``shape``."""
+        return cls(np.empty(shape, dtype=np.int64), np.empty(shape), np.empty(shape, np.int64))
 
 
 def chi_square_threshold(probability: float, dof: int = 2) -> float:
@@ -71,15 +118,16 @@ def outlier_log_likelihood(d2, threshold, log_det_S):
     return gaussian_log_likelihood(min(d2, threshold), log_det_S)
 
 
-# A landmark's tally (3,) int64: its measurements accepted, rejected by the gate, and rejected
-# since the last acceptance; the compiled steps keep one per landmark (per particle).
+# A landmark's tally (3,) int64, one per landmark (per particle) in the compiled steps: its
+# measurements accepted, rejected by the gate, and rejected since the last acceptance
+TALLY_ACCEPTED, TALLY_REJECTED, TALLY_REJECTED_IN_A_ROW = 0, 1, 2
 
 
 @njit(cache=True, inline="always")
 def count_acceptance(tally):
     """Count a measurement that updated the landmark of ``tally`` (3,)."""
-    tally[0] += 1
-    tally[2] = 0
+    tally[TALLY_ACCEPTED] += 1
+    tally[TALLY_REJECTED_IN_A_ROW] = 0
 
 
 @njit(cache=True, inline="always")
@@ -87,12 +135,17 @@ def count_rejection(tally, replace_after):
     """Count a gate failure in ``tally`` (3,); True when the landmark is to be re-initialised:
     its last ``replace_after`` (> 0) measurements all failed and it failed more often than it
     passed (it was started from a misidentified detection, see the module docstring)."""
-    tally[1] += 1
-    tally[2] += 1
-    return 0 < replace_after <= tally[2] and tally[1] > tally[0]
+    tally[TALLY_REJECTED] += 1
+    tally[TALLY_REJECTED_IN_A_ROW] += 1
+    return (
+        0 < replace_after <= tally[TALLY_REJECTED_IN_A_ROW]
+        and tally[TALLY_REJECTED] > tally[TALLY_ACCEPTED]
+    )
 
 
 @njit(cache=True, inline="always")
 def start_tally(tally):
     """The tally (3,) of a landmark just (re)initialised from one measurement."""
-    tally[0], tally[1], tally[2] = 1, 0, 0
+    tally[TALLY_ACCEPTED] = 1
+    tally[TALLY_REJECTED] = 0
+    tally[TALLY_REJECTED_IN_A_ROW] = 0

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimators import validation
-from estimators.association import MODE_CODES, chi_square_threshold
+from estimators.association import MODE_CODES, Association, chi_square_threshold
 from estimators.errors import ParameterError
 from estimators.models import (
     NOISE_READINGS,
@@ -104,9 +104,9 @@ class AssociationConfig:
     replace_after: int
 
     @property
-    def kernel_arguments(self) -> tuple[int, float, float, int]:
-        """(code, gate, new_threshold, replace_after), in the compiled steps' order."""
-        return self.code, self.gate, self.new_threshold, self.replace_after
+    def rule(self) -> Association:
+        """The rule as the compiled steps take it."""
+        return Association(self.code, self.gate, self.new_threshold, self.replace_after)
 
     @classmethod
     def build(cls, parameters: MapParameters) -> AssociationConfig:
@@ -148,18 +148,16 @@ class LandmarkLabels:
     def targets(self, signatures: np.ndarray) -> np.ndarray:
         """(k,) int64 slot per measurement (-1: to be associated by maximum likelihood); a
         signature seen for the first time gets the next free slot."""
-        targets = np.full(signatures.shape[0], -1, dtype=np.int64)
         if not self.by_signature:
-            return targets
-        for j, signature in enumerate(signatures.tolist()):
-            if signature < 0:
-                continue
-            slot = self._slot_of.get(signature)
-            if slot is None:
+            return np.full(signatures.shape[0], -1, dtype=np.int64)
+        targets = []
+        for signature in signatures.tolist():
+            slot = self._slot_of.get(signature, -1)
+            if slot < 0 <= signature:
                 slot = self._slot_of[signature] = len(self.ids)
                 self.ids.append(signature)
-            targets[j] = slot
-        return targets
+            targets.append(slot)
+        return np.array(targets, dtype=np.int64)
 
 
 # ---------------------------------------------------------------------------------------------

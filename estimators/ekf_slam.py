@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from estimators import _ekf_kernels, validation
-from estimators.association import NEW_LANDMARK, REJECTED, REPLACED
+from estimators.association import NEW_LANDMARK, REJECTED, REPLACED, Observations, Outcomes
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
 from estimators.config import INITIAL_LANDMARK_CAPACITY, LandmarkLabels, MapParameters
 from estimators.registry import register
@@ -36,6 +36,7 @@ class EkfSlam(MapParameters):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        self._association = self.association_config.rule
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -47,7 +48,8 @@ class EkfSlam(MapParameters):
         self._n_landmarks = 0
         self._tally = np.zeros((INITIAL_LANDMARK_CAPACITY, 3), dtype=np.int64)
         self._labels = LandmarkLabels(self.association_config.mode)
-        self._diagnostics = UpdateDiagnostics.empty()
+        self._diagnostics: UpdateDiagnostics | None = UpdateDiagnostics.empty()
+        self._outcomes: Outcomes | None = None  # the last update's, until diagnostics() reads them
 
     @property
     def dim(self) -> int:
@@ -85,26 +87,19 @@ class EkfSlam(MapParameters):
             return
         targets = self._labels.targets(measurements.signatures)
         self._reserve(self._n_landmarks + k)
-        action = np.empty(k, dtype=np.int64)
-        nis = np.empty(k)
-        associated = np.empty(k, dtype=np.int64)
+        outcomes = Outcomes.empty((k,))
         self._n_landmarks = _ekf_kernels.update(
             self._mu,
             self._Sigma,
             self._n_landmarks,
             self._tally,
-            measurements.ranges,
-            measurements.bearings,
-            targets,
-            *self.association_config.kernel_arguments,
+            Observations(measurements.ranges, measurements.bearings, targets),
             self.measurement_config.coefficients,
-            action,
-            nis,
-            associated,
+            self._association,
+            outcomes,
         )
-        self._diagnostics = UpdateDiagnostics(
-            nis, action == REJECTED, (action == NEW_LANDMARK) | (action == REPLACED)
-        )
+        self._outcomes = outcomes
+        self._diagnostics = None
 
     def estimate(self) -> SlamEstimate:
         """mu and Sigma split into pose (3,), pose_cov (3, 3), landmarks (N, 2) and their
@@ -127,7 +122,14 @@ class EkfSlam(MapParameters):
 
     def diagnostics(self) -> UpdateDiagnostics:
         """What the last ``update`` did with each measurement (NIS, gate rejections, new
-        landmarks)."""
+        landmarks), computed on the first call after it."""
+        if self._diagnostics is None:
+            action = self._outcomes.action
+            self._diagnostics = UpdateDiagnostics(
+                self._outcomes.nis,
+                action == REJECTED,
+                (action == NEW_LANDMARK) | (action == REPLACED),
+            )
         return self._diagnostics
 
     @property

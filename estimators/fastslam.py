@@ -15,6 +15,7 @@ import numpy as np
 
 from estimators import _fastslam_kernels as kernels
 from estimators import validation
+from estimators.association import Observations, Outcomes
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
 from estimators.config import INITIAL_LANDMARK_CAPACITY, LandmarkLabels, ParticleParameters
 from estimators.registry import register
@@ -27,7 +28,9 @@ PARALLEL_PARTICLES = 2048
 # M; resample_threshold = 1 must still leave equal weights alone
 N_EFF_ROUNDING = 1e-9
 
-_NO_MOTION = (kernels.ODOMETRY, np.zeros(3), 0.0, np.zeros(6))
+# FastSLAM 2.0's proposal right after reset, where the pose is certain: a point
+_AT_REST = kernels.MotionModel(kernels.ODOMETRY, 0.0, np.zeros(6))
+_NO_ODOMETRY = np.zeros(3)
 _NO_MEASUREMENT = UpdateDiagnostics.empty()
 
 
@@ -36,18 +39,23 @@ class ParticleSlam(ParticleParameters):
     :class:`~estimators.config.ParticleParameters` (``ekf``'s plus the particle set).
 
     ``reset(seed=...)`` seeds the filter's own ``numpy.random.Generator``: the same seed gives
-    identical results, on any number of threads. Attributes ``poses`` (M, 3),
+    identical results, on any number of threads. The particle set itself is held as one
+    ``_fastslam_kernels.ParticleSet``, read through the attributes ``poses`` (M, 3),
     ``landmark_means`` (M, C, 2), ``landmark_covariances`` (M, C, 2, 2), ``landmark_counts``
-    (M,), ``landmark_tally`` (M, C, 3) and ``log_weights`` (M,) are the particle set itself
-    (landmark i of particle k in use for i < landmark_counts[k]; the tally counts its accepted
-    and rejected measurements); ``estimate`` keeps the map it computes until the next
-    ``update`` with measurements, so the set is changed through ``update`` only.
+    (M,), ``landmark_tally`` (M, C, 3) and ``log_weights`` (M,) (landmark i of particle k in
+    use for i < landmark_counts[k]; the tally counts its accepted and rejected measurements);
+    ``estimate`` keeps the map it computes until the next ``update`` with measurements, so the
+    set is changed through ``update`` only.
     """
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._resample = SCHEMES[self.resampling]
-        self._motion_code = kernels.MOTION_CODES[self.motion_config.model]
+        motion = self.motion_config
+        self._motion = kernels.MotionModel(
+            kernels.MOTION_CODES[motion.model], motion.step_length, motion.coefficients
+        )
+        self._association = self.association_config.rule
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -58,12 +66,14 @@ class ParticleSlam(ParticleParameters):
         m = self.n_particles
         capacity = INITIAL_LANDMARK_CAPACITY
         self._rng = np.random.default_rng(seed)
-        self.poses = np.zeros((m, 3))
-        self.landmark_means = np.zeros((m, capacity, 2))
-        self.landmark_covariances = np.zeros((m, capacity, 2, 2))
-        self.landmark_counts = np.zeros(m, dtype=np.int64)
-        self.landmark_tally = np.zeros((m, capacity, 3), dtype=np.int64)
-        self.log_weights = np.full(m, -np.log(m))
+        self._particles = kernels.ParticleSet(
+            poses=np.zeros((m, 3)),
+            mu=np.zeros((m, capacity, 2)),
+            Sigma=np.zeros((m, capacity, 2, 2)),
+            n_landmarks=np.zeros(m, dtype=np.int64),
+            tally=np.zeros((m, capacity, 3), dtype=np.int64),
+            log_w=np.full(m, -np.log(m)),
+        )
         self._weights = np.full(m, 1.0 / m)
         self._labels = LandmarkLabels(self.association_config.mode)
         self._largest = 0  # the most landmarks any particle holds
@@ -71,17 +81,36 @@ class ParticleSlam(ParticleParameters):
         self._diagnostics: UpdateDiagnostics | None = _NO_MEASUREMENT
         self._map: tuple | None = None  # estimate's landmarks, until the next update
 
-    def _particle_set(self) -> tuple[np.ndarray, ...]:
-        """The particle arrays in the kernels' order: poses, mu, Sigma, n_landmarks, tally,
-        log_w."""
-        return (
-            self.poses,
-            self.landmark_means,
-            self.landmark_covariances,
-            self.landmark_counts,
-            self.landmark_tally,
-            self.log_weights,
-        )
+    @property
+    def poses(self) -> np.ndarray:
+        """x^[k] (M, 3) of every particle."""
+        return self._particles.poses
+
+    @property
+    def landmark_means(self) -> np.ndarray:
+        """mu_i^[k] (M, C, 2)."""
+        return self._particles.mu
+
+    @property
+    def landmark_covariances(self) -> np.ndarray:
+        """Sigma_i^[k] (M, C, 2, 2)."""
+        return self._particles.Sigma
+
+    @property
+    def landmark_counts(self) -> np.ndarray:
+        """(M,) int64 landmarks in use per particle."""
+        return self._particles.n_landmarks
+
+    @property
+    def landmark_tally(self) -> np.ndarray:
+        """(M, C, 3) int64 per landmark: measurements accepted, rejected by the gate, and
+        rejected since the last acceptance."""
+        return self._particles.tally
+
+    @property
+    def log_weights(self) -> np.ndarray:
+        """log w (M,), normalised so that sum(exp) = 1."""
+        return self._particles.log_w
 
     def _random_key(self) -> np.uint64:
         """The key of one step's random streams (``estimators._random``): one 64-bit word of
@@ -102,25 +131,25 @@ class ParticleSlam(ParticleParameters):
         means[:, :used] = self.landmark_means
         covariances[:, :used] = self.landmark_covariances
         tally[:, :used] = self.landmark_tally
-        self.landmark_means, self.landmark_covariances = means, covariances
-        self.landmark_tally = tally
+        self._particles = self._particles._replace(mu=means, Sigma=covariances, tally=tally)
 
     # -- steps ---------------------------------------------------------------------------------
 
     def predict(self, odometry: np.ndarray) -> None:
         raise NotImplementedError
 
-    def _measurement_update(self, measurements: Measurements, targets, outputs) -> None:
+    def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
+        """The compiled update of every particle with k > 0 measurements, writing ``outcomes``
+        (M, k) and the normalised weights; returns N_eff."""
         raise NotImplementedError
 
-    def _kernel(self, kernel, parallel, *args) -> None:
-        """Run ``kernel(*args, first, stop)`` on all particles, or its twin ``parallel`` on
-        numba's threads for large sets, where the work outweighs the threads' start-up
+    def _kernel(self, kernel, parallel, *args):
+        """``kernel(*args)``, or its twin ``parallel(*args, chunks)`` on numba's threads for
+        large sets, where the work outweighs the threads' start-up
         (``numba.set_num_threads(1)`` keeps it serial)."""
         if self.n_particles >= PARALLEL_PARTICLES and numba.get_num_threads() > 1:
-            parallel(*args, kernels.chunks(self.n_particles))
-        else:
-            kernel(*args, 0, self.n_particles)
+            return parallel(*args, kernels.chunks(self.n_particles))
+        return kernel(*args)
 
     def _sample_motion(self, u: np.ndarray) -> None:
         """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for every particle; maps unchanged
@@ -129,10 +158,8 @@ class ParticleSlam(ParticleParameters):
             kernels.sample_motion,
             kernels.sample_motion_parallel,
             self.poses,
-            self._motion_code,
+            self._motion,
             u,
-            self.motion_config.step_length,
-            self.motion_config.coefficients,
             self._random_key(),
         )
 
@@ -141,38 +168,41 @@ class ParticleSlam(ParticleParameters):
         update their landmark EKFs, then resample if N_eff < N_min (5.5, 5.6)."""
         measurements = validation.measurements(measurements)
         k = len(measurements)
-        targets = self._labels.targets(measurements.signatures)
-        self._reserve(self._largest + k)
-        action = np.empty((self.n_particles, k), dtype=np.int64)
-        nis = np.empty((self.n_particles, k))
-        slots = np.empty((self.n_particles, k), dtype=np.int64)
-        self._measurement_update(measurements, targets, (action, nis, slots))
         if k == 0:
+            self._settle()
             self._last, self._diagnostics = None, _NO_MEASUREMENT
             return
+        targets = self._labels.targets(measurements.signatures)
+        self._reserve(self._largest + k)
+        outcomes = Outcomes.empty((self.n_particles, k))
+        n_eff = self._measurement_update(
+            Observations(measurements.ranges, measurements.bearings, targets), outcomes
+        )
         self._map = None
         if self._labels.by_signature:
             self._largest = len(self._labels.ids)  # every particle maps the same landmarks
         else:
             self._largest = int(self.landmark_counts.max())
-        n_eff = kernels.normalise_weights(self.log_weights, self._weights)
         weights = self._weights  # resampling replaces, never overwrites, this array
         resampled = n_eff < self.resample_threshold * self.n_particles * (1.0 - N_EFF_ROUNDING)
         if resampled:
             self._resample_particles()
-        self._last = (action, nis, weights, resampled, n_eff)
+        self._last = (outcomes.action, outcomes.nis, weights, resampled, n_eff)
         self._diagnostics = None
 
     def _resample_particles(self) -> None:
         """Draw M particles with replacement in proportion to their weights (3.23); fancy
         indexing copies each chosen particle's pose and map, so that copies are independent."""
         index = self._resample(self._weights, self._rng)
-        self.poses = self.poses[index]
-        self.landmark_means = self.landmark_means[index]
-        self.landmark_covariances = self.landmark_covariances[index]
-        self.landmark_counts = self.landmark_counts[index]
-        self.landmark_tally = self.landmark_tally[index]
-        self.log_weights = np.full(self.n_particles, -np.log(self.n_particles))
+        chosen = self._particles
+        self._particles = kernels.ParticleSet(
+            poses=chosen.poses[index],
+            mu=chosen.mu[index],
+            Sigma=chosen.Sigma[index],
+            n_landmarks=chosen.n_landmarks[index],
+            tally=chosen.tally[index],
+            log_w=np.full(self.n_particles, -np.log(self.n_particles)),
+        )
         self._weights = np.full(self.n_particles, 1.0 / self.n_particles)
         self._map = None
 
@@ -255,19 +285,16 @@ class FastSlam1(ParticleSlam):
         (dx, dy, dtheta), ignored by ``move_forward``."""
         self._sample_motion(validation.odometry(odometry))
 
-    def _measurement_update(self, measurements, targets, outputs) -> None:
-        if len(measurements) == 0:
-            return
-        self._kernel(
+    def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
+        return self._kernel(
             kernels.fastslam1_update,
             kernels.fastslam1_update_parallel,
-            *self._particle_set(),
-            measurements.ranges,
-            measurements.bearings,
-            targets,
+            self._particles,
+            observations,
             self.measurement_config.coefficients,
-            *self.association_config.kernel_arguments,
-            *outputs,
+            self._association,
+            outcomes,
+            self._weights,
         )
 
 
@@ -298,30 +325,22 @@ class FastSlam2(ParticleSlam):
             self._sample_motion(self._pending)
             self._pending = None
 
-    def _measurement_update(self, measurements, targets, outputs) -> None:
-        if len(measurements) == 0:
-            self._settle()
-            return
-        if self._pending is None:
-            # right after reset: the pose is certain, the proposal is a point
-            model, u, d, coefficients = _NO_MOTION
+    def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
+        if self._pending is None:  # right after reset
+            motion, u = _AT_REST, _NO_ODOMETRY
         else:
-            model, u = self._motion_code, self._pending
-            d, coefficients = self.motion_config.step_length, self.motion_config.coefficients
+            motion, u = self._motion, self._pending
         self._pending = None
-        self._kernel(
+        return self._kernel(
             kernels.fastslam2_update,
             kernels.fastslam2_update_parallel,
-            *self._particle_set(),
-            model,
+            self._particles,
+            motion,
             u,
-            d,
-            coefficients,
             self._random_key(),
-            measurements.ranges,
-            measurements.bearings,
-            targets,
+            observations,
             self.measurement_config.coefficients,
-            *self.association_config.kernel_arguments,
-            *outputs,
+            self._association,
+            outcomes,
+            self._weights,
         )

@@ -3,7 +3,8 @@ DESIGN.md corrected), and the noise models that turn the thesis' parameters into
 
 Each model exists twice, sharing one implementation:
 
-* scalar kernels (``*_kernel``), numba-compiled functions of floats returning tuples of floats,
+* scalar kernels (``*_kernel``), numba-compiled functions of floats returning tuples of floats
+  (named where they hold more than a point: :class:`LandmarkJacobian`, :class:`Innovation`),
   which the filters' compiled update loops inline (``inline="always"``: no call, no reference
   counting of array arguments, no allocation);
 * array functions (``measurement``, ``measurement_jacobians``, ...) on numpy arrays, the public
@@ -25,6 +26,7 @@ is therefore read according to ``noise_reading``:
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -32,6 +34,39 @@ from numba import njit
 from estimators.errors import MeasurementError
 
 NOISE_READINGS = ("std", "variance")
+
+
+# ---------------------------------------------------------------------------------------------
+# what the scalar kernels return
+
+
+class LandmarkJacobian(NamedTuple):
+    """H_m = dh/dm (4.7, corrected) = [[h11, h12], [h21, h22]]; the pose Jacobian (4.8,
+    corrected) is H_x = [[-h11, -h12, 0], [-h21, -h22, -1]]."""
+
+    h11: float
+    h12: float
+    h21: float
+    h22: float
+
+
+class Innovation(NamedTuple):
+    """What a measurement z = (r, phi) of a landmark m says, seen from a pose x.
+
+    Attributes:
+        nu_r, nu_phi: nu = z - h(x, m) [m, rad], the bearing wrapped.
+        H: H_m at (x, m), a :class:`LandmarkJacobian`.
+        var_r, var_phi: the diagonal of Q (5.4) at the predicted range [m^2, rad^2].
+        valid: False for a landmark on the robot (no bearing); the other fields are then
+            placeholders (zero nu and H, unit variances).
+    """
+
+    nu_r: float
+    nu_phi: float
+    H: LandmarkJacobian
+    var_r: float
+    var_phi: float
+    valid: bool
 
 
 # ---------------------------------------------------------------------------------------------
@@ -120,13 +155,15 @@ def range_bearing_kernel(x, y, theta, m_x, m_y):
 
 @njit(cache=True, inline="always")
 def landmark_jacobian_kernel(delta_x, delta_y, r, q):
-    """H_m of (4.7), corrected: [[dx/r, dy/r], [-dy/q, dx/q]], returned row-major as 4 floats.
+    """H_m of (4.7), corrected: [[dx/r, dy/r], [-dy/q, dx/q]], a :class:`LandmarkJacobian`.
 
     The pose Jacobian (4.8), corrected, follows from it: H_x = [-H_m | (0, -1)^T].
     """
     inverse_q = 1.0 / q
     inverse_r = r * inverse_q
-    return delta_x * inverse_r, delta_y * inverse_r, -delta_y * inverse_q, delta_x * inverse_q
+    return LandmarkJacobian(
+        delta_x * inverse_r, delta_y * inverse_r, -delta_y * inverse_q, delta_x * inverse_q
+    )
 
 
 @njit(cache=True, inline="always")
@@ -143,16 +180,16 @@ def inverse_range_bearing_kernel(x, y, theta, r, phi):
 
 @njit(cache=True, inline="always")
 def innovation_kernel(x, y, theta, m_x, m_y, r, phi, coefficients):
-    """The innovation nu = z - h(x, m) of z = (r, phi) (bearing wrapped), H_m and the diagonal
-    of Q at the predicted range: (nu_r, nu_phi, h11, h12, h21, h22, var_r, var_phi, valid);
-    ``valid`` is False for a landmark closer than ``MIN_PREDICTED_RANGE`` to the robot, which
-    gives no bearing."""
+    """The :class:`Innovation` of z = (r, phi) against the landmark (m_x, m_y) seen from the
+    pose (x, y, theta); ``coefficients`` (4,) of Q (:func:`measurement_coefficients`). Not
+    ``valid`` for a landmark closer than ``MIN_PREDICTED_RANGE`` to the robot, which gives no
+    bearing."""
     r_hat, phi_hat, delta_x, delta_y, q = range_bearing_kernel(x, y, theta, m_x, m_y)
     if r_hat < MIN_PREDICTED_RANGE:
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, False
+        return Innovation(0.0, 0.0, LandmarkJacobian(0.0, 0.0, 0.0, 0.0), 1.0, 1.0, False)
     var_r, var_phi = measurement_variances_kernel(r_hat, coefficients)
-    h11, h12, h21, h22 = landmark_jacobian_kernel(delta_x, delta_y, r_hat, q)
-    return r - r_hat, wrap_angle_kernel(phi - phi_hat), h11, h12, h21, h22, var_r, var_phi, True
+    H = landmark_jacobian_kernel(delta_x, delta_y, r_hat, q)
+    return Innovation(r - r_hat, wrap_angle_kernel(phi - phi_hat), H, var_r, var_phi, True)
 
 
 @njit(cache=True, inline="always")
@@ -334,7 +371,8 @@ def odometry_motion(pose, u) -> np.ndarray:
     """x' = g(u, x) of the odometry model: pose (3,), u (3,) = (dx, dy, dtheta) -> pose (3,)."""
     x, y, theta = _vector(pose, 3, "pose")
     u_x, u_y, u_theta = _vector(u, 3, "u")
-    return np.array(odometry_motion_kernel(x, y, theta, u_x, u_y, u_theta)[:3])
+    x, y, theta, _, _ = odometry_motion_kernel(x, y, theta, u_x, u_y, u_theta)
+    return np.array([x, y, theta])
 
 
 def odometry_jacobians(pose, u) -> tuple[np.ndarray, np.ndarray]:
@@ -350,7 +388,8 @@ def odometry_jacobians(pose, u) -> tuple[np.ndarray, np.ndarray]:
 def move_forward_motion(pose, d: float) -> np.ndarray:
     """x' = g(x) of the move-forward model (4.2), corrected: pose (3,), step d [m] -> pose (3,)."""
     x, y, theta = _vector(pose, 3, "pose")
-    return np.array(move_forward_kernel(x, y, theta, float(d))[:3])
+    x, y, theta, _, _ = move_forward_kernel(x, y, theta, float(d))
+    return np.array([x, y, theta])
 
 
 def move_forward_jacobian(pose, d: float) -> np.ndarray:

@@ -9,7 +9,16 @@ from scipy.stats import chi2
 
 import estimators
 from estimators import _ekf_kernels, models
-from estimators.association import KNOWN, NEW_LANDMARK, REJECTED, UNKNOWN, UPDATE
+from estimators.association import (
+    KNOWN,
+    NEW_LANDMARK,
+    REJECTED,
+    UNKNOWN,
+    UPDATE,
+    Association,
+    Observations,
+    Outcomes,
+)
 from tests.estimators.estimator_stream import run, simulate, to_map_frame
 
 COEFFICIENTS = models.measurement_coefficients(0.1, 0.05, 0.01, "std")
@@ -38,29 +47,21 @@ def full_jacobian(mu: np.ndarray, dim: int, landmark: int) -> np.ndarray:
 
 
 def run_update(mu, Sigma, n, ranges, bearings, targets, mode=KNOWN, gate=9.21, new=13.8):
-    k = len(ranges)
-    action = np.empty(k, dtype=np.int64)
-    nis = np.empty(k)
-    associated = np.empty(k, dtype=np.int64)
+    outcomes = Outcomes.empty((len(ranges),))
     tally = np.zeros((mu.shape[0], 3), dtype=np.int64)
     n = _ekf_kernels.update(
         mu,
         Sigma,
         n,
         tally,
-        np.array(ranges, float),
-        np.array(bearings, float),
-        np.array(targets, dtype=np.int64),
-        mode,
-        gate,
-        new,
-        3,
+        Observations(
+            np.array(ranges, float), np.array(bearings, float), np.array(targets, dtype=np.int64)
+        ),
         COEFFICIENTS,
-        action,
-        nis,
-        associated,
+        Association(mode, gate, new, 3),
+        outcomes,
     )
-    return n, action, nis, associated
+    return n, *outcomes
 
 
 @pytest.mark.parametrize("landmark", [0, 1, 2])

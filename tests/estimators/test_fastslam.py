@@ -224,17 +224,14 @@ def test_maximum_likelihood_association_chooses_among_the_landmarks_inside_the_g
     mu = np.array([[[1.0, 0.0], [1.0, 0.3]]])
     Sigma = np.array([[np.eye(2) * 1e-8, np.eye(2) * 50.0]])
     pose, z = (0.0, 0.0, 0.0), (1.0, 0.173)  # d^2 about 12 to the precise landmark
-    innovations = [
-        kernels._innovation(mu, Sigma, 0, i, *pose, kernels.ZERO_COVARIANCE, *z, MEASUREMENT)
-        for i in range(2)
-    ]
-    d2 = [innovation[7] for innovation in innovations]
-    log_likelihood = [-0.5 * innovation[7] - 0.5 * innovation[6] for innovation in innovations]
+    belief = kernels.PoseGaussian(*pose, kernels.ZERO_COVARIANCE)
+    innovations = [kernels._innovation(mu, Sigma, 0, i, belief, *z, MEASUREMENT) for i in range(2)]
+    d2 = [innovation.d2 for innovation in innovations]
+    log_likelihood = [-0.5 * innovation.d2 - 0.5 * innovation.log_det for innovation in innovations]
     assert d2[0] > config.gate > d2[1] and log_likelihood[0] > log_likelihood[1]
     decision, slot = kernels._resolve_target(
-        mu, Sigma, 0, 2, 0, -1, *pose, *z, MEASUREMENT, kernels.ZERO_COVARIANCE,
-        mode, config.gate, config.new_threshold,
-    )  # fmt: skip
+        mu, Sigma, 0, 2, 0, -1, belief, *z, MEASUREMENT, config.rule._replace(mode=mode)
+    )
     assert (decision, slot) == (UPDATE, 1)
 
 
