@@ -98,7 +98,8 @@ def parameters(estimator: str | Factory) -> dict[str, Any]:
     """The keyword parameters of ``estimator`` (a registered name, or a factory such as a
     user's class) and their defaults (``inspect.Parameter.empty`` for a parameter without a
     default)."""
-    return _signature(_factory_of(estimator))[0]
+    named, _takes_any = _signature(_factory_of(estimator))
+    return named
 
 
 def takes_parameter(estimator: str | Factory, parameter: str) -> bool:
@@ -172,5 +173,6 @@ def make(name: str, **params: Any):
     parameter for a keyword the estimator does not take (:func:`check_parameters`) or a value
     it refuses (its own validation, on construction).
     """
-    check_parameters(name, params, values=False)
-    return factory(name)(**params)
+    build = factory(name)
+    check_parameters(build, params, name=name, values=False)
+    return build(**params)
