@@ -8,7 +8,14 @@ third-party packages add theirs under the entry-point group ``slam_env.estimator
 
 # the built-ins register themselves on import
 from estimators import dead_reckoning, ekf_slam, fastslam
-from estimators.base import Estimator, Measurements, SlamEstimate, UpdateDiagnostics, step
+from estimators.base import (
+    Estimator,
+    Measurements,
+    SlamEstimate,
+    UpdateDiagnostics,
+    diagnostics_of,
+    step,
+)
 from estimators.errors import (
     EstimatorError,
     MeasurementError,
@@ -29,6 +36,7 @@ __all__ = [
     "UnknownEstimatorError",
     "UpdateDiagnostics",
     "dead_reckoning",
+    "diagnostics_of",
     "ekf_slam",
     "fastslam",
     "make",

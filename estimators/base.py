@@ -10,7 +10,7 @@ be used without the simulator.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -210,3 +210,10 @@ def step(
         estimator.predict(odometry)
     estimator.update(measurements)
     return estimator.estimate()
+
+
+def diagnostics_of(estimator: Estimator) -> Callable[[], object] | None:
+    """The estimator's optional ``diagnostics`` method (see :class:`UpdateDiagnostics`), or
+    None where it has none."""
+    diagnose = getattr(estimator, "diagnostics", None)
+    return diagnose if callable(diagnose) else None

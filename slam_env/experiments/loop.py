@@ -18,7 +18,7 @@ import numpy as np
 
 import estimators
 from estimators import Estimator, Measurements, SlamEstimate
-from slam_env.evaluation import History, HistoryRecorder, StepDiagnostics
+from slam_env.evaluation import History, HistoryRecorder
 
 Pair = tuple[Mapping[str, Any], Mapping[str, Any]]
 """One ``(observation, info)`` pair of the env's contract (or of ``Dataset.steps()``)."""
@@ -63,16 +63,10 @@ def collect(
             particle index); 0 keeps none. M can be 10,000, so keep this to a few hundred.
     """
     recorder = HistoryRecorder(max_particles=max_particles)
-    diagnose = diagnostics_of(estimator)
+    diagnose = estimators.diagnostics_of(estimator)
     for estimate, seconds in _timed_drive(estimator, steps, seed=seed):
         recorder.append(estimate, seconds, diagnose() if diagnose else None)
     return recorder.finish()
-
-
-def diagnostics_of(estimator: Estimator) -> Callable[[], StepDiagnostics] | None:
-    """The estimator's optional ``diagnostics`` method, or None where it has none."""
-    diagnose = getattr(estimator, "diagnostics", None)
-    return diagnose if callable(diagnose) else None
 
 
 class Replay:

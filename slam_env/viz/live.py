@@ -4,7 +4,7 @@ finished-run functions (:mod:`slam_env.viz.recorded`), one row per ``reset`` and
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium
@@ -12,7 +12,7 @@ import numpy as np
 import rerun as rr
 
 import estimators
-from estimators import Estimator, Measurements, SlamEstimate
+from estimators import Estimator, Measurements, SlamEstimate, diagnostics_of
 from slam_env.errors import VizError
 from slam_env.evaluation import StepDiagnostics, pose_errors, strided_particles
 from slam_env.se2 import apply_to_poses, integrate_odometry, inverse_of_pose
@@ -70,7 +70,7 @@ class RerunLogger(gymnasium.Wrapper):
             raise VizError(f"max_particles: expected an integer >= 0, got {max_particles}")
         self._recording = recording
         self._estimators = {entity_name(name): value for name, value in (estimators or {}).items()}
-        self._diagnose = {name: _diagnostics_of(value) for name, value in self._estimators.items()}
+        self._diagnose = {name: diagnostics_of(value) for name, value in self._estimators.items()}
         self._max_particles = int(max_particles)
         self._send_blueprint = send_blueprint
         self._layout = FieldLayout.from_scenario(env.unwrapped.scenario)
@@ -178,12 +178,6 @@ class RerunLogger(gymnasium.Wrapper):
         entities.send_estimator_events(
             recording, index, name, [diagnostics], [measurements.signatures]
         )
-
-
-def _diagnostics_of(estimator: Estimator) -> Callable[[], StepDiagnostics] | None:
-    """The estimator's optional ``diagnostics`` method, or None where it has none."""
-    diagnose = getattr(estimator, "diagnostics", None)
-    return diagnose if callable(diagnose) else None
 
 
 @dataclasses.dataclass(frozen=True)

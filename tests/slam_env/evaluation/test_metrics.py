@@ -1,4 +1,4 @@
-"""Evaluation: errors against ground truth, frames and alignment, consistency bands."""
+"""Errors against ground truth: frames, alignment options, landmark matching, NIS."""
 
 from types import SimpleNamespace
 
@@ -9,11 +9,7 @@ from estimators.base import UpdateDiagnostics
 from slam_env.errors import EvaluationError
 from slam_env.evaluation import (
     GroundTruth,
-    average_nees,
-    chi2_band,
     evaluate,
-    pose_nees,
-    umeyama_se2,
 )
 from slam_env.se2 import apply_to_poses, apply_to_positions, inverse_of_pose, wrap_angles
 
@@ -87,16 +83,6 @@ def test_heading_error_is_wrapped(truth):
     np.testing.assert_allclose(evaluate(history, truth).heading_error, -0.05, atol=1e-9)
 
 
-def test_umeyama_recovers_a_known_se2_transform():
-    rng = np.random.default_rng(0)
-    points = rng.uniform(-2, 2, (30, 2))
-    transform = np.array([0.7, -1.2, 2.5])
-    moved = apply_to_positions(transform, points) + rng.normal(0, 1e-9, points.shape)
-    np.testing.assert_allclose(umeyama_se2(points, moved), transform, atol=1e-8)
-    with pytest.raises(EvaluationError, match="at least 2 points"):
-        umeyama_se2(points[:1], moved[:1])
-
-
 def test_trajectory_alignment_removes_a_global_offset_and_is_never_the_default(truth):
     history = oracle_history(truth)
     frame_shift = np.array([0.4, 0.2, 0.3])
@@ -150,52 +136,6 @@ def test_bad_input_is_rejected_with_a_clear_error(truth):
         evaluate(history, GroundTruth(truth.poses[:-1], POLE_IDS, POLES))
     with pytest.raises(EvaluationError, match="poses"):
         GroundTruth(truth.poses[:, :2], POLE_IDS, POLES)
-
-
-def linear_kalman_filter_nees(runs: int, steps: int, covariance_scale: float) -> np.ndarray:
-    """(runs, steps) NEES of a Kalman filter on x_t = x_{t-1} + u + w, z_t = x_t + v in 3-D
-    (a pose with small heading), whose reported covariance is multiplied by
-    ``covariance_scale`` (1 = correctly specified). All runs are filtered at once."""
-    rng = np.random.default_rng(42)
-    q, r = np.diag([0.02, 0.02, 0.001]), np.diag([0.05, 0.05, 0.002])
-    u = np.array([0.01, 0.0, 0.0])
-    x = np.zeros((runs, 3))
-    mean = rng.normal(size=(runs, 3)) @ np.sqrt(r)
-    cov = r.copy()  # the same for every run: a linear filter's covariance ignores the data
-    result = np.empty((runs, steps))
-    for t in range(steps):
-        x = x + u + rng.normal(size=(runs, 3)) @ np.sqrt(q)
-        z = x + rng.normal(size=(runs, 3)) @ np.sqrt(r)
-        mean, cov = mean + u, cov + q
-        gain = cov @ np.linalg.inv(cov + r)
-        mean = mean + (z - mean) @ gain.T
-        identity_minus = np.eye(3) - gain
-        cov = identity_minus @ cov @ identity_minus.T + gain @ r @ gain.T  # Joseph form
-        covs = np.broadcast_to(cov * covariance_scale, (runs, 3, 3))
-        result[:, t] = pose_nees(mean, covs, x)
-    return result
-
-
-def test_nees_of_a_correctly_specified_kalman_filter_sits_inside_its_band():
-    mean, lower, upper = average_nees(
-        linear_kalman_filter_nees(runs=40, steps=60, covariance_scale=1.0)
-    )
-    inside = (mean >= lower) & (mean <= upper)
-    assert inside.mean() >= 0.9
-    assert lower[0] == pytest.approx(chi2_band(3, 40)[0])
-    overconfident, lower, upper = average_nees(
-        linear_kalman_filter_nees(runs=40, steps=60, covariance_scale=0.3)
-    )
-    assert ((overconfident >= lower) & (overconfident <= upper)).mean() < 0.1
-
-
-def test_chi2_band_and_nees_edge_cases():
-    lower, upper = chi2_band(2, 1)
-    assert lower == pytest.approx(0.0506356, rel=1e-5) and upper == pytest.approx(7.37776, rel=1e-5)
-    poses = np.zeros((2, 3))
-    covs = np.stack([np.zeros((3, 3)), np.eye(3)])  # the exactly known pose at reset
-    values = pose_nees(poses, covs, np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
-    assert np.isnan(values[0]) and values[1] == pytest.approx(1.0)
 
 
 def test_nis_comes_from_the_estimators_diagnostics(truth):

@@ -10,8 +10,8 @@ import pytest
 
 from slam_env.cli import main
 
-LOG = Path(__file__).parent / "dataset" / "fixtures" / "gutmann_small.log"
-MRCLAM = Path(__file__).parent / "dataset" / "fixtures" / "mrclam_small"
+LOG = Path(__file__).parents[1] / "dataset" / "fixtures" / "gutmann_small.log"
+MRCLAM = Path(__file__).parents[1] / "dataset" / "fixtures" / "mrclam_small"
 SHORT = ["--scenario", "thesis_synthetic", "--max-steps", "5"]
 GENERATE = ["generate", "--scenario", "thesis_synthetic", "--seed", "0"]
 SWEEP = [*SHORT, "--param", "range_noise", "--values", "0.1,0.2", "--estimators", "ekf"]
