@@ -75,6 +75,11 @@ class ParticleSet(NamedTuple):
         tally: (M, C, 3) int64: per landmark, measurements accepted, rejected by the gate, and
             rejected since the last acceptance (``gated`` association's replacement rule).
         log_w: (M,) log importance weights, normalised so that sum(exp) = 1.
+        proposal_mu, proposal_Sigma: (M, 3) and (M, 6): the Gaussian N(mu_x^[k], Sigma_x^[k])
+            each particle's pose was last drawn from (the motion prior of 3.25, or FastSLAM
+            2.0's proposal of 3.36-3.39), Sigma_x by its upper triangle (a
+            :class:`PoseCovariance`'s order); FastSLAM 2.0's estimate is their mixture
+            (:func:`pose_mixture`).
     """
 
     poses: np.ndarray
@@ -83,6 +88,8 @@ class ParticleSet(NamedTuple):
     n_landmarks: np.ndarray
     tally: np.ndarray
     log_w: np.ndarray
+    proposal_mu: np.ndarray
+    proposal_Sigma: np.ndarray
 
 
 class MotionModel(NamedTuple):
@@ -230,15 +237,35 @@ def _sample(gaussian, key, counter):
     return gaussian.x + e0, gaussian.y + e1, wrap_angle_kernel(gaussian.theta + e2)
 
 
+@njit(cache=True, inline="always")
+def _record_proposal(proposal_mu, proposal_Sigma, k, gaussian):
+    """Keep the :class:`PoseGaussian` particle k's pose is drawn from as its proposal
+    N(mu_x^[k], Sigma_x^[k])."""
+    proposal_mu[k, 0], proposal_mu[k, 1], proposal_mu[k, 2] = gaussian.x, gaussian.y, gaussian.theta
+    S = gaussian.S
+    proposal_Sigma[k, 0], proposal_Sigma[k, 1], proposal_Sigma[k, 2] = S.s00, S.s01, S.s02
+    proposal_Sigma[k, 3], proposal_Sigma[k, 4], proposal_Sigma[k, 5] = S.s11, S.s12, S.s22
+
+
 @njit(cache=True)
-def _sample_motion_particles(poses, motion, u, key, first, stop):
-    """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for particles first .. stop - 1 of poses
-    (M, 3), in place, on the streams of ``key``, with the :class:`MotionModel` ``motion`` and
-    the odometry u (3,). The odometry model draws the noisy motion u + N(0, M) and composes it
-    (exact); the move-forward model adds N(0, R) (5.2) to the step."""
+def _sample_motion_particles(particles, motion, u, key, first, stop):
+    """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for particles first .. stop - 1 of the
+    :class:`ParticleSet`, in place, on the streams of ``key``, with the :class:`MotionModel`
+    ``motion`` and the odometry u (3,). The odometry model draws the noisy motion u + N(0, M)
+    and composes it (exact); the move-forward model adds N(0, R) (5.2) to the step. Either
+    way x_t is Gaussian given x_{t-1}, N(g(x_{t-1}, u), R) with R = M (the rotation leaves the
+    isotropic M unchanged, see :func:`motion_noise`): the particles' proposals."""
+    poses, proposal_mu, proposal_Sigma = (
+        particles.poses,
+        particles.proposal_mu,
+        particles.proposal_Sigma,
+    )
     noise = motion_noise(motion, u)  # M = R (odometry) or R (move-forward)
     step = MotionStep(motion.code, motion.step_length, u[0], u[1], u[2])
     for k in range(first, stop):
+        x, y, theta = motion_mean(poses[k, 0], poses[k, 1], poses[k, 2], step)
+        prior = PoseGaussian(x, y, theta, noise)
+        _record_proposal(proposal_mu, proposal_Sigma, k, prior)
         if step.code == ODOMETRY:
             u_x, u_y, u_theta = _sample(
                 PoseGaussian(step.u_x, step.u_y, step.u_theta, noise), key, stream_start(k)
@@ -247,23 +274,23 @@ def _sample_motion_particles(poses, motion, u, key, first, stop):
                 poses[k, 0], poses[k, 1], poses[k, 2], u_x, u_y, u_theta
             )
         else:
-            x, y, theta = motion_mean(poses[k, 0], poses[k, 1], poses[k, 2], step)
-            x, y, theta = _sample(PoseGaussian(x, y, theta, noise), key, stream_start(k))
+            x, y, theta = _sample(prior, key, stream_start(k))
         poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
 
 
 @njit(cache=True)
-def sample_motion(poses, motion, u, key):
-    """Every particle's pose drawn from the motion model (3.25): poses (M, 3) in place, u (3,)
-    under the :class:`MotionModel` ``motion``, on the streams of ``key``."""
-    _sample_motion_particles(poses, motion, u, key, 0, poses.shape[0])
+def sample_motion(particles, motion, u, key):
+    """Every particle's pose drawn from the motion model (3.25): the :class:`ParticleSet`'s
+    poses in place and its proposals written, u (3,) under the :class:`MotionModel`
+    ``motion``, on the streams of ``key``."""
+    _sample_motion_particles(particles, motion, u, key, 0, particles.poses.shape[0])
 
 
 @njit(cache=True, parallel=True)
-def sample_motion_parallel(poses, motion, u, key, bounds):
+def sample_motion_parallel(particles, motion, u, key, bounds):
     """:func:`sample_motion` on numba's threads, chunk by chunk (``bounds`` of :func:`chunks`)."""
     for b in prange(bounds.shape[0] - 1):
-        _sample_motion_particles(poses, motion, u, key, bounds[b], bounds[b + 1])
+        _sample_motion_particles(particles, motion, u, key, bounds[b], bounds[b + 1])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -650,15 +677,16 @@ def _proposal_update(proposal, innovation):
 
 
 @njit(cache=True)
-def _fastslam2_particles(
-    particles, motion, u, key, observations, coefficients, association, outcomes, first, stop
+def _fastslam2_proposal_particles(
+    particles, motion, u, observations, coefficients, association, outcomes, first, stop
 ):
-    """:func:`fastslam2_update` of particles first .. stop - 1, without normalising the
+    """:func:`fastslam2_propose` of particles first .. stop - 1, without normalising the
     weights."""
     # the arrays one by one: a helper given the whole set would reference-count all six at
     # every call, inside the loop over the particles
     poses, mu, Sigma = particles.poses, particles.mu, particles.Sigma
     n_landmarks, tally, log_w = particles.n_landmarks, particles.tally, particles.log_w
+    proposal_mu, proposal_Sigma = particles.proposal_mu, particles.proposal_Sigma
     ranges, bearings, targets = observations.ranges, observations.bearings, observations.targets
     action, nis, slots = outcomes.action, outcomes.nis, outcomes.slots
     R = motion_noise(motion, u)
@@ -690,14 +718,72 @@ def _fastslam2_particles(
             if decision == UPDATE:
                 nis[k, j] = innovation.d2
                 proposal = _proposal_update(proposal, innovation)
-        # (3.39): draw the pose from the proposal
-        x, y, theta = _sample(proposal, key, stream_start(k))
+        _record_proposal(proposal_mu, proposal_Sigma, k, proposal)
+
+
+@njit(cache=True)
+def fastslam2_propose(particles, motion, u, observations, coefficients, association, outcomes, w):
+    """The first half of a FastSLAM 2.0 step (3.33-3.38, 3.40) for every particle: its
+    proposal and its weight, then the weights normalised. Returns N_eff (5.5).
+
+    Args as :func:`fastslam1_update`, plus the pending motion u (3,) under the
+    :class:`MotionModel` ``motion``; the proposals are written to ``particles.proposal_mu``
+    and ``proposal_Sigma``, the association's decisions to ``outcomes``.
+
+    Per particle: the motion prior N(g(x_{t-1}, u), R) (3.33, 3.34) is refined by each
+    measurement of a mapped landmark in turn (3.36-3.38, relinearised at the current mean),
+    which also multiplies the weight by N(z; h(mu_x, mu_i), L) with
+    L = H_x Sigma_x H_x^T + H_m Sigma_i H_m^T + Q (3.40, corrected; Sigma_x = R for the first
+    measurement, and the sequential product over the measurements is their joint marginal
+    likelihood). The weight depends on x_{t-1} and the map only, not on the pose still to be
+    drawn, so the particles can be resampled before :func:`fastslam2_draw` draws it (Pitt &
+    Shephard's fully adapted filter): copies of one particle then draw poses of their own
+    instead of sharing one.
+    """
+    _fastslam2_proposal_particles(
+        particles, motion, u, observations, coefficients, association, outcomes, 0, w.shape[0]
+    )
+    return normalise_weights(particles.log_w, w)
+
+
+@njit(cache=True, parallel=True)
+def fastslam2_propose_parallel(
+    particles, motion, u, observations, coefficients, association, outcomes, w, bounds
+):
+    """:func:`fastslam2_propose` on numba's threads, chunk by chunk (``bounds`` of
+    :func:`chunks`)."""
+    for b in prange(bounds.shape[0] - 1):
+        _fastslam2_proposal_particles(
+            particles, motion, u, observations, coefficients, association, outcomes,
+            bounds[b], bounds[b + 1],
+        )  # fmt: skip
+    return normalise_weights(particles.log_w, w)
+
+
+@njit(cache=True)
+def _fastslam2_draw_particles(
+    particles, key, observations, coefficients, action, slots, first, stop
+):
+    """:func:`fastslam2_draw` of particles first .. stop - 1."""
+    poses, mu, Sigma = particles.poses, particles.mu, particles.Sigma
+    n_landmarks, tally = particles.n_landmarks, particles.tally
+    proposal_mu, proposal_Sigma = particles.proposal_mu, particles.proposal_Sigma
+    ranges, bearings = observations.ranges, observations.bearings
+    for k in range(first, stop):
+        proposal = PoseGaussian(
+            proposal_mu[k, 0], proposal_mu[k, 1], proposal_mu[k, 2],
+            PoseCovariance(
+                proposal_Sigma[k, 0], proposal_Sigma[k, 1], proposal_Sigma[k, 2],
+                proposal_Sigma[k, 3], proposal_Sigma[k, 4], proposal_Sigma[k, 5],
+            ),
+        )  # fmt: skip
+        x, y, theta = _sample(proposal, key, stream_start(k))  # (3.39)
         poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
-        # the landmark EKFs from the drawn pose (3.28-3.30); new landmarks initialised from it
         for j in range(ranges.shape[0]):
             slot = slots[k, j]
             decision = action[k, j]
             r, phi = ranges[j], bearings[j]
+            # a landmark new in this step and seen twice in it is updated by the second sight
             if decision == UPDATE or (decision == NEW_LANDMARK and slot < n_landmarks[k]):
                 _update_landmark_from(mu, Sigma, k, slot, x, y, theta, r, phi, coefficients)
             elif decision == NEW_LANDMARK or decision == REPLACED:
@@ -707,42 +793,25 @@ def _fastslam2_particles(
 
 
 @njit(cache=True)
-def fastslam2_update(
-    particles, motion, u, key, observations, coefficients, association, outcomes, w
-):
-    """FastSLAM 2.0 step (3.33-3.40) of every particle, motion and measurement update at once,
-    then the weights normalised. Returns N_eff (5.5).
-
-    Args as :func:`fastslam1_update`, plus the pending motion u (3,) under the
-    :class:`MotionModel` ``motion`` and the step's random ``key`` (``estimators._random``).
-
-    Per particle: the motion prior N(g(x_{t-1}, u), R) (3.33, 3.34) is refined by each
-    measurement of a mapped landmark in turn (3.36-3.38, relinearised at the current mean),
-    which also multiplies the weight by N(z; h(mu_x, mu_i), L) with
-    L = H_x Sigma_x H_x^T + H_m Sigma_i H_m^T + Q (3.40, corrected; Sigma_x = R for the first
-    measurement, and the sequential product over the measurements is their joint marginal
-    likelihood); then the pose is drawn from the proposal (3.39) and the landmark EKFs are
-    updated (3.28-3.30), or initialised, from the drawn pose.
-    """
-    _fastslam2_particles(
-        particles, motion, u, key, observations, coefficients, association, outcomes, 0,
-        w.shape[0],
-    )  # fmt: skip
-    return normalise_weights(particles.log_w, w)
+def fastslam2_draw(particles, key, observations, coefficients, action, slots):
+    """The second half of a FastSLAM 2.0 step, after :func:`fastslam2_propose` (and any
+    resampling): every particle's pose drawn from its proposal (3.39) on the streams of
+    ``key``, then its landmark EKFs updated (3.28-3.30), or initialised, from the drawn pose
+    as ``action`` and ``slots`` (M, k) (``association.Outcomes``, of each particle's
+    ancestor after resampling) say."""
+    _fastslam2_draw_particles(
+        particles, key, observations, coefficients, action, slots, 0, action.shape[0]
+    )
 
 
 @njit(cache=True, parallel=True)
-def fastslam2_update_parallel(
-    particles, motion, u, key, observations, coefficients, association, outcomes, w, bounds
-):
-    """:func:`fastslam2_update` on numba's threads, chunk by chunk (``bounds`` of
+def fastslam2_draw_parallel(particles, key, observations, coefficients, action, slots, bounds):
+    """:func:`fastslam2_draw` on numba's threads, chunk by chunk (``bounds`` of
     :func:`chunks`)."""
     for b in prange(bounds.shape[0] - 1):
-        _fastslam2_particles(
-            particles, motion, u, key, observations, coefficients, association, outcomes,
-            bounds[b], bounds[b + 1],
-        )  # fmt: skip
-    return normalise_weights(particles.log_w, w)
+        _fastslam2_draw_particles(
+            particles, key, observations, coefficients, action, slots, bounds[b], bounds[b + 1]
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -793,6 +862,25 @@ def weighted_pose(poses, w):
         cov[1, 1] += w[k] * e1 * e1
         cov[1, 2] += w[k] * e1 * e2
         cov[2, 2] += w[k] * e2 * e2
+    cov[1, 0], cov[2, 0], cov[2, 1] = cov[0, 1], cov[0, 2], cov[1, 2]
+    return mean, cov
+
+
+@njit(cache=True)
+def pose_mixture(proposal_mu, proposal_Sigma, w):
+    """Mean (3,) and covariance (3, 3) of the particles' proposal mixture
+    sum_k w_k N(mu_x^[k], Sigma_x^[k]) (M, 3) and (M, 6) (upper triangles): mean
+    mu = sum_k w_k mu_x^[k] and covariance sum_k w_k (Sigma_x^[k] + (mu_x^[k] - mu)(mu_x^[k] -
+    mu)^T), one compiled call. Headings are averaged as deviations from the most likely
+    particle's, as in :func:`weighted_pose`."""
+    mean, cov = weighted_pose(proposal_mu, w)
+    for k in range(w.shape[0]):
+        cov[0, 0] += w[k] * proposal_Sigma[k, 0]
+        cov[0, 1] += w[k] * proposal_Sigma[k, 1]
+        cov[0, 2] += w[k] * proposal_Sigma[k, 2]
+        cov[1, 1] += w[k] * proposal_Sigma[k, 3]
+        cov[1, 2] += w[k] * proposal_Sigma[k, 4]
+        cov[2, 2] += w[k] * proposal_Sigma[k, 5]
     cov[1, 0], cov[2, 0], cov[2, 1] = cov[0, 1], cov[0, 2], cov[1, 2]
     return mean, cov
 

@@ -73,6 +73,8 @@ class ParticleSlam(ParticleParameters):
             n_landmarks=np.zeros(m, dtype=np.int64),
             tally=np.zeros((m, capacity, 3), dtype=np.int64),
             log_w=np.full(m, -np.log(m)),
+            proposal_mu=np.zeros((m, 3)),
+            proposal_Sigma=np.zeros((m, 6)),
         )
         self._weights = np.full(m, 1.0 / m)
         self._labels = LandmarkLabels(self.association_config.mode)
@@ -80,6 +82,7 @@ class ParticleSlam(ParticleParameters):
         self._last: tuple | None = None
         self._diagnostics: UpdateDiagnostics | None = _NO_MEASUREMENT
         self._map: tuple | None = None  # estimate's landmarks, until the next update
+        self._pose: tuple | None = None  # estimate's pose and covariance, until the next step
 
     @property
     def poses(self) -> np.ndarray:
@@ -154,18 +157,20 @@ class ParticleSlam(ParticleParameters):
     def _sample_motion(self, u: np.ndarray) -> None:
         """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for every particle; maps unchanged
         (3.26, 3.27)."""
+        self._pose = None
         self._kernel(
             kernels.sample_motion,
             kernels.sample_motion_parallel,
-            self.poses,
+            self._particles,
             self._motion,
             u,
             self._random_key(),
         )
 
     def update(self, measurements: Measurements) -> None:
-        """Weight (and, for FastSLAM 2.0, first draw) the particles with the measurements,
-        update their landmark EKFs, then resample if N_eff < N_min (5.5, 5.6)."""
+        """Weight (and, for FastSLAM 2.0, propose) the particles with the measurements,
+        resample if N_eff < N_min (5.5, 5.6), and update their landmark EKFs (FastSLAM 2.0:
+        after drawing the poses, which follows the resampling)."""
         measurements = validation.measurements(measurements)
         k = len(measurements)
         if k == 0:
@@ -175,24 +180,30 @@ class ParticleSlam(ParticleParameters):
         targets = self._labels.targets(measurements.signatures)
         self._reserve(self._largest + k)
         outcomes = Outcomes.empty((self.n_particles, k))
-        n_eff = self._measurement_update(
-            Observations(measurements.ranges, measurements.bearings, targets), outcomes
-        )
-        self._map = None
+        observations = Observations(measurements.ranges, measurements.bearings, targets)
+        n_eff = self._measurement_update(observations, outcomes)
+        weights = self._weights  # resampling replaces, never overwrites, this array
+        resampled = n_eff < self.resample_threshold * self.n_particles * (1.0 - N_EFF_ROUNDING)
+        ancestors = self._resample_particles() if resampled else None
+        self._complete_update(observations, outcomes, ancestors)
+        self._map = self._pose = None
         if self._labels.by_signature:
             self._largest = len(self._labels.ids)  # every particle maps the same landmarks
         else:
             self._largest = int(self.landmark_counts.max())
-        weights = self._weights  # resampling replaces, never overwrites, this array
-        resampled = n_eff < self.resample_threshold * self.n_particles * (1.0 - N_EFF_ROUNDING)
-        if resampled:
-            self._resample_particles()
         self._last = (outcomes.action, outcomes.nis, weights, resampled, n_eff)
         self._diagnostics = None
 
-    def _resample_particles(self) -> None:
+    def _complete_update(
+        self, observations: Observations, outcomes: Outcomes, ancestors: np.ndarray | None
+    ) -> None:
+        """What an update does after resampling (nothing for FastSLAM 1.0); ``ancestors``
+        (M,) the resampled particles' indices before it, or None where it did not resample."""
+
+    def _resample_particles(self) -> np.ndarray:
         """Draw M particles with replacement in proportion to their weights (3.23); fancy
-        indexing copies each chosen particle's pose and map, so that copies are independent."""
+        indexing copies each chosen particle's pose and map, so that copies are independent.
+        Returns the chosen indices (M,)."""
         index = self._resample(self._weights, self._rng)
         chosen = self._particles
         self._particles = kernels.ParticleSet(
@@ -202,9 +213,11 @@ class ParticleSlam(ParticleParameters):
             n_landmarks=chosen.n_landmarks[index],
             tally=chosen.tally[index],
             log_w=np.full(self.n_particles, -np.log(self.n_particles)),
+            proposal_mu=chosen.proposal_mu[index],
+            proposal_Sigma=chosen.proposal_Sigma[index],
         )
         self._weights = np.full(self.n_particles, 1.0 / self.n_particles)
-        self._map = None
+        return index
 
     # -- outputs -------------------------------------------------------------------------------
 
@@ -214,23 +227,30 @@ class ParticleSlam(ParticleParameters):
         return self._weights.copy()
 
     def estimate(self) -> SlamEstimate:
-        """The weighted mean pose and covariance of the particles; the landmarks as the
+        """The pose and its covariance (:meth:`_pose_estimate`); the landmarks as the
         moment-matched mixture over the particles (``known``/``gated``), or the map of the most
-        likely particle (``unknown``, where landmark labels differ between particles)."""
+        likely particle (``unknown``, where landmark labels differ between particles). Both are
+        computed once, on the first call after a step that changed the particles."""
         self._settle()
-        pose, pose_cov = kernels.weighted_pose(self.poses, self._weights)
+        if self._pose is None:
+            self._pose = self._pose_estimate()
+        pose, pose_cov = self._pose
         if self._map is None:
             self._map = self._landmarks()
         ids, landmarks, covs = self._map
         return SlamEstimate(
-            pose=pose,
-            pose_cov=pose_cov,
+            pose=pose.copy(),
+            pose_cov=pose_cov.copy(),
             landmark_ids=ids.copy(),
             landmarks=landmarks.copy(),
             landmark_covs=covs.copy(),
             particles=self.poses.copy(),
             weights=self._weights.copy(),
         )
+
+    def _pose_estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        """(mu (3,), its covariance (3, 3)) of the robot pose."""
+        raise NotImplementedError
 
     def _landmarks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(ids (n,), means (n, 2), covariances (n, 2, 2)) of the map estimate; they change
@@ -285,6 +305,14 @@ class FastSlam1(ParticleSlam):
         (dx, dy, dtheta), ignored by ``move_forward``."""
         self._sample_motion(validation.odometry(odometry))
 
+    def _pose_estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        """The weighted mean and covariance of the particles' drawn poses x^[k]: FastSLAM 1.0
+        weighs each particle by the likelihood at its drawn pose (3.32), so the samples, not
+        the motion prior they were drawn from, carry the weights. Right after resampling,
+        copies of one particle count as one point: the covariance shrinks with the number of
+        distinct poses and recovers with the next motion step's spread."""
+        return kernels.weighted_pose(self.poses, self._weights)
+
     def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
         return self._kernel(
             kernels.fastslam1_update,
@@ -325,6 +353,18 @@ class FastSlam2(ParticleSlam):
             self._sample_motion(self._pending)
             self._pending = None
 
+    def _pose_estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        """The moment-matched mixture sum_k w_k N(mu_x^[k], Sigma_x^[k]) of the proposals the
+        poses were drawn from (3.39) (``_fastslam_kernels.pose_mixture``): FastSLAM 2.0's
+        weight of a particle does not depend on its draw (3.40), so the mixture, not the
+        drawn samples, is its belief about x_t. The samples' own spread already holds one
+        Sigma_x each (a draw's scatter), so adding Sigma_x to it would count it twice; and
+        after resampling, copies of one particle keep their proposal's covariance instead of
+        collapsing to a point."""
+        return kernels.pose_mixture(
+            self._particles.proposal_mu, self._particles.proposal_Sigma, self._weights
+        )
+
     def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
         if self._pending is None:  # right after reset
             motion, u = _AT_REST, _NO_ODOMETRY
@@ -332,15 +372,34 @@ class FastSlam2(ParticleSlam):
             motion, u = self._motion, self._pending
         self._pending = None
         return self._kernel(
-            kernels.fastslam2_update,
-            kernels.fastslam2_update_parallel,
+            kernels.fastslam2_propose,
+            kernels.fastslam2_propose_parallel,
             self._particles,
             motion,
             u,
-            self._random_key(),
             observations,
             self.measurement_config.coefficients,
             self._association,
             outcomes,
             self._weights,
+        )
+
+    def _complete_update(
+        self, observations: Observations, outcomes: Outcomes, ancestors: np.ndarray | None
+    ) -> None:
+        """Draw every pose from its proposal (3.39) and update the landmark EKFs from it, after
+        the resampling, so that copies of one particle draw poses of their own; each copy
+        follows its ancestor's association decisions."""
+        action, slots = outcomes.action, outcomes.slots
+        if ancestors is not None:
+            action, slots = action[ancestors], slots[ancestors]
+        self._kernel(
+            kernels.fastslam2_draw,
+            kernels.fastslam2_draw_parallel,
+            self._particles,
+            self._random_key(),
+            observations,
+            self.measurement_config.coefficients,
+            action,
+            slots,
         )

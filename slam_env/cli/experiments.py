@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Sequence
 
 from slam_env import files
 from slam_env.cli.arguments import (
@@ -19,13 +20,19 @@ from slam_env.cli.arguments import (
 from slam_env.errors import ExperimentError
 from slam_env.evaluation import ALIGNMENTS, MATCHINGS
 from slam_env.experiments import montecarlo, plots
-from slam_env.experiments.montecarlo import Comparison, Sweep
-from slam_env.experiments.runs import EstimatorSpec, RunOptions, RunResult
+from slam_env.experiments.montecarlo import Comparison, Row, Sweep
+from slam_env.experiments.parameters import IMPORTER, PROFILES, EstimatorSpec
+from slam_env.experiments.runs import RunOptions, RunResult
 from slam_env.experiments.sources import DatasetSource, ScenarioSource
 from slam_env.experiments.thesis import report
 from slam_env.viz.flags import add_rerun_args, rerun_requested
 
 DEFAULT_ESTIMATORS = "ekf,fastslam1,fastslam2,dead_reckoning"
+PROFILE_MEANINGS = {
+    "matched": "the simulator's own sensor and odometry noise",
+    "thesis": "the scenario's tuned [estimators.*] tables",
+    IMPORTER: "the data's own defaults, from its importer",
+}
 DEFAULT_SEEDS = 4
 
 
@@ -37,7 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "print its errors against ground truth (metres, degrees) and its runtime.",
     )
     run.add_argument("--estimator", required=True, metavar="NAME", help="estimator name")
-    _add_param_argument(run)
+    _add_parameter_arguments(run)
     _add_source_arguments(run)
     run.add_argument(
         "--seed", type=seed, default=0, help="seed of the simulation and the estimator (default 0)"
@@ -56,7 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     _add_source_arguments(compare)
     _add_estimators_argument(compare)
-    _add_param_argument(compare)
+    _add_parameter_arguments(compare)
     _add_seeds_argument(compare)
     _add_execution_arguments(compare)
     _add_evaluation_arguments(compare)
@@ -85,8 +92,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="comma-separated values (int, float, true/false or text)",
     )
     _add_estimators_argument(sweep, default="ekf,fastslam1,fastslam2")
-    add_settings_argument(
-        sweep, "--set", dest="params", help="another parameter held fixed (repeatable)"
+    _add_parameter_arguments(
+        sweep, "--set", "another parameter held fixed, as --param of compare (repeatable)"
     )
     _add_seeds_argument(sweep)
     _add_execution_arguments(sweep)
@@ -139,14 +146,32 @@ def _add_source_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_param_argument(parser: argparse.ArgumentParser) -> None:
-    add_settings_argument(
-        parser,
-        "--param",
-        dest="params",
-        help="an estimator parameter on top of the data's tuned defaults (repeatable; VALUE is a "
-        "number, true/false, another TOML value, or else the text itself)",
+def _add_parameter_arguments(
+    parser: argparse.ArgumentParser,
+    flag: str = "--param",
+    help: str = "an estimator parameter, on top of the data's defaults, the noise profile and "
+    "the parameters file: NAME=VALUE for every listed estimator that takes NAME, "
+    "ESTIMATOR.NAME=VALUE for that one alone (repeatable; VALUE is a number, true/false, "
+    "another TOML value, or else the text itself)",
+) -> None:
+    """The parameter layers of docs/experiments.md: ``--noise``, ``--params-file`` and
+    ``flag`` (``--param``; ``sweep`` calls it ``--set``)."""
+    parser.add_argument(
+        "--noise",
+        choices=PROFILES,
+        default=None,
+        help="the estimators' noise parameters: 'matched' = the noise of the simulator's own "
+        "sensor and odometry models (default on simulated data), 'thesis' = the scenario's "
+        "tuned [estimators.*] tables; data imported from a real log keeps its importer's "
+        "defaults ('matched' is an error there)",
     )
+    parser.add_argument(
+        "--params-file",
+        metavar="FILE.toml",
+        help="[estimators.<name>] tables of parameter values (the scenario files' format, as "
+        "slam-env calibrate writes it), on top of the noise profile",
+    )
+    add_settings_argument(parser, flag, dest="params", help=help)
 
 
 def _add_estimators_argument(
@@ -215,6 +240,12 @@ def _source(args: argparse.Namespace) -> ScenarioSource | DatasetSource:
     return ScenarioSource.load(args.scenario, max_steps=args.max_steps)
 
 
+def _parameters(args: argparse.Namespace) -> dict[str, object]:
+    """The parameter layers of ``monte_carlo`` and ``sweep`` from the flags of
+    :func:`_add_parameter_arguments` (the later of two equal keys wins)."""
+    return {"params": dict(args.params), "noise": args.noise, "params_file": args.params_file}
+
+
 def _options(args: argparse.Namespace) -> RunOptions:
     return RunOptions(alignment=args.align, matching=args.matching, max_steps=args.max_steps)
 
@@ -224,11 +255,11 @@ def _options(args: argparse.Namespace) -> RunOptions:
 
 def _run(args: argparse.Namespace) -> int:
     check_output_files(args, "json", "save")
-    spec = EstimatorSpec(args.estimator, dict(args.params))
     comparison = montecarlo.monte_carlo(
         _source(args),
-        [spec],
+        [EstimatorSpec(args.estimator)],
         [args.seed],
+        **_parameters(args),
         options=_options(args),
         workers=1,
         histories=rerun_requested(args),
@@ -244,11 +275,12 @@ def _run(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     check_output_files(args, "json", "save")
-    specs = [EstimatorSpec(name, dict(args.params)) for name in _names(args.estimators)]
+    specs = [EstimatorSpec(name) for name in _names(args.estimators)]
     comparison = montecarlo.monte_carlo(
         _source(args),
         specs,
         args.seeds,
+        **_parameters(args),
         options=_options(args),
         scheduler=args.scheduler,
         workers=args.workers,
@@ -273,7 +305,7 @@ def _show(args: argparse.Namespace, comparison: Comparison, text: str) -> None:
 def _sweep(args: argparse.Namespace) -> int:
     check_output_files(args, "json", "plot")
     values = [parse_value(v) for v in args.values.split(",") if v.strip()]
-    specs = [EstimatorSpec(name, dict(args.params)) for name in _names(args.estimators)]
+    specs = [EstimatorSpec(name) for name in _names(args.estimators)]
     if args.plot:
         plots.require_matplotlib()
     result = montecarlo.sweep(
@@ -282,6 +314,7 @@ def _sweep(args: argparse.Namespace) -> int:
         values,
         specs,
         args.seeds,
+        **_parameters(args),
         options=_options(args),
         scheduler=args.scheduler,
         workers=args.workers,
@@ -348,6 +381,8 @@ def format_run(result: RunResult) -> str:
         f"  NIS                   mean {_number(metrics['nis_mean'], 2)}   "
         "(2 for a consistent filter)",
         f"  runtime               {result.runtime_s:.3f} s ({per_step:.3f} ms per step)",
+        f"  noise profile         {result.noise}"
+        + (f" ({PROFILE_MEANINGS[result.noise]})" if result.noise in PROFILE_MEANINGS else ""),
     ]
     return "\n".join(lines)
 
@@ -357,7 +392,7 @@ def format_comparison(comparison: Comparison) -> str:
     steps = motion_steps(rows[0].steps) if rows else 0
     header = (
         f"{comparison.source}: {len(comparison.seeds)} seed(s), {steps} motion steps per run, "
-        f"{comparison.wall_s:.1f} s wall"
+        f"{comparison.wall_s:.1f} s wall, noise {_profiles(rows)}"
     )
     width = max(12, *(len(row.estimator) for row in rows))
     lines = [
@@ -378,12 +413,17 @@ def format_comparison(comparison: Comparison) -> str:
     return "\n".join(lines)
 
 
+def _profiles(rows: Sequence[Row]) -> str:
+    """The noise profiles of ``rows``, in order of appearance."""
+    return "/".join(dict.fromkeys(str(row.noise) for row in rows))
+
+
 def format_sweep(result: Sweep) -> str:
     rows = [row for name in result.estimators for _value, row in result.rows_of(name)]
     steps = motion_steps(rows[0].steps) if rows else 0
     lines = [
         f"{result.source}: {result.parameter} swept, {len(result.seeds)} seed(s), "
-        f"{steps} motion steps per run, {result.wall_s:.1f} s wall",
+        f"{steps} motion steps per run, {result.wall_s:.1f} s wall, noise {_profiles(rows)}",
         f"{'estimator':<16} {result.parameter:>14}  {'robot mean':>10} {'std':>7}  "
         f"{'landmark mean':>13} {'std':>7}  {'s/run':>7}",
     ]

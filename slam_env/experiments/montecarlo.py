@@ -30,15 +30,21 @@ from typing import Any
 import numpy as np
 
 from slam_env.dataset import Dataset
-from slam_env.errors import ExperimentError, UnknownParameterError
+from slam_env.errors import ExperimentError
 from slam_env.evaluation import Evaluation, History, finite_mean
 from slam_env.experiments.executors import InProcessExecutor, executor_for
+from slam_env.experiments.parameters import (
+    EstimatorSpec,
+    ParameterSettings,
+    ParameterTables,
+    as_spec,
+    resolve_parameters,
+    untaken_parameter,
+)
 from slam_env.experiments.runs import (
     DEFAULT_OPTIONS,
-    EstimatorSpec,
     RunOptions,
     RunResult,
-    as_spec,
     json_number,
     replay_of,
     run_on_dataset,
@@ -67,6 +73,7 @@ class Row:
     landmarks_missing: float
     landmarks_spurious: float
     alignment: str
+    noise: str | None = None
 
     @classmethod
     def from_runs(cls, runs: Sequence[RunResult]) -> Row:
@@ -95,6 +102,7 @@ class Row:
             landmarks_missing=finite_mean(stat("landmarks_missing")),
             landmarks_spurious=finite_mean(stat("landmarks_spurious")),
             alignment=",".join(alignments),
+            noise=first.noise,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -129,9 +137,12 @@ class Comparison:
 
     def to_dict(self) -> dict[str, Any]:
         """The ``compare --json`` document: ``{"scenario", "seeds", "results": [rows], ...}``
-        (``runs`` without their per-step series)."""
+        (``runs`` without their per-step series); ``noise`` is the rows' noise profile where
+        they share one, else None (each row names its own)."""
+        profiles = {row.noise for row in self.rows}
         return {
             "scenario": self.source,
+            "noise": profiles.pop() if len(profiles) == 1 else None,
             "seeds": len(self.seeds),
             "seed_values": list(self.seeds),
             "wall_s": self.wall_s,
@@ -182,17 +193,14 @@ class Sweep:
 
 
 def resolve_specs(
-    specs: Sequence[EstimatorSpec], source: Source
+    specs: Sequence[EstimatorSpec], source: Source, settings: ParameterSettings
 ) -> list[tuple[EstimatorSpec, dict[str, Any]]]:
-    """Each spec with its parameters resolved against the source's defaults, and built once
+    """Each spec with its parameters resolved (:func:`resolve_parameters`), and built once
     here, so that an unknown estimator, parameter or impossible value fails before any work
     starts."""
-    defaults = source.estimator_defaults()
-    resolved = []
-    for spec in specs:
-        params = spec.resolve(defaults)
+    resolved = resolve_parameters(specs, source, settings)
+    for spec, params in resolved:
         spec.build(params)
-        resolved.append((spec, params))
     labels = [spec.title for spec in specs]
     duplicates = sorted({label for label in labels if labels.count(label) > 1})
     if duplicates:
@@ -205,6 +213,9 @@ def monte_carlo(
     estimators: Sequence[str | EstimatorSpec],
     seeds: int | Sequence[int] = 10,
     *,
+    params: Mapping[str, Any] | None = None,
+    noise: str | None = None,
+    params_file: str | Path | ParameterTables | None = None,
     options: RunOptions = DEFAULT_OPTIONS,
     scheduler: str | None = None,
     workers: int | None = None,
@@ -220,6 +231,11 @@ def monte_carlo(
         source: a scenario name or path, a dataset file, a ``Dataset`` or a source.
         estimators: registered names or :class:`EstimatorSpec`s.
         seeds: a number N (seeds 0..N-1) or the seeds themselves.
+        params, noise, params_file: the parameter layers of every configuration
+            (``slam_env.experiments.parameters``): ``params`` with ``NAME`` keys (to every
+            estimator that takes it) and ``EST.NAME`` keys (to ``EST`` alone); the ``noise``
+            profile ``thesis`` or ``matched`` (default: ``matched`` on simulated data, the
+            data's own defaults otherwise); a parameters file's path or its tables.
         scheduler: a Dask scheduler address; else ``workers`` local processes (default: one
             per CPU; 1 = this process). ``executor``: an executor of your own instead (with
             its number of slots taken to be ``workers`` or 1).
@@ -232,7 +248,8 @@ def monte_carlo(
     specs = [as_spec(estimator) for estimator in estimators]
     if not specs:
         raise ExperimentError("estimators: expected at least one")
-    resolved = resolve_specs(specs, source)
+    settings = ParameterSettings.of(noise=noise, params_file=params_file, params=params)
+    resolved = resolve_specs(specs, source, settings)
     start = time.perf_counter()
     if executor is not None:
         context = contextlib.nullcontext((executor, workers or 1))
@@ -293,13 +310,7 @@ def sweep(
     for spec in base_specs:
         (taking if spec.takes(parameter) else skipped).append(spec)
     if not taking:
-        listing = "; ".join(
-            f"{spec.name}: {', '.join(sorted(spec.accepted_parameters()))}" for spec in base_specs
-        )
-        raise UnknownParameterError(
-            f"no estimator of {[s.name for s in base_specs]} has a parameter {parameter!r}; "
-            f"their parameters are: {listing}"
-        )
+        raise untaken_parameter(parameter, base_specs)
     specs, keys = [], []
     for spec in taking:
         for value in values:

@@ -1,10 +1,12 @@
 """One run (estimator x data source x seed) and its result, a plain object that survives a JSON
 round trip.
 
-What a run does: build the estimator from the source's thesis-tuned defaults updated with the
-user's parameters, drive it over the seed's dataset (:func:`~slam_env.experiments.drive`),
-evaluate it against the dataset's ground truth (:func:`slam_env.evaluation.evaluate`) and keep
-the summary numbers and the per-step error series.
+What a run does: build the estimator with its parameters resolved against the data
+(:func:`~slam_env.experiments.parameters.resolve_parameters`: the data's defaults, the noise
+profile, a parameters file, the user's values), drive it over the seed's dataset
+(:func:`~slam_env.experiments.drive`), evaluate it against the dataset's ground truth
+(:func:`slam_env.evaluation.evaluate`) and keep the summary numbers and the per-step error
+series.
 """
 
 from __future__ import annotations
@@ -12,87 +14,27 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-import estimators
-from slam_env.errors import ExperimentError, UnknownParameterError
+from slam_env.errors import ExperimentError
 from slam_env.evaluation import Evaluation, GroundTruth, History, evaluate
 from slam_env.experiments.loop import Replay, collect, warm_up
+from slam_env.experiments.parameters import (
+    EstimatorSpec,
+    ParameterSettings,
+    ParameterTables,
+    as_spec,
+    resolve_parameters,
+)
 from slam_env.experiments.sources import Source, as_source
 
 SERIES = ("robot_error", "heading_error", "landmark_error", "nees")
 """Per-step series a result keeps: robot position error [m], signed heading error [rad], mean
 landmark position error over the matched landmarks [m], pose NEES; NaN where undefined."""
-
-
-@dataclasses.dataclass(frozen=True)
-class EstimatorSpec:
-    """Which estimator to run with which parameters.
-
-    Attributes:
-        name: a registered estimator name (``estimators.names()``).
-        params: parameter values on top of the data source's defaults for ``name``.
-        label: how results call it (default: ``name``).
-        factory: instead of the registry, a picklable callable (for example a user's class
-            defined at module level) called with the parameters; ``name`` then only labels it.
-    """
-
-    name: str
-    params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    label: str | None = None
-    factory: Callable[..., Any] | None = None
-
-    @property
-    def title(self) -> str:
-        return self.label or self.name
-
-    @property
-    def estimator(self) -> str | Callable[..., Any]:
-        """What the registry checks: the factory, or the registered name."""
-        return self.factory or self.name
-
-    def accepted_parameters(self) -> dict[str, Any]:
-        """The estimator's named keyword parameters and their defaults."""
-        return estimators.parameters(self.estimator)
-
-    def takes(self, parameter: str) -> bool:
-        """Whether the estimator takes the keyword ``parameter`` (any, for ``**kwargs``)."""
-        return estimators.registry.takes_parameter(self.estimator, parameter)
-
-    def resolve(self, defaults: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
-        """The parameters a run uses: ``defaults[name]`` updated with ``params``.
-
-        Raises:
-            UnknownParameterError: a user parameter the estimator does not take (named, with
-                the parameters it does take).
-        """
-        try:
-            estimators.registry.check_parameters(
-                self.estimator, self.params, name=self.name, values=False
-            )
-        except estimators.ParameterError as error:
-            raise UnknownParameterError(str(error)) from None
-        return {**dict(defaults.get(self.name, {})), **dict(self.params)}
-
-    def build(self, params: Mapping[str, Any]) -> Any:
-        if self.factory is not None:
-            return self.factory(**params)
-        return estimators.make(self.name, **params)
-
-
-def as_spec(estimator: str | EstimatorSpec, params: Mapping[str, Any] | None = None):
-    if isinstance(estimator, EstimatorSpec):
-        if params:
-            return dataclasses.replace(estimator, params={**estimator.params, **params})
-        return estimator
-    if isinstance(estimator, str):
-        return EstimatorSpec(estimator, dict(params or {}))
-    raise ExperimentError(
-        f"estimator: expected a registered name or an EstimatorSpec, got {estimator!r}"
-    )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -102,13 +44,15 @@ class RunResult:
     Attributes:
         estimator: the estimator's label.
         name: its registered name.
-        params: the parameters it ran with (source defaults updated with the user's).
+        params: the parameters it ran with (resolved: ``slam_env.experiments.parameters``).
         source: the data source's label (scenario or dataset name).
         seed: the run's seed (dataset recording and ``estimator.reset``).
         steps: number of ``(observation, info)`` pairs.
         runtime_s: seconds the estimator spent in predict, update and estimate.
         metrics: :meth:`slam_env.evaluation.Evaluation.summary` of the run.
         series: per-step arrays named in :data:`SERIES`, (steps,) each; may be empty.
+        noise: the noise profile its parameters came from (``thesis``, ``matched`` or
+            ``importer``, the data's own defaults), or None where unknown.
     """
 
     estimator: str
@@ -120,6 +64,7 @@ class RunResult:
     runtime_s: float
     metrics: dict[str, Any]
     series: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    noise: str | None = None
 
     @property
     def robot_error(self) -> float:
@@ -137,6 +82,7 @@ class RunResult:
             "estimator": self.estimator,
             "name": self.name,
             "params": dict(self.params),
+            "noise": self.noise,
             "source": self.source,
             "seed": self.seed,
             "steps": self.steps,
@@ -166,6 +112,7 @@ class RunResult:
                     key: np.array(values, dtype=np.float64).reshape(-1)
                     for key, values in data.get("series", {}).items()
                 },
+                noise=data.get("noise"),
             )
         except (KeyError, TypeError, ValueError) as error:
             raise ExperimentError(f"not a run result: {error!r}") from None
@@ -259,6 +206,7 @@ def run_on_dataset(
         runtime_s=float(history.runtime.sum()),
         metrics=evaluation.summary(),
         series=series,
+        noise=spec.noise,
     )
     return result, history, evaluation
 
@@ -269,14 +217,19 @@ def run(
     seed: int = 0,
     *,
     params: Mapping[str, Any] | None = None,
+    noise: str | None = None,
+    params_file: str | Path | ParameterTables | None = None,
     options: RunOptions = DEFAULT_OPTIONS,
 ) -> RunResult:
     """One run in this process: ``estimator`` (a registered name or an :class:`EstimatorSpec`)
-    with ``params`` on ``source`` (a scenario name or path, a dataset file, a ``Dataset`` or a
-    source) with ``seed``."""
+    on ``source`` (a scenario name or path, a dataset file, a ``Dataset`` or a source) with
+    ``seed``, its parameters resolved from the data's defaults, the ``noise`` profile
+    (``thesis``, ``matched``; default ``matched`` on simulated data), ``params_file`` (a
+    parameters file's path or tables) and ``params`` (``NAME`` or ``EST.NAME`` keys), in that
+    order (``slam_env.experiments.parameters``)."""
     source = as_source(source)
-    spec = as_spec(estimator, params)
-    resolved = spec.resolve(source.estimator_defaults())
+    settings = ParameterSettings.of(noise=noise, params_file=params_file, params=params)
+    [(spec, resolved)] = resolve_parameters([as_spec(estimator)], source, settings)
     result, _history, _evaluation = run_on_dataset(
         spec, resolved, source.dataset(seed), seed, options, source_label=source.label
     )

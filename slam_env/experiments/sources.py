@@ -59,6 +59,15 @@ class ScenarioSource:
         """The scenario's thesis-tuned ``[estimators.<name>]`` parameter values."""
         return self.scenario.estimators
 
+    @property
+    def kind(self) -> str:
+        return "simulated"
+
+    def generating_scenario(self) -> scenarios.Scenario:
+        """The scenario whose models generate the data (its noise is the ``matched``
+        profile's)."""
+        return self.scenario
+
     def dataset(self, seed: int) -> Dataset:
         return _cached_dataset(self, seed)
 
@@ -93,6 +102,15 @@ class DatasetSource:
     def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
         return self.dataset(0).estimator_defaults
 
+    @property
+    def kind(self) -> str:
+        """The dataset's kind: ``simulated``, or the importer of a real log."""
+        return self.dataset(0).kind
+
+    def generating_scenario(self) -> scenarios.Scenario | None:
+        """The scenario that generated a simulated dataset; None for a real log."""
+        return _generating_scenario(self.dataset(0))
+
     def dataset(self, seed: int) -> Dataset:
         return _cached_dataset(self, None)
 
@@ -118,15 +136,31 @@ class InMemorySource:
     def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
         return getattr(self.data, "estimator_defaults", {})
 
+    @property
+    def kind(self) -> str | None:
+        return getattr(self.data, "kind", None)
+
+    def generating_scenario(self) -> scenarios.Scenario | None:
+        """The scenario that generated a simulated dataset; None for a real log."""
+        return _generating_scenario(self.data)
+
     def dataset(self, seed: int) -> Dataset:
         return self.data
+
+
+def _generating_scenario(dataset: Dataset) -> scenarios.Scenario | None:
+    if getattr(dataset, "kind", None) != "simulated":
+        return None
+    return dataset.scenario
 
 
 Source = ScenarioSource | DatasetSource | InMemorySource
 """Any object with ``label`` (str), ``varies_with_seed`` (bool), ``estimator_defaults()``
 (estimator name -> parameter values) and ``dataset(seed)`` (a ``Dataset``-like object:
 ``steps()``, ``len``, ``infos["pose"]``, ``landmark_ids``, ``landmark_positions``) is a source;
-these three are the shipped ones."""
+these three are the shipped ones. Optionally ``kind`` (``simulated`` or an importer's name)
+and ``generating_scenario()`` (the scenario that generated simulated data, else None), which
+the ``matched`` noise profile needs (``slam_env.experiments.parameters``)."""
 
 
 def as_source(value: Source | Dataset | str | Path, *, max_steps: int | None = None) -> Source:

@@ -16,7 +16,10 @@
 The parameter experiments start from the thesis' fixed set (5.1) mapped this way and change one
 parameter; the final tables and the error-over-time figures use the scenario's tuned values
 (its ``[estimators.<name>]`` tables, the thesis' 5.2). Besides, each method runs in the thesis'
-own setup (its move-forward model and its selected values taken literally, :func:`thesis_setup`).
+own setup (its move-forward model and its selected values taken literally, :func:`thesis_setup`)
+and in the matched setup: the scenario's tables with the noise parameters of the simulator's
+own sensor and odometry models (``scenarios.noise.matched_noise``), the noise an expert gives a
+filter when it is known.
 """
 
 from __future__ import annotations
@@ -49,6 +52,8 @@ QUICK_PARTICLE_VALUES = (1, 10)
 """The particle counts M of the quick smoke version (the cheapest of the thesis' values)."""
 THESIS_SETUP = "[thesis]"
 """The suffix of the labels of the thesis' own setup: ``ekf[thesis]``."""
+MATCHED_SETUP = "[matched]"
+"""The suffix of the labels of the matched setup (the simulator's own noise): ``ekf[matched]``."""
 
 
 class ExperimentPoint(NamedTuple):
@@ -142,14 +147,21 @@ def experiment_specs(
     step_length: float,
 ) -> tuple[list[EstimatorSpec], Layout]:
     """Every configuration of ``dataset``: the final tables' (labels = estimator names), the
-    thesis' own setup (labels ``<name>[thesis]``) and each parameter experiment's, with the
-    points of each experiment. ``quick``: only the first and last of the thesis' values (and
+    thesis' own setup (labels ``<name>[thesis]``), the matched setup (labels
+    ``<name>[matched]``: the scenario's tables with the simulator's own noise, the ``matched``
+    noise profile) and each parameter experiment's, with the points of each experiment. All
+    but the matched setup start from the scenario's tables (the ``thesis`` noise profile).
+    ``quick``: only the first and last of the thesis' values (and
     :data:`QUICK_PARTICLE_VALUES` for M); ``step_length`` [m]: the thesis' setup's d."""
-    specs = [EstimatorSpec(name) for name in (*SLAM_ESTIMATORS, BASELINE)]
+    methods = (*SLAM_ESTIMATORS, BASELINE)
+    specs = [EstimatorSpec(name, noise="thesis") for name in methods]
     specs += [
-        EstimatorSpec(name, thesis_setup(dataset, name, step_length), name + THESIS_SETUP)
+        EstimatorSpec(
+            name, thesis_setup(dataset, name, step_length), name + THESIS_SETUP, noise="thesis"
+        )
         for name in SLAM_ESTIMATORS
     ]
+    specs += [EstimatorSpec(name, label=name + MATCHED_SETUP, noise="matched") for name in methods]
     layout: Layout = {}
     for experiment in EXPERIMENTS:
         values = experiment.thesis_values(dataset)
@@ -163,7 +175,8 @@ def experiment_specs(
             for value in values:
                 label = f"{name}[{experiment.slug}={value:g}]"
                 ours = to_ours(experiment.parameter, value, dataset, defaults, name)
-                specs.append(EstimatorSpec(name, {**base, experiment.parameter: ours}, label))
+                params = {**base, experiment.parameter: ours}
+                specs.append(EstimatorSpec(name, params, label, noise="thesis"))
                 points.append(ExperimentPoint(name, value, label))
         layout[experiment.slug] = points
     return specs, layout

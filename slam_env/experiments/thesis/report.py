@@ -37,6 +37,7 @@ from slam_env.experiments.thesis.chapter5 import (
 )
 from slam_env.experiments.thesis.figures import draw_figures, figure_file, figure_numbers
 from slam_env.experiments.thesis.mapping import (
+    MATCHED_SETUP,
     THESIS_HEADING_NOISE,
     THESIS_SETUP,
     Layout,
@@ -165,8 +166,12 @@ def markdown(report: Report, figures: Mapping[str, str]) -> str:
         "",
         "## Final results (thesis 5.2)",
         "",
-        "Two setups per method. *Ours (odometry)*: the scenario's tuned parameters with the "
-        "odometry motion model, how slam-env is meant to be used. *Thesis' (move-forward)*: the "
+        "Three setups per method. *Ours (odometry)*: the scenario's tuned parameters with the "
+        "odometry motion model, how slam-env is meant to be used with the thesis' values. "
+        "*Matched*: the same tables with the noise parameters of the simulator's own sensor "
+        "and odometry models (range and bearing noise, odometry slip), the noise an expert "
+        "gives a filter when it is known: what each method achieves when its noise model is "
+        "right. *Thesis' (move-forward)*: the "
         "thesis' own setup as far as it can be rebuilt: no controls, the move-forward model "
         "with a constant step d (the mean step of the robot's odometry, "
         + ", ".join(f"{1e3 * report.step_lengths[d.key]:.1f} mm on {d.title}" for d in DATASETS)
@@ -223,7 +228,8 @@ def _thesis_number(value: float | None) -> str:
 
 
 def _final_table(report: Report, dataset: ThesisDataset) -> list[str]:
-    """Ours (the scenario's tuned setup, and the thesis' own setup) beside the thesis' table."""
+    """Ours (the scenario's tuned setup, the matched one and the thesis' own) beside the thesis'
+    table."""
     rows = report.rows(dataset)
     lines = [
         "| method | setup | robot mean | robot std | robot mean (thesis) | robot std (thesis) "
@@ -231,7 +237,9 @@ def _final_table(report: Report, dataset: ThesisDataset) -> list[str]:
         "| ours / thesis (robot, landmarks) |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    entries = [(name, name, "ours (odometry)") for name in (*SLAM_ESTIMATORS, BASELINE)]
+    methods = (*SLAM_ESTIMATORS, BASELINE)
+    entries = [(name, name, "ours (odometry)") for name in methods]
+    entries += [(name, name + MATCHED_SETUP, "matched (odometry)") for name in methods]
     entries += [(name, name + THESIS_SETUP, "thesis' (move-forward)") for name in SLAM_ESTIMATORS]
     for name, label, setup in entries:
         row = rows[label]

@@ -74,13 +74,17 @@ def test_every_configuration_has_its_own_label_and_each_point_names_one(quick):
     specs, layout = experiment_specs(SYNTHETIC, {}, quick, step_length=0.02)
     labels = [spec.title for spec in specs]
     assert len(set(labels)) == len(labels)
-    assert labels[:7] == [
+    assert labels[:11] == [
         *("ekf", "fastslam1", "fastslam2", "dead_reckoning"),
         *("ekf[thesis]", "fastslam1[thesis]", "fastslam2[thesis]"),
+        *("ekf[matched]", "fastslam1[matched]", "fastslam2[matched]", "dead_reckoning[matched]"),
     ]
+    noise = [spec.noise for spec in specs]
+    assert noise[7:11] == ["matched"] * 4
+    assert set(noise[:7] + noise[11:]) == {"thesis"}  # the thesis' setups keep their tables
     assert set(layout) == {experiment.slug for experiment in EXPERIMENTS}
     points = [point for experiment_points in layout.values() for point in experiment_points]
-    assert sorted(point.label for point in points) == sorted(labels[7:])
+    assert sorted(point.label for point in points) == sorted(labels[11:])
     particles = {point.thesis_value for point in layout["n_particles"]}
     assert particles == (set(QUICK_PARTICLE_VALUES) if quick else set(SYNTHETIC.particle_values))
     spec = specs[labels.index("fastslam2[bearing_noise=0.1]")]
