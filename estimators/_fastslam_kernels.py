@@ -248,49 +248,53 @@ def _record_proposal(proposal_mu, proposal_Sigma, k, gaussian):
 
 
 @njit(cache=True)
-def _sample_motion_particles(particles, motion, u, key, first, stop):
-    """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for particles first .. stop - 1 of the
-    :class:`ParticleSet`, in place, on the streams of ``key``, with the :class:`MotionModel`
+def _sample_motion_particles(poses, proposal_mu, proposal_Sigma, motion, u, key, first, stop):
+    """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for particles first .. stop - 1 of ``poses``
+    (M, 3), in place, their proposals written to ``proposal_mu``, ``proposal_Sigma`` (the
+    :class:`ParticleSet`'s, passed alone: the whole structure would cost a motion step without
+    measurements a third of its time), on the streams of ``key``, with the :class:`MotionModel`
     ``motion`` and the odometry u (3,). The odometry model draws the noisy motion u + N(0, M)
     and composes it (exact); the move-forward model adds N(0, R) (5.2) to the step. Either
     way x_t is Gaussian given x_{t-1}, N(g(x_{t-1}, u), R) with R = M (the rotation leaves the
     isotropic M unchanged, see :func:`motion_noise`): the particles' proposals."""
-    poses, proposal_mu, proposal_Sigma = (
-        particles.poses,
-        particles.proposal_mu,
-        particles.proposal_Sigma,
-    )
     noise = motion_noise(motion, u)  # M = R (odometry) or R (move-forward)
     step = MotionStep(motion.code, motion.step_length, u[0], u[1], u[2])
     for k in range(first, stop):
-        x, y, theta = motion_mean(poses[k, 0], poses[k, 1], poses[k, 2], step)
-        prior = PoseGaussian(x, y, theta, noise)
-        _record_proposal(proposal_mu, proposal_Sigma, k, prior)
+        x0, y0, theta0 = poses[k, 0], poses[k, 1], poses[k, 2]
         if step.code == ODOMETRY:
             u_x, u_y, u_theta = _sample(
                 PoseGaussian(step.u_x, step.u_y, step.u_theta, noise), key, stream_start(k)
             )
-            x, y, theta, _, _ = odometry_motion_kernel(
-                poses[k, 0], poses[k, 1], poses[k, 2], u_x, u_y, u_theta
+            x, y, theta, c, s = odometry_motion_kernel(x0, y0, theta0, u_x, u_y, u_theta)
+            # the mean g(x_{t-1}, u) with the same (cos, sin)(theta_{t-1})
+            prior = PoseGaussian(
+                x0 + c * step.u_x - s * step.u_y,
+                y0 + s * step.u_x + c * step.u_y,
+                wrap_angle_kernel(theta0 + step.u_theta),
+                noise,
             )
         else:
+            prior = PoseGaussian(*motion_mean(x0, y0, theta0, step), noise)
             x, y, theta = _sample(prior, key, stream_start(k))
+        _record_proposal(proposal_mu, proposal_Sigma, k, prior)
         poses[k, 0], poses[k, 1], poses[k, 2] = x, y, theta
 
 
 @njit(cache=True)
-def sample_motion(particles, motion, u, key):
-    """Every particle's pose drawn from the motion model (3.25): the :class:`ParticleSet`'s
-    poses in place and its proposals written, u (3,) under the :class:`MotionModel`
-    ``motion``, on the streams of ``key``."""
-    _sample_motion_particles(particles, motion, u, key, 0, particles.poses.shape[0])
+def sample_motion(poses, proposal_mu, proposal_Sigma, motion, u, key):
+    """Every particle's pose drawn from the motion model (3.25): poses (M, 3) in place and the
+    proposals (M, 3), (M, 6) written, u (3,) under the :class:`MotionModel` ``motion``, on the
+    streams of ``key``."""
+    _sample_motion_particles(poses, proposal_mu, proposal_Sigma, motion, u, key, 0, poses.shape[0])
 
 
 @njit(cache=True, parallel=True)
-def sample_motion_parallel(particles, motion, u, key, bounds):
+def sample_motion_parallel(poses, proposal_mu, proposal_Sigma, motion, u, key, bounds):
     """:func:`sample_motion` on numba's threads, chunk by chunk (``bounds`` of :func:`chunks`)."""
     for b in prange(bounds.shape[0] - 1):
-        _sample_motion_particles(particles, motion, u, key, bounds[b], bounds[b + 1])
+        _sample_motion_particles(
+            poses, proposal_mu, proposal_Sigma, motion, u, key, bounds[b], bounds[b + 1]
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -680,8 +684,8 @@ def _proposal_update(proposal, innovation):
 def _fastslam2_proposal_particles(
     particles, motion, u, observations, coefficients, association, outcomes, first, stop
 ):
-    """:func:`fastslam2_propose` of particles first .. stop - 1, without normalising the
-    weights."""
+    """The proposals and weights of :func:`fastslam2_update` for particles first .. stop - 1,
+    without normalising the weights."""
     # the arrays one by one: a helper given the whole set would reference-count all six at
     # every call, inside the loop over the particles
     poses, mu, Sigma = particles.poses, particles.mu, particles.Sigma
@@ -722,13 +726,16 @@ def _fastslam2_proposal_particles(
 
 
 @njit(cache=True)
-def fastslam2_propose(particles, motion, u, observations, coefficients, association, outcomes, w):
-    """The first half of a FastSLAM 2.0 step (3.33-3.38, 3.40) for every particle: its
-    proposal and its weight, then the weights normalised. Returns N_eff (5.5).
+def fastslam2_update(
+    particles, motion, u, key, observations, coefficients, association, outcomes, w, n_min
+):
+    """FastSLAM 2.0 step (3.33-3.40) of every particle, then the weights normalised; the poses
+    drawn and the landmarks updated too unless N_eff < ``n_min``, where the caller resamples
+    first and then calls :func:`fastslam2_draw`. Returns N_eff (5.5).
 
     Args as :func:`fastslam1_update`, plus the pending motion u (3,) under the
-    :class:`MotionModel` ``motion``; the proposals are written to ``particles.proposal_mu``
-    and ``proposal_Sigma``, the association's decisions to ``outcomes``.
+    :class:`MotionModel` ``motion``, the step's random ``key`` (``estimators._random``) and
+    N_min; the proposals are written to ``particles.proposal_mu`` and ``proposal_Sigma``.
 
     Per particle: the motion prior N(g(x_{t-1}, u), R) (3.33, 3.34) is refined by each
     measurement of a mapped landmark in turn (3.36-3.38, relinearised at the current mean),
@@ -736,28 +743,41 @@ def fastslam2_propose(particles, motion, u, observations, coefficients, associat
     L = H_x Sigma_x H_x^T + H_m Sigma_i H_m^T + Q (3.40, corrected; Sigma_x = R for the first
     measurement, and the sequential product over the measurements is their joint marginal
     likelihood). The weight depends on x_{t-1} and the map only, not on the pose still to be
-    drawn, so the particles can be resampled before :func:`fastslam2_draw` draws it (Pitt &
-    Shephard's fully adapted filter): copies of one particle then draw poses of their own
-    instead of sharing one.
+    drawn, so the particles are resampled before the draw (Pitt & Shephard's fully adapted
+    filter): copies of one particle then draw poses of their own instead of sharing one.
     """
+    m = w.shape[0]
     _fastslam2_proposal_particles(
-        particles, motion, u, observations, coefficients, association, outcomes, 0, w.shape[0]
+        particles, motion, u, observations, coefficients, association, outcomes, 0, m
     )
-    return normalise_weights(particles.log_w, w)
+    n_eff = normalise_weights(particles.log_w, w)
+    if not n_eff < n_min:
+        _fastslam2_draw_particles(
+            particles, key, observations, coefficients, outcomes.action, outcomes.slots, 0, m
+        )
+    return n_eff
 
 
 @njit(cache=True, parallel=True)
-def fastslam2_propose_parallel(
-    particles, motion, u, observations, coefficients, association, outcomes, w, bounds
-):
-    """:func:`fastslam2_propose` on numba's threads, chunk by chunk (``bounds`` of
+def fastslam2_update_parallel(
+    particles, motion, u, key, observations, coefficients, association, outcomes, w, n_min,
+    bounds,
+):  # fmt: skip
+    """:func:`fastslam2_update` on numba's threads, chunk by chunk (``bounds`` of
     :func:`chunks`)."""
     for b in prange(bounds.shape[0] - 1):
         _fastslam2_proposal_particles(
             particles, motion, u, observations, coefficients, association, outcomes,
             bounds[b], bounds[b + 1],
         )  # fmt: skip
-    return normalise_weights(particles.log_w, w)
+    n_eff = normalise_weights(particles.log_w, w)
+    if not n_eff < n_min:
+        for b in prange(bounds.shape[0] - 1):
+            _fastslam2_draw_particles(
+                particles, key, observations, coefficients, outcomes.action, outcomes.slots,
+                bounds[b], bounds[b + 1],
+            )  # fmt: skip
+    return n_eff
 
 
 @njit(cache=True)
@@ -794,8 +814,8 @@ def _fastslam2_draw_particles(
 
 @njit(cache=True)
 def fastslam2_draw(particles, key, observations, coefficients, action, slots):
-    """The second half of a FastSLAM 2.0 step, after :func:`fastslam2_propose` (and any
-    resampling): every particle's pose drawn from its proposal (3.39) on the streams of
+    """The rest of a FastSLAM 2.0 step after :func:`fastslam2_update` and the resampling it left
+    to the caller: every particle's pose drawn from its proposal (3.39) on the streams of
     ``key``, then its landmark EKFs updated (3.28-3.30), or initialised, from the drawn pose
     as ``action`` and ``slots`` (M, k) (``association.Outcomes``, of each particle's
     ancestor after resampling) say."""

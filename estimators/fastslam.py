@@ -141,9 +141,12 @@ class ParticleSlam(ParticleParameters):
     def predict(self, odometry: np.ndarray) -> None:
         raise NotImplementedError
 
-    def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
+    def _measurement_update(
+        self, observations: Observations, outcomes: Outcomes, n_min: float
+    ) -> float:
         """The compiled update of every particle with k > 0 measurements, writing ``outcomes``
-        (M, k) and the normalised weights; returns N_eff."""
+        (M, k) and the normalised weights; returns N_eff. Where N_eff < ``n_min`` the set is
+        resampled next (then :meth:`_after_resampling`)."""
         raise NotImplementedError
 
     def _kernel(self, kernel, parallel, *args):
@@ -161,7 +164,9 @@ class ParticleSlam(ParticleParameters):
         self._kernel(
             kernels.sample_motion,
             kernels.sample_motion_parallel,
-            self._particles,
+            self.poses,
+            self._particles.proposal_mu,
+            self._particles.proposal_Sigma,
             self._motion,
             u,
             self._random_key(),
@@ -181,11 +186,12 @@ class ParticleSlam(ParticleParameters):
         self._reserve(self._largest + k)
         outcomes = Outcomes.empty((self.n_particles, k))
         observations = Observations(measurements.ranges, measurements.bearings, targets)
-        n_eff = self._measurement_update(observations, outcomes)
+        n_min = self.resample_threshold * self.n_particles * (1.0 - N_EFF_ROUNDING)
+        n_eff = self._measurement_update(observations, outcomes, n_min)
         weights = self._weights  # resampling replaces, never overwrites, this array
-        resampled = n_eff < self.resample_threshold * self.n_particles * (1.0 - N_EFF_ROUNDING)
-        ancestors = self._resample_particles() if resampled else None
-        self._complete_update(observations, outcomes, ancestors)
+        resampled = n_eff < n_min
+        if resampled:
+            self._after_resampling(observations, outcomes, self._resample_particles())
         self._map = self._pose = None
         if self._labels.by_signature:
             self._largest = len(self._labels.ids)  # every particle maps the same landmarks
@@ -194,11 +200,11 @@ class ParticleSlam(ParticleParameters):
         self._last = (outcomes.action, outcomes.nis, weights, resampled, n_eff)
         self._diagnostics = None
 
-    def _complete_update(
-        self, observations: Observations, outcomes: Outcomes, ancestors: np.ndarray | None
+    def _after_resampling(
+        self, observations: Observations, outcomes: Outcomes, ancestors: np.ndarray
     ) -> None:
-        """What an update does after resampling (nothing for FastSLAM 1.0); ``ancestors``
-        (M,) the resampled particles' indices before it, or None where it did not resample."""
+        """What an update that resampled does then (nothing for FastSLAM 1.0); ``ancestors``
+        (M,) the resampled particles' indices before it."""
 
     def _resample_particles(self) -> np.ndarray:
         """Draw M particles with replacement in proportion to their weights (3.23); fancy
@@ -313,7 +319,9 @@ class FastSlam1(ParticleSlam):
         distinct poses and recovers with the next motion step's spread."""
         return kernels.weighted_pose(self.poses, self._weights)
 
-    def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
+    def _measurement_update(
+        self, observations: Observations, outcomes: Outcomes, n_min: float
+    ) -> float:
         return self._kernel(
             kernels.fastslam1_update,
             kernels.fastslam1_update_parallel,
@@ -340,6 +348,7 @@ class FastSlam2(ParticleSlam):
     def reset(self, *, seed: int | None = None) -> None:
         super().reset(seed=seed)
         self._pending: np.ndarray | None = None
+        self._step_key = np.uint64(0)  # the random key of the last update's draws
 
     def predict(self, odometry: np.ndarray) -> None:
         """Record the motion u_t (3,) (dx, dy, dtheta) for the next update's proposal."""
@@ -365,41 +374,46 @@ class FastSlam2(ParticleSlam):
             self._particles.proposal_mu, self._particles.proposal_Sigma, self._weights
         )
 
-    def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
+    def _measurement_update(
+        self, observations: Observations, outcomes: Outcomes, n_min: float
+    ) -> float:
+        """Propose and weigh every particle; draw the poses and update the landmarks in the
+        same compiled call unless N_eff < ``n_min``, where :meth:`_after_resampling` draws
+        them after the resampling."""
         if self._pending is None:  # right after reset
             motion, u = _AT_REST, _NO_ODOMETRY
         else:
             motion, u = self._motion, self._pending
         self._pending = None
+        self._step_key = self._random_key()
         return self._kernel(
-            kernels.fastslam2_propose,
-            kernels.fastslam2_propose_parallel,
+            kernels.fastslam2_update,
+            kernels.fastslam2_update_parallel,
             self._particles,
             motion,
             u,
+            self._step_key,
             observations,
             self.measurement_config.coefficients,
             self._association,
             outcomes,
             self._weights,
+            n_min,
         )
 
-    def _complete_update(
-        self, observations: Observations, outcomes: Outcomes, ancestors: np.ndarray | None
+    def _after_resampling(
+        self, observations: Observations, outcomes: Outcomes, ancestors: np.ndarray
     ) -> None:
         """Draw every pose from its proposal (3.39) and update the landmark EKFs from it, after
         the resampling, so that copies of one particle draw poses of their own; each copy
         follows its ancestor's association decisions."""
-        action, slots = outcomes.action, outcomes.slots
-        if ancestors is not None:
-            action, slots = action[ancestors], slots[ancestors]
         self._kernel(
             kernels.fastslam2_draw,
             kernels.fastslam2_draw_parallel,
             self._particles,
-            self._random_key(),
+            self._step_key,
             observations,
             self.measurement_config.coefficients,
-            action,
-            slots,
+            outcomes.action[ancestors],
+            outcomes.slots[ancestors],
         )

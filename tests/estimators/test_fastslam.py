@@ -24,14 +24,9 @@ LANDMARK_COV = np.array([[0.02, 0.005], [0.005, 0.01]])
 def with_one_landmark(name: str, poses: np.ndarray, **params):
     """A filter whose particles sit at ``poses`` (M, 3), all holding landmark 0 at LANDMARK."""
     m = poses.shape[0]
+    params = {"resample_threshold": 0.0, **params}
     slam = estimators.make(
-        name,
-        n_particles=m,
-        resample_threshold=0.0,
-        association="known",
-        range_noise=0.1,
-        bearing_noise=0.05,
-        **params,
+        name, n_particles=m, association="known", range_noise=0.1, bearing_noise=0.05, **params
     )
     slam.reset(seed=5)
     slam._labels.targets(np.array([0]))
@@ -122,6 +117,74 @@ def test_fastslam2_samples_its_proposal():
     assert np.trace(Sigma_x) < 0.8 * np.trace(R)
     # the weights are all equal: every particle had the same prior
     assert np.ptp(slam.weights) < 1e-12
+
+
+def proposal(pose: np.ndarray, u: np.ndarray, z: estimators.Measurements):
+    """(mu_x (3,), Sigma_x (3, 3)) of FastSLAM 2.0's proposal from ``pose`` after the motion u
+    and the one measurement z of LANDMARK, in the information form (3.37, 3.38)."""
+    prior = models.odometry_motion(pose, u)
+    _, V = models.odometry_jacobians(pose, u)
+    R = V @ models.odometry_noise(u, ODOMETRY) @ V.T
+    z_hat = models.measurement(prior, LANDMARK)
+    H_x, H_m = models.measurement_jacobians(prior, LANDMARK)
+    Q = H_m @ LANDMARK_COV @ H_m.T + models.measurement_noise(z_hat[0], MEASUREMENT)  # (3.36)
+    Sigma_x = np.linalg.inv(H_x.T @ np.linalg.inv(Q) @ H_x + np.linalg.inv(R))
+    nu = np.array([z.ranges[0], z.bearings[0]]) - z_hat
+    nu[1] = models.wrap_angles(nu[1])
+    return prior + Sigma_x @ H_x.T @ np.linalg.solve(Q, nu), Sigma_x
+
+
+def test_fastslam2_reports_the_mixture_of_its_proposals():
+    """pose = sum_k w_k mu_x^[k], pose_cov = sum_k w_k (Sigma_x^[k] + e_k e_k^T) with
+    e_k = mu_x^[k] - pose, over the proposals (not the drawn poses)."""
+    poses = np.random.default_rng(2).normal([0.0, 0.0, 0.1], [0.05, 0.05, 0.03], (40, 3))
+    slam = with_one_landmark("fastslam2", poses)
+    u = np.array([0.05, 0.01, 0.1])
+    z = measure(models.odometry_motion(np.array([0.0, 0.0, 0.1]), u))
+    slam.predict(u)
+    slam.update(z)
+    proposals = [proposal(pose, u, z) for pose in poses]
+    w = slam.weights
+    mean = sum(wk * mu for wk, (mu, _) in zip(w, proposals, strict=True))
+    cov = sum(
+        wk * (Sigma + np.outer(mu - mean, mu - mean))
+        for wk, (mu, Sigma) in zip(w, proposals, strict=True)
+    )
+    estimate = slam.estimate()
+    assert estimate.pose == pytest.approx(mean, abs=1e-12)
+    assert estimate.pose_cov == pytest.approx(cov, rel=1e-8, abs=1e-15)
+    drawn = kernels.weighted_pose(slam.poses, w)[1]
+    assert not np.allclose(drawn, cov, rtol=1e-3)  # the drawn samples' spread is another thing
+
+
+def test_fastslam2_copies_draw_their_own_poses_and_keep_their_proposals_covariance():
+    """Resampling comes before the draw: the copies of one particle draw distinct poses from
+    its proposal, and the pose covariance stays that proposal's instead of collapsing."""
+    poses = np.zeros((8, 3))
+    poses[3] = (0.0, 0.0, 0.1)  # the one pose the measurement agrees with
+    poses[np.arange(8) != 3] = (0.6, -0.5, -0.6)
+    slam = with_one_landmark("fastslam2", poses, resample_threshold=1.0)
+    u = np.array([0.05, 0.01, 0.1])
+    z = measure(models.odometry_motion(poses[3], u), noise=(0.0, 0.0))
+    slam.predict(u)
+    slam.update(z)
+    assert slam.diagnostics().resampled and slam.diagnostics().n_eff < 1.01
+    assert len({tuple(pose) for pose in slam.poses}) == 8  # eight copies, eight draws
+    mu_x, Sigma_x = proposal(poses[3], u, z)
+    estimate = slam.estimate()
+    assert estimate.pose == pytest.approx(mu_x, abs=1e-12)
+    assert estimate.pose_cov == pytest.approx(Sigma_x, rel=1e-8, abs=1e-15)
+    assert np.all(np.linalg.eigvalsh(estimate.pose_cov) > 0)
+
+
+def test_fastslam1_reports_its_drawn_poses_weighted():
+    poses = np.random.default_rng(3).normal([0.0, 0.0, 0.1], [0.05, 0.05, 0.03], (30, 3))
+    slam = with_one_landmark("fastslam1", poses)
+    slam.predict(np.array([0.05, 0.01, 0.1]))
+    slam.update(measure(np.array([0.05, 0.0, 0.2])))
+    mean, cov = kernels.weighted_pose(slam.poses, slam.weights)
+    estimate = slam.estimate()
+    assert np.array_equal(estimate.pose, mean) and np.array_equal(estimate.pose_cov, cov)
 
 
 @pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
