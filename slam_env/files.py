@@ -1,5 +1,6 @@
 """Atomic writes: a file appears complete under its final name or not at all; the checks
-that let a command refuse an output path it could not write before it starts any work; and
+that let a command refuse an output path it could not write, or one that would overwrite its own
+input or another of its outputs, before it starts any work (:func:`check_command_paths`); and
 :func:`read_input`, the reading of an input file (a dataset, a log) with an error that names
 it."""
 
@@ -9,7 +10,7 @@ import contextlib
 import json
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -94,6 +95,67 @@ def check_output_directory(path: str | os.PathLike[str], *, flag: str | None = N
         )
     _check_writable_directory(target, where, "the directory")
     return target
+
+
+PathArgument = str | os.PathLike[str]
+"""A path as a command line or a caller gives it."""
+
+
+def check_command_paths(
+    outputs: Mapping[str, PathArgument | None],
+    inputs: Mapping[str, PathArgument | None] | None = None,
+    *,
+    output_directories: Mapping[str, PathArgument | None] | None = None,
+) -> frozenset[str]:
+    """The one check of a command's paths before any work: every output file can be written
+    (:func:`check_output_file`), every output directory can hold files
+    (:func:`check_output_directory`), and no output is, after symbolic links (and hard links),
+    the same file as an input or as another output, which the command would destroy or
+    write twice. Each mapping goes from the flag that gave a path (``"--json"``) to the path,
+    None where the flag was not given. Inputs that do not exist are no files to protect (a
+    shipped scenario's name). Creates nothing.
+
+    Returns:
+        The flags of the output files that exist now, which the command will replace.
+
+    Raises:
+        OutputPathError: naming both flags and paths where two coincide.
+    """
+    given = {flag: Path(path) for flag, path in outputs.items() if path}
+    directories = {flag: Path(path) for flag, path in (output_directories or {}).items() if path}
+    sources = {flag: Path(path) for flag, path in (inputs or {}).items() if path}
+    for flag, path in given.items():
+        check_output_file(path, flag=flag)
+    for flag, path in directories.items():
+        check_output_directory(path, flag=flag)
+    protected = [
+        (flag, path, "the input") for flag, path in sources.items() if os.path.lexists(path)
+    ]
+    for flag, path in {**given, **directories}.items():
+        for other_flag, other_path, role in protected:
+            if _same_file(path, other_path):
+                consequence = (
+                    "writing it would destroy the input"
+                    if role == "the input"
+                    else "both outputs would be written there, one over the other"
+                )
+                raise OutputPathError(
+                    f"{flag} {path}: the same file as {other_flag} {other_path} ({role}); "
+                    f"{consequence}: give {flag} another path"
+                )
+        protected.append((flag, path, "another output"))
+    return frozenset(flag for flag, path in given.items() if os.path.lexists(path))
+
+
+def _same_file(first: Path, second: Path) -> bool:
+    """Whether two paths name one file: the same path once symbolic links are resolved, or
+    (both existing) the same inode."""
+    if os.path.realpath(first) == os.path.realpath(second):
+        return True
+    try:
+        return os.path.samefile(first, second)
+    except OSError:  # one of them does not exist (yet)
+        return False
 
 
 def read_input(path: Path, what: str = "file", *, limit: int | None = None) -> bytes:

@@ -10,10 +10,13 @@ from collections.abc import Callable
 import scenarios
 from slam_env import dataset
 from slam_env.cli.arguments import (
+    REPLACED,
     add_settings_argument,
-    check_output_files,
+    declare_paths,
+    plain_help,
     print_and_log,
     seed,
+    written,
 )
 from slam_env.dataset.importers import gutmann, mrclam
 from slam_env.viz.flags import add_rerun_args
@@ -30,7 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--scenario", required=True, metavar="NAME_OR_PATH", help="shipped name or TOML path"
     )
     generate.add_argument("--seed", required=True, type=seed, metavar="N", help="episode seed")
-    generate.add_argument("--output", required=True, metavar="FILE", help="dataset to write")
+    generate.add_argument(
+        "--output", required=True, metavar="FILE", help=f"the dataset to write (.npz; {REPLACED})"
+    )
     add_settings_argument(
         generate,
         "--set",
@@ -42,6 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     generate.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     add_rerun_args(generate)
     generate.set_defaults(func=_generate)
+    declare_paths(generate, outputs=("output", "save"), inputs=("scenario",))
 
     importer = subparsers.add_parser(
         "import",
@@ -52,21 +58,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     mrclam_parser = formats.add_parser(
         "mrclam",
         help="one robot of a UTIAS MRCLAM directory",
-        description=mrclam.__doc__,
+        description=plain_help(mrclam.__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     mrclam_parser.add_argument("directory", metavar="DIR", help="the MRCLAM dataset directory")
     mrclam_parser.add_argument("--robot", required=True, type=int, metavar="N", help="1 to 5")
-    mrclam_parser.add_argument("--output", required=True, metavar="FILE")
+    _add_output_argument(mrclam_parser)
     mrclam_parser.add_argument(
-        "--dt", type=float, default=mrclam.DEFAULT_DT, metavar="S", help="step length [s]"
+        "--dt",
+        type=float,
+        default=mrclam.DEFAULT_DT,
+        metavar="S",
+        help=f"step length [s] (default {mrclam.DEFAULT_DT:g})",
     )
     mrclam_parser.add_argument(
         "--max-gap",
         type=float,
         default=mrclam.DEFAULT_MAX_GAP,
         metavar="S",
-        help="longest Vicon gap [s] interpolated across",
+        help=f"longest Vicon gap [s] interpolated across (default {mrclam.DEFAULT_MAX_GAP:g})",
     )
     mrclam_parser.add_argument(
         "--max-detections",
@@ -76,15 +86,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     mrclam_parser.add_argument("--quiet", action="store_true", help="no summary")
     mrclam_parser.set_defaults(func=_import_mrclam)
+    declare_paths(mrclam_parser, outputs=("output",), inputs=("directory",))
 
     gutmann_parser = formats.add_parser(
         "gutmann",
         help="a Gutmann AIBO log (dlog.dat)",
-        description=gutmann.__doc__,
+        description=plain_help(gutmann.__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     gutmann_parser.add_argument("log", metavar="LOG", help="the log file")
-    gutmann_parser.add_argument("--output", required=True, metavar="FILE")
+    _add_output_argument(gutmann_parser)
     gutmann_parser.add_argument(
         "--scenario", default="gutmann", metavar="NAME_OR_PATH", help="the field's scenario"
     )
@@ -101,9 +112,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="reader",
         help="how a colour pair names a pole (default: the reader's table)",
     )
-    gutmann_parser.add_argument("--dt", type=float, metavar="S", help="nominal step length [s]")
+    gutmann_parser.add_argument(
+        "--dt", type=float, metavar="S", help="nominal step length [s] (default: the scenario's dt)"
+    )
     gutmann_parser.add_argument("--quiet", action="store_true", help="no summary")
     gutmann_parser.set_defaults(func=_import_gutmann)
+    declare_paths(gutmann_parser, outputs=("output",), inputs=("log", "scenario"))
+
+
+def _add_output_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--output", required=True, metavar="FILE", help=f"the dataset to write (.npz; {REPLACED})"
+    )
 
 
 def _indices(text: str) -> list[int]:
@@ -119,12 +139,17 @@ def _generate(args: argparse.Namespace) -> int:
     scenario = scenarios.load(args.scenario)
     if args.overrides:
         scenario = scenario.with_overrides(dict(args.overrides))
-    check_output_files(args, "output", "save")
     started = time.perf_counter()
     recorded = dataset.record(scenario, args.seed, progress=False if args.quiet else None)
     elapsed = time.perf_counter() - started
-    path = recorded.save(args.output)
-    summary = f"{recorded.describe()}; recorded in {elapsed:.2f} s\nwrote {path}"
+    recorded.save(args.output)
+    summary = f"{recorded.describe()}; recorded in {elapsed:.2f} s\n{written(args, 'output')}"
+    if recorded.dropped_detections:
+        summary += (
+            f"\nnote: {recorded.dropped_detections:,} detections were dropped: the camera saw "
+            f"more in a step than sensor.max_detections = {recorded.max_detections} slots hold "
+            "(raise it with --set sensor.max_detections=N)"
+        )
     print_and_log(
         args,
         "" if args.quiet else summary,
@@ -170,15 +195,14 @@ def _import(
 ) -> int:
     """Run ``importer``, save its dataset to ``--output`` and, unless ``--quiet``, say what
     was imported (``counts`` of it) and how long it took."""
-    check_output_files(args, "output")
     started = time.perf_counter()
     imported = importer()
     elapsed = time.perf_counter() - started
-    path = imported.save(args.output)
+    imported.save(args.output)
     if not args.quiet:
         print(imported.describe())
         print(f"{counts(imported)}; import {elapsed:.2f} s")
-        print(f"wrote {path}")
+        print(written(args, "output"))
     return 0
 
 

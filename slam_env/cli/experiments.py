@@ -9,12 +9,14 @@ import sys
 
 from slam_env import files
 from slam_env.cli.arguments import (
+    REPLACED,
     add_settings_argument,
-    check_output_files,
+    declare_paths,
     parse_value,
     positive_int,
     print_and_log,
     seed,
+    written,
 )
 from slam_env.errors import ExperimentError
 from slam_env.evaluation import ALIGNMENTS, MATCHINGS
@@ -43,9 +45,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--seed", type=seed, default=0, help="seed of the simulation and the estimator (default 0)"
     )
     _add_evaluation_arguments(run)
-    run.add_argument("--json", metavar="FILE", help="also write the result row as JSON")
+    _add_json_argument(run, "the result row")
     add_rerun_args(run)
     run.set_defaults(func=_run)
+    declare_paths(run, outputs=("json", "save"), inputs=("scenario", "dataset"))
 
     compare = subparsers.add_parser(
         "compare",
@@ -60,9 +63,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_seeds_argument(compare)
     _add_execution_arguments(compare)
     _add_evaluation_arguments(compare)
-    compare.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+    _add_json_argument(compare, "the table")
     add_rerun_args(compare)
     compare.set_defaults(func=_compare)
+    declare_paths(compare, outputs=("json", "save"), inputs=("scenario", "dataset"))
 
     sweep = subparsers.add_parser(
         "sweep",
@@ -91,9 +95,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_seeds_argument(sweep)
     _add_execution_arguments(sweep)
     _add_evaluation_arguments(sweep)
-    sweep.add_argument("--plot", metavar="FILE.png", help="draw error versus value (matplotlib)")
-    sweep.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+    sweep.add_argument(
+        "--plot", metavar="FILE.png", help=f"draw error versus value (matplotlib; {REPLACED})"
+    )
+    _add_json_argument(sweep, "the table")
     sweep.set_defaults(func=_sweep)
+    declare_paths(sweep, outputs=("plot", "json"), inputs=("scenario", "dataset"))
 
     rep = subparsers.add_parser(
         "reproduce",
@@ -102,7 +109,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(5.2) and the error-over-time figures (5.6-5.9) on gutmann and thesis_synthetic, "
         "written to DIR/report.md with PNG figures, side by side with the thesis' numbers.",
     )
-    rep.add_argument("--output", required=True, metavar="DIR", help="report directory")
+    rep.add_argument(
+        "--output",
+        required=True,
+        metavar="DIR",
+        help="report directory (created if missing; the files of an earlier report are replaced)",
+    )
     rep.add_argument(
         "--seeds",
         type=positive_int,
@@ -119,6 +131,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     _add_execution_arguments(rep)
     rep.set_defaults(func=_reproduce)
+    declare_paths(rep, output_directories=("output",))
 
 
 # ------------------------------------------------------------------------------ arguments
@@ -137,6 +150,10 @@ def _add_source_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-steps", type=positive_int, metavar="N", help="use only the first N motion steps"
     )
+
+
+def _add_json_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--json", metavar="FILE", help=f"also write {what} as JSON ({REPLACED})")
 
 
 def _add_param_argument(parser: argparse.ArgumentParser) -> None:
@@ -223,7 +240,6 @@ def _options(args: argparse.Namespace) -> RunOptions:
 
 
 def _run(args: argparse.Namespace) -> int:
-    check_output_files(args, "json", "save")
     spec = EstimatorSpec(args.estimator, dict(args.params))
     comparison = montecarlo.monte_carlo(
         _source(args),
@@ -243,7 +259,6 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    check_output_files(args, "json", "save")
     specs = [EstimatorSpec(name, dict(args.params)) for name in _names(args.estimators)]
     comparison = montecarlo.monte_carlo(
         _source(args),
@@ -271,7 +286,6 @@ def _show(args: argparse.Namespace, comparison: Comparison, text: str) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    check_output_files(args, "json", "plot")
     values = [parse_value(v) for v in args.values.split(",") if v.strip()]
     specs = [EstimatorSpec(name, dict(args.params)) for name in _names(args.estimators)]
     if args.plot:
@@ -291,14 +305,13 @@ def _sweep(args: argparse.Namespace) -> int:
     print(format_sweep(result))
     if args.plot:
         plots.plot_sweep(result, args.plot)
-        print(f"plot: {args.plot}")
+        print(written(args, "plot"))
     if args.json:
         files.write_json(args.json, result.to_dict())
     return 0
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    files.check_output_directory(args.output, flag="--output")
     result = report.reproduce(
         args.output,
         seeds=args.seeds,

@@ -7,14 +7,16 @@ from __future__ import annotations
 import argparse
 
 import scenarios
-from slam_env.cli.arguments import seed
+from slam_env.cli.arguments import plain_help, seed
 from slam_env.episode import statistics
 from slam_env.pilot import autopilot
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "scenarios", help="list scenarios, show one, or simulate it", description=__doc__
+        "scenarios",
+        help="list scenarios, show one, or simulate it",
+        description=plain_help(__doc__),
     )
     parser.add_argument("name", nargs="?", metavar="NAME", help="a scenario name or TOML path")
     parser.add_argument(

@@ -155,3 +155,45 @@ def test_an_unforeseen_os_error_is_one_line_naming_the_path(tmp_path, capsys, mo
     assert main(["import", "gutmann", str(LOG), "--output", str(path)]) == 2
     err = _one_line_error(capsys, "import")
     assert err == f"slam-env import: error: {path}: No space left on device\n"
+
+
+def test_an_output_on_the_input_is_refused_before_any_work(tmp_path, capsys, no_work):
+    dataset = tmp_path / "data.npz"
+    assert (
+        main([*GENERATE, "--output", str(dataset), "--quiet", "--set", "max_episode_steps=3"]) == 0
+    )
+    before = dataset.read_bytes()
+    link = tmp_path / "link.npz"
+    link.symlink_to(dataset)
+    no_work("slam_env.experiments.montecarlo.monte_carlo")
+    for output in (dataset, link):
+        arguments = ["run", "--estimator", "ekf", "--dataset", str(dataset), "--json", str(output)]
+        assert main(arguments) == 2
+        err = _one_line_error(capsys, "run")
+        assert f"--json {output}: the same file as --dataset {dataset} (the input)" in err
+    assert dataset.read_bytes() == before
+
+
+def test_two_outputs_on_one_file_are_refused_before_any_work(tmp_path, capsys, no_work):
+    no_work("slam_env.dataset.record")
+    target = tmp_path / "both"
+    assert main([*GENERATE, "--output", str(target), "--save", str(target)]) == 2
+    err = _one_line_error(capsys, "generate")
+    assert f"--save {target}: the same file as --output {target} (another output)" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_existing_output_is_replaced_and_said_so(tmp_path, capsys):
+    output = tmp_path / "episode.npz"
+    arguments = [*GENERATE, "--output", str(output), "--set", "max_episode_steps=3"]
+    assert main(arguments) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == f"wrote {output}"
+    assert main(arguments) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == f"replaced {output}"
+
+
+@pytest.mark.parametrize("verb", [["generate"], ["import", "mrclam"], ["run"], ["bench"]])
+def test_the_help_says_that_outputs_are_replaced(verb, capsys):
+    with pytest.raises(SystemExit):
+        main([*verb, "--help"])
+    assert "an existing file is replaced" in " ".join(capsys.readouterr().out.split())

@@ -94,3 +94,36 @@ def test_an_unreadable_input_says_why(tmp_path):
     with pytest.raises(DatasetError, match="cannot read: Is a directory") as caught:
         files.read_input(tmp_path, "dataset file")
     assert str(caught.value).startswith(f"{tmp_path}: cannot read: ")
+
+
+def test_an_output_that_is_an_input_or_another_output_is_refused_naming_both_flags(tmp_path):
+    data = tmp_path / "data.npz"
+    data.write_bytes(b"input")
+    link = tmp_path / "link.npz"
+    link.symlink_to(data)
+    hard = tmp_path / "hard.npz"
+    os.link(data, hard)
+    for output in (data, link, hard, tmp_path / "sub" / ".." / "data.npz"):
+        with pytest.raises(OutputPathError) as caught:
+            files.check_command_paths({"--json": output}, {"--dataset": data})
+        message = str(caught.value)
+        assert message.startswith(f"--json {output}: the same file as --dataset {data}")
+        assert "would destroy the input" in message
+    with pytest.raises(OutputPathError, match=r"--save .* the same file as --output"):
+        files.check_command_paths({"--output": tmp_path / "x.npz", "--save": tmp_path / "x.npz"})
+    with pytest.raises(OutputPathError, match=r"--output .* the same file as --log"):
+        files.check_command_paths({"--output": link}, {"--log": hard})
+    assert data.read_bytes() == b"input"
+
+
+def test_the_path_check_returns_the_outputs_it_will_replace(tmp_path):
+    existing = tmp_path / "old.json"
+    existing.write_text("{}")
+    replacing = files.check_command_paths(
+        {"--json": existing, "--save": tmp_path / "new.rrd", "--plot": None},
+        {"--scenario": "gutmann", "--dataset": None},  # a name that is no file protects nothing
+    )
+    assert replacing == {"--json"}
+    assert files.check_command_paths({"--output": "gutmann"}, {"--scenario": "gutmann"}) == set()
+    with pytest.raises(OutputPathError, match="is a file; expected a directory"):
+        files.check_command_paths({}, output_directories={"--output": existing})
