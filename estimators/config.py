@@ -13,7 +13,9 @@ into the compiled forms the kernels use: :class:`MotionConfig`, :class:`Measurem
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -131,6 +133,29 @@ class AssociationConfig:
 
 INITIAL_LANDMARK_CAPACITY = 8
 """Landmark slots an estimator allocates on reset; its buffers double when a step needs more."""
+CAPACITY_PER_LANDMARK = 4
+"""Slots a map may end with per landmark of the data, for memory estimates: landmarks
+re-initialised after misidentifications, and under ``unknown`` association spurious ones, take
+slots of their own (gutmann's six poles end in 32 slots)."""
+
+
+def expected_capacity(landmarks: int) -> int:
+    """The landmark capacity C that a run over data with ``landmarks`` landmarks is expected
+    to reach (doubling from INITIAL_LANDMARK_CAPACITY to CAPACITY_PER_LANDMARK slots per
+    landmark), for the estimators' ``memory_estimate``."""
+    capacity = INITIAL_LANDMARK_CAPACITY
+    while capacity < CAPACITY_PER_LANDMARK * landmarks:
+        capacity *= 2
+    return capacity
+
+
+def integer_parameter(params: Mapping[str, Any], name: str, default: int) -> int | None:
+    """``params[name]`` (or ``default``) if it is an integer >= 1, else None (left to the
+    estimator's own validation to refuse)."""
+    value = params.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        return None
+    return int(value)
 
 
 class LandmarkLabels:

@@ -7,12 +7,20 @@ prediction.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
 from estimators import _ekf_kernels, validation
 from estimators.association import NEW_LANDMARK, REJECTED, REPLACED
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
-from estimators.config import INITIAL_LANDMARK_CAPACITY, LandmarkLabels, MapParameters
+from estimators.config import (
+    INITIAL_LANDMARK_CAPACITY,
+    LandmarkLabels,
+    MapParameters,
+    expected_capacity,
+)
 from estimators.registry import register
 
 
@@ -37,6 +45,14 @@ class EkfSlam(MapParameters):
     def __post_init__(self) -> None:
         super().__post_init__()
         self.reset()
+
+    @classmethod
+    def memory_estimate(cls, params: Mapping[str, Any], landmarks: int) -> int:
+        """Peak bytes of the state on data with ``landmarks`` landmarks: Sigma (n, n) float64
+        with n = 3 + 2 C, three times (the buffers, their grown copy, the kernels'
+        scratch)."""
+        n = 3 + 2 * expected_capacity(landmarks)
+        return 3 * n * n * 8
 
     def reset(self, *, seed: int | None = None) -> None:
         """Pose at the map origin with zero covariance (the map frame is the first pose), no

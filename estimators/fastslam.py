@@ -10,13 +10,22 @@ the current measurements (3.33-3.39). The per-particle work runs in compiled loo
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numba
 import numpy as np
 
 from estimators import _fastslam_kernels as kernels
 from estimators import validation
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
-from estimators.config import INITIAL_LANDMARK_CAPACITY, LandmarkLabels, ParticleParameters
+from estimators.config import (
+    INITIAL_LANDMARK_CAPACITY,
+    LandmarkLabels,
+    ParticleParameters,
+    expected_capacity,
+    integer_parameter,
+)
 from estimators.registry import register
 from estimators.resampling import SCHEMES
 
@@ -26,6 +35,12 @@ PARALLEL_PARTICLES = 2048
 # N_eff of equal weights, computed in floating point, falls short of M by a few ulps for many
 # M; resample_threshold = 1 must still leave equal weights alone
 N_EFF_ROUNDING = 1e-9
+
+# bytes of one particle per landmark slot (mean 2, covariance 4 float64, tally 3 int64) and
+# of its pose, count and weights; its peak is about twice the set (resampling copies it)
+_SLOT_BYTES = (2 + 4 + 3) * 8
+_PARTICLE_BYTES = (3 + 1 + 2) * 8
+_PEAK_FACTOR = 2
 
 _NO_MOTION = (kernels.ODOMETRY, np.zeros(3), 0.0, np.zeros(6))
 _NO_MEASUREMENT = UpdateDiagnostics.empty()
@@ -49,6 +64,17 @@ class ParticleSlam(ParticleParameters):
         self._resample = SCHEMES[self.resampling]
         self._motion_code = kernels.MOTION_CODES[self.motion_config.model]
         self.reset()
+
+    @classmethod
+    def memory_estimate(cls, params: Mapping[str, Any], landmarks: int) -> int | None:
+        """Peak bytes of the particle set with ``params`` on data with ``landmarks``
+        landmarks, before anything is allocated: M x (C slots x 72 + 48) bytes, twice (the
+        set and its resampled copy); None where ``n_particles`` is no integer >= 1 (the
+        constructor refuses it)."""
+        m = integer_parameter(params, "n_particles", cls.n_particles)
+        if m is None:
+            return None
+        return _PEAK_FACTOR * m * (expected_capacity(landmarks) * _SLOT_BYTES + _PARTICLE_BYTES)
 
     # -- state ---------------------------------------------------------------------------------
 

@@ -1,5 +1,5 @@
 """Motion and measurement models with analytic Jacobians (thesis 4.3, 4.4, with the errata of
-DESIGN.md corrected), and the noise models that turn the thesis' parameters into covariances.
+docs/errata.md corrected), and the noise models that turn the thesis' parameters into covariances.
 
 Each model exists twice, sharing one implementation:
 

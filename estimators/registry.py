@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import inspect
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -86,6 +86,15 @@ def parameters(name: str) -> dict[str, Any]:
         for parameter in signature.parameters.values()
         if parameter.kind in (parameter.KEYWORD_ONLY, parameter.POSITIONAL_OR_KEYWORD)
     }
+
+
+def memory_estimate(build: Factory, params: Mapping[str, Any], landmarks: int) -> int | None:
+    """Peak bytes the estimator ``build(**params)`` is expected to hold on data with
+    ``landmarks`` landmarks, from its sizes alone, before anything is allocated: the factory's
+    own ``memory_estimate(params, landmarks)`` where it has one (the built-ins have; a plug-in
+    may), else None (unknown)."""
+    estimate = getattr(build, "memory_estimate", None)
+    return None if not callable(estimate) else estimate(params, landmarks)
 
 
 def make(name: str, **params: Any):

@@ -95,22 +95,28 @@ class Real:
         return value
 
 
+INT64_MAX = 2**63 - 1
+"""The largest integer TOML promises to hold (64-bit signed) and the arrays keep (int64)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class Integer:
-    """An integer (not a boolean), optionally bounded below (inclusive)."""
+    """An integer (not a boolean), optionally bounded below, and always above (inclusive):
+    by ``high``, at most :data:`INT64_MAX` (Python's TOML reader accepts larger ones)."""
 
     low: int | None = None
+    high: int = INT64_MAX
 
     def describe(self) -> str:
-        if self.low is not None:
-            return f"an integer >= {self.low}"
-        return "an integer"
+        high = "2^63 - 1" if self.high == INT64_MAX else f"{self.high:,}"
+        return f"an integer from {'-2^63' if self.low is None else self.low} to {high}"
 
     def parse(self, value: Any, key: str, context: Context) -> int:
         if (
             not isinstance(value, int)
             or isinstance(value, bool)
             or (self.low is not None and value < self.low)
+            or not -INT64_MAX - 1 <= value <= self.high
         ):
             raise context.fail(key, self.describe(), value)
         return value
@@ -272,6 +278,12 @@ def _check_estimator_parameter(name: str, value: Any, default: Any) -> str | Non
     (None when it fits)."""
     import inspect
 
+    if (
+        isinstance(value, int)
+        and not isinstance(value, bool)
+        and not -INT64_MAX - 1 <= value <= INT64_MAX
+    ):
+        return f"an integer from -2^63 to 2^63 - 1 (estimator {name!r})"
     if default is inspect.Parameter.empty or default is None:
         return None
     if isinstance(default, bool) or isinstance(value, bool):

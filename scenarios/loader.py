@@ -28,9 +28,14 @@ def names() -> list[str]:
 def load(name_or_path: str | Path) -> Scenario:
     """The scenario shipped under ``name_or_path`` (see :func:`names`) or read from that TOML
     file. Raises :class:`ScenarioError` for an unknown name, a missing or unreadable file,
-    malformed TOML or an invalid scenario."""
+    malformed TOML or an invalid scenario.
+
+    ``Scenario.source`` is the shipped name for a shipped scenario (not the path of this
+    installation's file, so that what embeds it, such as a dataset, is the same on every
+    machine), else the path given."""
     if isinstance(name_or_path, str) and name_or_path in names():
         path = _DIRECTORY / f"{name_or_path}.toml"
+        source = name_or_path
     else:
         path = Path(name_or_path)
         if not path.is_file():
@@ -38,11 +43,12 @@ def load(name_or_path: str | Path) -> Scenario:
                 f"unknown scenario {str(name_or_path)!r}: neither a shipped scenario "
                 f"({', '.join(names())}) nor an existing TOML file"
             )
+        source = str(path)
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
         raise ScenarioError(f"{path}: cannot be read: {error}") from None
-    return loads(text, source=str(path))
+    return loads(text, source=source)
 
 
 def loads(text: str, *, source: str = "<string>") -> Scenario:

@@ -37,6 +37,12 @@ COLORS = ("green", "magenta", "yellow", "blue")
 PAN_LIMIT_DEG = 89.6
 PAN_SPEED_LIMIT = 3.011
 
+#: The most detection slots K a step may have: every step allocates and copies K-slot arrays
+#: (more than any camera's frames per step times the poles of a field fill).
+MAX_DETECTION_SLOTS = 4096
+#: The most physics substeps a motion step may have (each is a Python call into pymunk).
+MAX_SUBSTEPS = 100_000
+
 _POSITIVE = Real(0.0, low_open=True)
 _NON_NEGATIVE = Real(0.0)
 _PROBABILITY = Real(0.0, 1.0)
@@ -139,7 +145,7 @@ class Gait:
 class Physics:
     """Integration of the world."""
 
-    substeps: int = option(Integer(1), doc="pymunk steps per motion step")
+    substeps: int = option(Integer(1, MAX_SUBSTEPS), doc="pymunk steps per motion step")
 
 
 @_frozen
@@ -185,7 +191,9 @@ class Sensor:
         _NON_NEGATIVE, doc="range noise standard deviation as a fraction of the true range"
     )
     bearing_std_deg: float = option(_NON_NEGATIVE, doc="bearing noise standard deviation [deg]")
-    max_detections: int = option(Integer(1), doc="detection slots per step (K)")
+    max_detections: int = option(
+        Integer(1, MAX_DETECTION_SLOTS), doc="detection slots per step (K)"
+    )
     fov_deg: float = option(
         Real(0.0, 180.0, low_open=True), 57.6, doc="horizontal field of view [deg] (ERS-210)"
     )
@@ -321,8 +329,8 @@ class Occluder:
 
 @_frozen
 class Scenario:
-    """A validated scenario. ``text`` (the TOML it was read from) and ``source`` (its path or
-    ``"<string>"``) do not take part in equality: ``loads(s.text) == s``."""
+    """A validated scenario. ``text`` (the TOML it was read from) and ``source`` (its path, its
+    shipped name or ``"<string>"``) do not take part in equality: ``loads(s.text) == s``."""
 
     name: str = option(Text(non_empty=True), doc="the scenario's name")
     description: str = option(Text(), "", doc="one line shown by `slam-env scenarios`")

@@ -21,6 +21,7 @@ from slam_env.errors import (
     InvalidActionError,
     LogParseError,
     OutputPathError,
+    ResourceLimitError,
     SlamEnvError,
 )
 from slam_env.pilot import autopilot
@@ -42,7 +43,9 @@ _SUBMODULES = frozenset(
         "files",
         "physics",
         "pilot",
+        "processes",
         "progress",
+        "resources",
         "render",
         "se2",
         "sensors",
@@ -68,6 +71,7 @@ __all__ = [
     "InvalidActionError",
     "LogParseError",
     "OutputPathError",
+    "ResourceLimitError",
     "SlamEnvError",
     "__version__",
     "autopilot",

@@ -74,3 +74,9 @@ class OutputPathError(SlamEnvError):
     """An output path that cannot be written: a directory where a file is expected (or the
     reverse), a parent that is not a directory, a directory without write permission. Checked
     before any work starts; the message names the path and what was expected."""
+
+
+class ResourceLimitError(SlamEnvError, MemoryError):
+    """A run, recording or import whose estimated memory exceeds what the machine has
+    available (``slam_env.resources``); raised before the memory is allocated, with the estimate
+    and what is available. A MemoryError too, for code that catches those."""

@@ -5,7 +5,8 @@ the project's own packages says why it is deferred.
 The layers, from the bottom up (a module may import from its own layer or below; ``viz`` and
 ``experiments`` are siblings that never import each other):
 
-    estimators -> scenarios -> slam_env._about, errors, se2, files, progress
+    estimators -> scenarios -> slam_env._about, errors, se2, files, progress, processes,
+    resources
     -> field, physics, sensors, pilot, render, env, episode -> evaluation -> dataset
     -> viz | experiments -> bench, cli
 """
@@ -28,7 +29,7 @@ LAYERS: tuple[tuple[int, tuple[str, ...]], ...] = (
     (0, ("estimators",)),
     (1, ("scenarios",)),
     (2, ("slam_env._about", "slam_env.errors", "slam_env.se2", "slam_env.files")),
-    (2, ("slam_env.progress",)),
+    (2, ("slam_env.progress", "slam_env.processes", "slam_env.resources")),
     (3, ("slam_env.field", "slam_env.physics", "slam_env.sensors", "slam_env.pilot")),
     (3, ("slam_env.render", "slam_env.env", "slam_env.episode")),
     (4, ("slam_env.evaluation",)),

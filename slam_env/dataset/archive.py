@@ -21,12 +21,15 @@ from typing import Any
 
 import numpy as np
 
-from slam_env import files
+from slam_env import files, resources
 from slam_env.dataset.schema import check_format_and_version
 from slam_env.errors import DatasetFormatError
 
 METADATA_ENTRY = "metadata.json"
 
+READ_COPIES = 3
+"""Peak copies of a dataset's arrays while it is read: a member's bytes, its array and the
+dataset's own copy."""
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest a zip can say: no creation time in the bytes
 _ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")  # a local file header; an empty archive's end
 _NPY_MAGIC = b"\x93NUMPY"
@@ -105,6 +108,11 @@ def read_archive(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
                 f"{path}: '{METADATA_ENTRY}' is not valid JSON (corrupted?): {error}"
             ) from None
         check_format_and_version(metadata, str(path))
+        size = sum(info.file_size for info in archive.infolist())
+        resources.require(
+            READ_COPIES * size,
+            f"reading {path} ({resources.format_bytes(size)} of arrays uncompressed)",
+        )
         arrays: dict[str, np.ndarray] = {}
         for member in members:
             if member == METADATA_ENTRY:

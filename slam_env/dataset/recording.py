@@ -11,14 +11,27 @@ import gymnasium
 import numpy as np
 
 import scenarios
+from slam_env import resources
 from slam_env._about import ENV_ID
 from slam_env.dataset.format import Dataset
-from slam_env.dataset.schema import software_versions
+from slam_env.dataset.schema import software_versions, step_bytes
 from slam_env.episode import transitions
 from slam_env.errors import DatasetError
 from slam_env.field import FieldGeometry
 from slam_env.pilot import autopilot
 from slam_env.progress import progress_bar
+
+RECORDING_COPIES = 4
+"""Peak copies of a recording's arrays: the per-step arrays collected, their stacks, the
+dataset's own copy and one in flight (measured with tracemalloc: 9.6-10.1 kB per gutmann step
+of 2.4 kB arrays, 4.0 kB per thesis_synthetic step of 0.7 kB)."""
+RECORDING_STEP_OVERHEAD = 1300
+"""[bytes] per step beyond the arrays: the Python objects of the collected per-step arrays."""
+
+
+def recording_bytes(steps: int, slots: int) -> int:
+    """Estimated peak bytes of recording ``steps`` motion steps with K = ``slots``."""
+    return (steps + 1) * (RECORDING_COPIES * step_bytes(slots) + RECORDING_STEP_OVERHEAD)
 
 
 def record(
@@ -43,6 +56,12 @@ def record(
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise DatasetError(f"seed: expected an integer >= 0, got {seed!r}")
     chosen = scenarios.resolve(scenario, error=DatasetError)
+    steps, slots = chosen.max_episode_steps, chosen.sensor.max_detections
+    resources.require(
+        recording_bytes(steps, slots),
+        f"recording {steps:,} steps of scenario {chosen.name!r} with {slots} detection slots",
+        advice="lower max_episode_steps or sensor.max_detections",
+    )
 
     env = gymnasium.make(ENV_ID, scenario=chosen)
     try:

@@ -54,6 +54,23 @@ IMPORTED_INFO_TYPES = {
     "detection_pan": "array",
 }
 
+# Info fields a simulated or imported episode adds to the contract's: (K,) float64 each.
+SLOT_INFO_EXTRAS = ("detection_pan", "detection_time")
+ACTION_SIZE = 3
+
+
+def step_bytes(slots: int) -> int:
+    """Bytes per step of a dataset's arrays with K = ``slots`` detection slots: the
+    observation and info fields of the contract, ``detection_pan`` and ``detection_time``, and
+    the action (104 + 73 K), for memory estimates."""
+    fields = (*OBSERVATION_FIELDS.values(), *INFO_FIELDS.values())
+    contract = sum(
+        dtype.itemsize * math.prod(slots if d == "K" else d for d in shape)
+        for dtype, shape in fields
+    )
+    return contract + 8 * (len(SLOT_INFO_EXTRAS) * slots + ACTION_SIZE)
+
+
 Failure = Callable[[str], DatasetFormatError]
 """Makes the error for a problem, the origin prefixed."""
 
@@ -241,6 +258,9 @@ def _validate_metadata(md: Mapping[str, Any], origin: str) -> None:
         raise fail("counts", f"an object of integers >= 0: {', '.join(keys)}")
     if counts["steps"] < 1:
         raise fail("counts", "at least one step (the reset pair)")
+    dropped = counts.get("dropped_detections", 0)
+    if not is_int(dropped) or dropped < 0:
+        raise fail("counts", "an object whose optional 'dropped_detections' is an integer >= 0")
     truth = md.get("ground_truth")
     if (
         not isinstance(truth, dict)
@@ -314,10 +334,29 @@ def _validate_values(
         raise fail("empty detection slots (valid 0) must hold signature and true_signature -1")
     if not np.isfinite(ranges[occupied]).all() or (ranges[occupied] < 0).any():
         raise fail("array 'observations/range' holds a detection that is not finite and >= 0")
-    if not np.isfinite(bearings[occupied]).all():
+    occupied_bearings = bearings[occupied]
+    if not np.isfinite(occupied_bearings).all():
         raise fail("array 'observations/bearing' holds a detection that is not finite")
-    if (signatures < -1).any() or (true_signatures < -1).any():
-        raise fail("signatures must be >= -1 (-1 = unidentified)")
+    outside = (occupied_bearings <= -math.pi) | (occupied_bearings > math.pi)
+    if outside.any():
+        step, slot = np.argwhere(occupied)[np.flatnonzero(outside)[0]]
+        raise fail(
+            f"array 'observations/bearing' holds {float(bearings[step, slot])!r} rad at step "
+            f"{step}, slot {slot}; bearings are wrapped to (-pi, pi]"
+        )
+    ids = arrays["landmarks/ids"]
+    for name, values in (
+        ("observations/signature", signatures),
+        ("infos/true_signature", true_signatures),
+    ):
+        unknown = (values != -1) & ~np.isin(values, ids)
+        if unknown.any():
+            step, slot = np.argwhere(unknown)[0]
+            raise fail(
+                f"array '{name}' holds {int(values[step, slot])} at step {step}, slot {slot}, "
+                f"which is no landmark id of the file ({', '.join(map(str, ids.tolist()))}) "
+                "nor -1 (unidentified)"
+            )
     if not np.isfinite(arrays["observations/odometry"]).all():
         raise fail("array 'observations/odometry' holds values that are not finite")
     if (arrays["observations/odometry"][0] != 0).any():
@@ -329,10 +368,15 @@ def _validate_values(
         raise fail("array 'infos/time' must be finite and non-decreasing")
     if not np.isnan(arrays["actions"][0]).all():
         raise fail("row 0 of 'actions' (the reset pair, which no action led to) must be NaN")
-    ids = arrays["landmarks/ids"]
     if np.unique(ids).shape[0] != ids.shape[0]:
         raise fail("array 'landmarks/ids' holds duplicate ids")
     if ids.shape[0] != counts["landmarks"]:
         raise fail(
             f"metadata counts {counts['landmarks']} landmarks, 'landmarks/ids' has {ids.shape[0]}"
+        )
+    dropped = arrays.get("infos/dropped_detections")
+    if dropped is not None and int(dropped.sum()) != counts.get("dropped_detections"):
+        raise fail(
+            f"metadata counts {counts.get('dropped_detections')} dropped detections, "
+            f"'infos/dropped_detections' sums to {int(dropped.sum())}"
         )

@@ -32,7 +32,7 @@ import numpy as np
 from slam_env.dataset import Dataset
 from slam_env.errors import ExperimentError, UnknownParameterError
 from slam_env.evaluation import Evaluation, History, finite_mean
-from slam_env.experiments.executors import InProcessExecutor, executor_for
+from slam_env.experiments.executors import InProcessExecutor, executor_for, local_slots
 from slam_env.experiments.runs import (
     DEFAULT_OPTIONS,
     EstimatorSpec,
@@ -41,6 +41,7 @@ from slam_env.experiments.runs import (
     as_spec,
     json_number,
     replay_of,
+    require_run_memory,
     run_on_dataset,
 )
 from slam_env.experiments.sources import Source, as_source
@@ -182,17 +183,24 @@ class Sweep:
 
 
 def resolve_specs(
-    specs: Sequence[EstimatorSpec], source: Source
+    specs: Sequence[EstimatorSpec],
+    source: Source,
+    *,
+    max_steps: int | None = None,
+    parallel: int = 1,
+    max_particles: int = 0,
 ) -> list[tuple[EstimatorSpec, dict[str, Any]]]:
-    """Each spec with its parameters resolved against the source's defaults, and built once
-    here, so that an unknown estimator, parameter or impossible value fails before any work
-    starts."""
+    """Each spec with its parameters resolved against the source's defaults, its memory
+    estimated (:func:`~slam_env.experiments.runs.require_run_memory`, ``parallel`` runs at a
+    time) and built once here, so that an unknown estimator, parameter, impossible value or
+    a run too large for the machine fails before any work starts."""
     defaults = source.estimator_defaults()
-    resolved = []
-    for spec in specs:
-        params = spec.resolve(defaults)
+    resolved = [(spec, spec.resolve(defaults)) for spec in specs]
+    require_run_memory(
+        source, resolved, max_steps=max_steps, parallel=parallel, max_particles=max_particles
+    )
+    for spec, params in resolved:
         spec.build(params)
-        resolved.append((spec, params))
     labels = [spec.title for spec in specs]
     duplicates = sorted({label for label in labels if labels.count(label) > 1})
     if duplicates:
@@ -232,7 +240,14 @@ def monte_carlo(
     specs = [as_spec(estimator) for estimator in estimators]
     if not specs:
         raise ExperimentError("estimators: expected at least one")
-    resolved = resolve_specs(specs, source)
+    local = 1 if executor is not None else local_slots(scheduler, workers)
+    resolved = resolve_specs(
+        specs,
+        source,
+        max_steps=options.max_steps,
+        parallel=min(local, len(seeds) * len(specs)),
+        max_particles=max_particles if histories else 0,
+    )
     start = time.perf_counter()
     if executor is not None:
         context = contextlib.nullcontext((executor, workers or 1))

@@ -13,16 +13,26 @@ import dataclasses
 import inspect
 import itertools
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 import estimators
+from slam_env import resources
 from slam_env.errors import ExperimentError, UnknownParameterError
 from slam_env.evaluation import Evaluation, GroundTruth, History, evaluate
 from slam_env.experiments.loop import Replay, collect, warm_up
-from slam_env.experiments.sources import Source, as_source
+from slam_env.experiments.sources import DataSize, Source, as_source
+
+RUN_STEP_BYTES = 3300
+"""[bytes] peak per step of a run beyond its estimator and dataset: the prepared inputs, the
+history and the evaluation (measured with tracemalloc on gutmann: 2.2-3.3 kB)."""
+LANDMARK_STEP_BYTES = 2 * (2 + 4) * 8
+"""[bytes] per step and landmark of the history's map (means and covariances, twice while
+collected)."""
+PARTICLE_STEP_BYTES = 48
+"""[bytes] per step and particle kept for the viewer (pose and weight, and their collection)."""
 
 SERIES = ("robot_error", "heading_error", "landmark_error", "nees")
 """Per-step series a result keeps: robot position error [m], signed heading error [rad], mean
@@ -85,6 +95,17 @@ class EstimatorSpec:
         if self.factory is not None:
             return self.factory(**params)
         return estimators.make(self.name, **params)
+
+    def memory_bytes(self, params: Mapping[str, Any], size: DataSize, max_particles: int) -> int:
+        """Estimated peak bytes of one run with ``params`` on data of ``size``, keeping up to
+        ``max_particles`` particles per step: the estimator's own estimate
+        (``estimators.registry.memory_estimate``; 0 where it has none) and the per-step
+        record."""
+        build = self.factory or estimators.registry.factory(self.name)
+        state = estimators.registry.memory_estimate(build, params, size.landmarks) or 0
+        per_step = RUN_STEP_BYTES + LANDMARK_STEP_BYTES * 2 * size.landmarks
+        per_step += PARTICLE_STEP_BYTES * max_particles
+        return state + (size.steps + 1) * per_step
 
 
 def as_spec(estimator: str | EstimatorSpec, params: Mapping[str, Any] | None = None):
@@ -267,6 +288,36 @@ def run_on_dataset(
     return result, history, evaluation
 
 
+def require_run_memory(
+    source: Source,
+    configs: Sequence[tuple[EstimatorSpec, Mapping[str, Any]]],
+    *,
+    max_steps: int | None = None,
+    parallel: int = 1,
+    max_particles: int = 0,
+) -> None:
+    """Refuse, before any estimator is built, runs whose estimated memory does not fit
+    (:func:`slam_env.resources.require`): ``parallel`` tasks at a time, each a dataset of the
+    source and its heaviest configuration. Sources without ``size()`` are not estimated."""
+    measure = getattr(source, "size", None)
+    size = measure() if callable(measure) else None
+    if size is None or not configs:
+        return
+    if max_steps is not None and max_steps < size.steps:
+        size = dataclasses.replace(size, steps=max_steps)
+    costs = [spec.memory_bytes(params, size, max_particles) for spec, params in configs]
+    heaviest = max(range(len(configs)), key=costs.__getitem__)
+    spec = configs[heaviest][0]
+    shown = ", ".join(f"{key}={value}" for key, value in sorted(spec.params.items()))
+    at_once = f", {parallel} at a time" if parallel > 1 else ""
+    resources.require(
+        parallel * (size.peak_bytes + costs[heaviest]),
+        f"running {spec.title}{f' ({shown})' if shown else ''} on {source.label} "
+        f"({size.steps:,} steps{at_once})",
+        advice="use fewer particles, steps or workers",
+    )
+
+
 def run(
     estimator: str | EstimatorSpec,
     source: Source | Any,
@@ -281,6 +332,7 @@ def run(
     source = as_source(source)
     spec = as_spec(estimator, params)
     resolved = spec.resolve(source.estimator_defaults())
+    require_run_memory(source, [(spec, resolved)], max_steps=options.max_steps)
     result, _history, _evaluation = run_on_dataset(
         spec, resolved, source.dataset(seed), seed, options, source_label=source.label
     )

@@ -18,7 +18,32 @@ from typing import Any
 
 import scenarios
 from slam_env.dataset import Dataset, load, record
+from slam_env.dataset.archive import READ_COPIES
+from slam_env.dataset.recording import recording_bytes
 from slam_env.errors import ExperimentError
+
+
+@dataclasses.dataclass(frozen=True)
+class DataSize:
+    """The sizes of a source's data that its runs' memory depends on.
+
+    Attributes:
+        steps: motion steps of a dataset; slots: K, detection slots per step; landmarks: the
+            data's landmarks.
+        peak_bytes: estimated peak bytes of making one dataset in a worker (recording or
+            reading it).
+    """
+
+    steps: int
+    slots: int
+    landmarks: int
+    peak_bytes: int
+
+    @classmethod
+    def of(cls, data: Dataset, copies: int) -> DataSize:
+        """The sizes of a dataset in memory, made with ``copies`` copies of its arrays."""
+        arrays = sum(array.nbytes for array in data.arrays().values())
+        return cls(len(data) - 1, data.max_detections, len(data.landmark_ids), copies * arrays)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,6 +87,12 @@ class ScenarioSource:
     def dataset(self, seed: int) -> Dataset:
         return _cached_dataset(self, seed)
 
+    def size(self) -> DataSize:
+        """The sizes of a recording, from the scenario alone."""
+        scenario = self.scenario
+        steps, slots = scenario.max_episode_steps, scenario.sensor.max_detections
+        return DataSize(steps, slots, len(scenario.field.poles), recording_bytes(steps, slots))
+
     def _build(self, seed: int) -> Dataset:
         return record(self.scenario, seed)
 
@@ -96,6 +127,9 @@ class DatasetSource:
     def dataset(self, seed: int) -> Dataset:
         return _cached_dataset(self, None)
 
+    def size(self) -> DataSize:
+        return DataSize.of(self.dataset(0), READ_COPIES)
+
     def _build(self, seed: int | None) -> Dataset:
         return load(self.path)
 
@@ -121,12 +155,20 @@ class InMemorySource:
     def dataset(self, seed: int) -> Dataset:
         return self.data
 
+    def size(self) -> DataSize | None:
+        """The data's sizes (it travels pickled: two copies in a worker); None for a
+        ``Dataset``-like object without the sizes."""
+        if not isinstance(self.data, Dataset):
+            return None
+        return DataSize.of(self.data, 2)
+
 
 Source = ScenarioSource | DatasetSource | InMemorySource
 """Any object with ``label`` (str), ``varies_with_seed`` (bool), ``estimator_defaults()``
 (estimator name -> parameter values) and ``dataset(seed)`` (a ``Dataset``-like object:
 ``steps()``, ``len``, ``infos["pose"]``, ``landmark_ids``, ``landmark_positions``) is a source;
-these three are the shipped ones."""
+these three are the shipped ones. An optional ``size()`` (a :class:`DataSize`, or None) lets
+runs estimate their memory before they start."""
 
 
 def as_source(value: Source | Dataset | str | Path, *, max_steps: int | None = None) -> Source:

@@ -27,7 +27,7 @@ def test_names_lists_the_shipped_scenarios():
 def test_shipped_scenario_is_typed_and_frozen(name):
     scenario = scenarios.load(name)
     assert scenario.name == name
-    assert scenario.source.endswith(f"{name}.toml")
+    assert scenario.source == name, "a shipped scenario's source is its name, on every machine"
     assert isinstance(scenario.dt, float) and scenario.dt > 0
     assert isinstance(scenario.max_episode_steps, int)
     assert isinstance(scenario.sensor.max_detections, int)
@@ -125,7 +125,7 @@ BAD_FILES = {
     ),
     "float for an integer": (
         _edit(r"^max_detections = .*$", "max_detections = 3.5"),
-        r"sensor\.max_detections: expected an integer >= 1, got 3\.5",
+        r"sensor\.max_detections: expected an integer from 1 to 4,096, got 3\.5",
     ),
     "impossible probability": (
         _edit(r"^detection_probability = .*$", "detection_probability = 1.5"),
@@ -191,6 +191,26 @@ BAD_FILES = {
         _edit(r'(\[estimators\.fastslam2\][^\[]*)association = "gated"', r'\1association = "nope"'),
         r"estimators\.fastslam2\.association: expected one of 'known', 'gated', 'unknown', "
         r"got 'nope'",
+    ),
+    "more steps than 64 bits hold": (
+        _edit(r"^max_episode_steps = .*$", "max_episode_steps = 99999999999999999999"),
+        r"max_episode_steps: expected an integer from 1 to 2\^63 - 1, got 99999999999999999999",
+    ),
+    "more detection slots than a step can carry": (
+        _edit(r"^max_detections = .*$", "max_detections = 5000"),
+        r"sensor\.max_detections: expected an integer from 1 to 4,096, got 5000",
+    ),
+    "more substeps than a step can run": (
+        _edit(r"^substeps = .*$", "substeps = 1000000"),
+        r"physics\.substeps: expected an integer from 1 to 100,000, got 1000000",
+    ),
+    "a pole id beyond 64 bits": (
+        _edit(r"^id = 5$", "id = 9223372036854775808"),
+        r"field\.poles\.5\.id: expected an integer from 0 to 2\^63 - 1",
+    ),
+    "an estimator integer beyond 64 bits": (
+        _edit(r"^n_particles = 100$", "n_particles = 100000000000000000000"),
+        r"estimators\.fastslam1\.n_particles: expected an integer from -2\^63 to 2\^63 - 1",
     ),
     "contradicting estimator values": (
         _edit(

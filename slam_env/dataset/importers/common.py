@@ -1,6 +1,6 @@
 """What the importers of real logs share: the check of their step-length arguments, their
 detections packed into the env's K slots per step, and the episode assembled as a
-:class:`~slam_env.dataset.Dataset` under the real-data convention (DESIGN.md).
+:class:`~slam_env.dataset.Dataset` under the real-data convention (docs/dataset.md).
 
 A log records the signature its vision system reported and nothing truer, so ``true_signature``
 is the measured one (``ground_truth["true_signature"] == "measured"``); what it does not know
@@ -17,9 +17,27 @@ import numpy as np
 import numpy.typing as npt
 
 import scenarios
+from slam_env import resources
 from slam_env.dataset.format import Dataset
+from slam_env.dataset.schema import step_bytes
 from slam_env.errors import DatasetError
 from slam_env.se2 import wrap_angles
+
+IMPORT_COPIES = 3
+"""Peak copies of an imported episode's arrays: the slots spread, the dataset's own copy and
+one in flight (measured with tracemalloc on MRCLAM 6: 1.34 kB more per step of 0.68 kB)."""
+IMPORT_STEP_OVERHEAD = 200
+"""[bytes] per step beyond the arrays: the timeline, the integrated commands, the truth."""
+
+
+def require_import_memory(steps: int, slots: int, what: str) -> None:
+    """Refuse an import of ``steps`` pairs with K = ``slots`` (a lower bound where K is not
+    known yet) whose estimated peak memory does not fit (:func:`slam_env.resources.require`)."""
+    resources.require(
+        steps * (IMPORT_COPIES * step_bytes(slots) + IMPORT_STEP_OVERHEAD),
+        f"importing {what} as {steps:,} steps with {slots} detection slot(s)",
+        advice="choose a longer step (dt) or fewer detection slots",
+    )
 
 
 def check_step_length(dt: object, name: str = "dt") -> float:
@@ -88,6 +106,7 @@ def assemble_dataset(
     estimator_defaults: Mapping[str, Mapping[str, Any]],
     extras: Mapping[str, np.ndarray],
     scenario: scenarios.Scenario | None = None,
+    dropped_detections: int = 0,
 ) -> Dataset:
     """An imported log as a dataset in the env's contract.
 
@@ -101,6 +120,7 @@ def assemble_dataset(
             unknown; times: (T,) [s]; markers: (T,) marked point index or -1.
         ground_truth: which fields are ground truth (docs/dataset.md), without
             ``true_signature``, which is ``"measured"`` for every log.
+        dropped_detections: detections left out for want of a slot (a cap on K).
 
     The other arguments are those of :meth:`Dataset.from_episode`.
     """
@@ -133,4 +153,5 @@ def assemble_dataset(
         estimator_defaults=estimator_defaults,
         source=source,
         extras=extras,
+        dropped_detections=dropped_detections,
     )

@@ -7,7 +7,7 @@ import pytest
 
 import estimators
 from slam_env import files
-from slam_env.errors import ExperimentError, UnknownParameterError
+from slam_env.errors import ExperimentError, ResourceLimitError, UnknownParameterError
 from slam_env.experiments import (
     EstimatorSpec,
     RunOptions,
@@ -18,6 +18,7 @@ from slam_env.experiments import (
     run,
     sweep,
 )
+from slam_env.experiments.montecarlo import resolve_specs
 from tests.slam_env.experiments.experiment_fakes import (
     ROW_KEYS,
     CircleDataset,
@@ -133,3 +134,36 @@ def test_this_process_local_processes_and_a_dask_cluster_give_identical_numbers(
     )
     assert numbers(here) == numbers(local) == numbers(on_dask)
     assert len({run.robot_error for run in local.runs if run.estimator == "fastslam1"}) == 3
+
+
+def test_runs_too_large_for_the_machine_are_refused_before_an_estimator_is_built(monkeypatch):
+    def forbidden(self, params):
+        raise AssertionError("an estimator was built before the memory was checked")
+
+    monkeypatch.setattr(EstimatorSpec, "build", forbidden)
+    source = ScenarioSource.load("thesis_synthetic", max_steps=20)
+    huge = EstimatorSpec("fastslam2", {"n_particles": 10**9})
+    for attempt in (
+        lambda: monte_carlo(source, [huge], 2, workers=1),
+        lambda: run(huge, source),
+    ):
+        with pytest.raises(ResourceLimitError) as caught:
+            attempt()
+        message = str(caught.value)
+        assert message.startswith(
+            "running fastslam2 (n_particles=1000000000) on thesis_synthetic (20 steps) needs "
+            "about 4.7 TB of memory, more than the "
+        )
+        assert message.endswith("; use fewer particles, steps or workers")
+
+
+def test_parallel_workers_multiply_the_estimate(monkeypatch):
+    source = ScenarioSource.load("thesis_synthetic", max_steps=20)
+    spec = EstimatorSpec("fastslam2", {"n_particles": 20_000})
+    params = spec.resolve(source.estimator_defaults())
+    one = source.size().peak_bytes + spec.memory_bytes(params, source.size(), 0)
+    monkeypatch.setenv("SLAM_ENV_MEMORY_LIMIT", str(int(1.5 * one)))
+    monkeypatch.setattr(EstimatorSpec, "build", lambda self, params: None)
+    resolve_specs([spec], source, max_steps=20, parallel=1)
+    with pytest.raises(ResourceLimitError, match=r"\(20 steps, 2 at a time\)"):
+        resolve_specs([spec], source, max_steps=20, parallel=2)
