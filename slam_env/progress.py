@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 from tqdm import tqdm
 
 
@@ -17,3 +19,11 @@ def progress_bar(
         disable=None if show is None else not show,
         leave=leave,
     )
+
+
+def use_thread_lock() -> None:
+    """Serialise this process's bars with a thread lock only (for worker processes, whose bars
+    need no lock across processes): tqdm's default lock includes a named multiprocessing
+    semaphore, which a terminated worker would leave behind (the resource tracker then warns
+    of leaked semaphores)."""
+    tqdm.set_lock(threading.RLock())

@@ -4,6 +4,10 @@ address, or this process for a single worker.
 
 Every task is seeded by its arguments alone, so the numbers do not depend on which executor or
 worker ran it.
+
+Local workers die with the process that started them (:func:`slam_env.processes.exit_with_parent`)
+and leave Ctrl-C to it; when the work is interrupted or fails, the pool's queued tasks are
+cancelled and its workers terminated at once rather than waited for.
 """
 
 from __future__ import annotations
@@ -12,10 +16,13 @@ import concurrent.futures
 import contextlib
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Iterator
 from typing import Any
 
 from slam_env.errors import ExperimentError
+from slam_env.processes import exit_with_parent
+from slam_env.progress import use_thread_lock
 
 
 class InProcessExecutor(concurrent.futures.Executor):
@@ -38,11 +45,46 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def local_slots(scheduler: str | None = None, workers: int | None = None) -> int:
+    """How many runs :func:`executor_for` puts on this machine at a time: ``workers`` (default
+    :func:`default_workers`), or 1 with a Dask ``scheduler`` (only the runs kept for the viewer
+    stay here)."""
+    if scheduler:
+        return 1
+    return default_workers() if workers is None else max(1, workers)
+
+
 def process_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
-    """``workers`` spawned processes (spawn: safe with threads, numba and every platform)."""
+    """``workers`` spawned processes (spawn: safe with threads, numba and every platform) that
+    exit when this process does (:func:`start_worker`)."""
     return concurrent.futures.ProcessPoolExecutor(
-        max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=start_worker,
+        initargs=(os.getpid(),),
     )
+
+
+def start_worker(parent: int) -> None:
+    """A local worker's start: exit when the process ``parent`` that started it dies, ignore
+    Ctrl-C, which reaches the whole process group (the parent stops the pool), and keep no
+    semaphore that would outlive the worker when it is terminated."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    exit_with_parent(parent)
+    use_thread_lock()
+
+
+def stop_pool(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """Cancel the queued tasks and terminate the workers now, without waiting for the tasks
+    they run (which may take minutes)."""
+    # concurrent.futures has no public way to stop busy workers before Python 3.14
+    # (terminate_workers); its _processes map is where their handles are.
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for worker in workers:
+        worker.terminate()
+    for worker in workers:
+        worker.join(timeout=5)
 
 
 def dask_client(address: str) -> Any:
@@ -55,8 +97,12 @@ def dask_client(address: str) -> Any:
         ) from None
     try:
         return distributed.Client(address, timeout="10s")
-    except OSError as error:
-        raise ExperimentError(f"--scheduler {address}: cannot connect: {error}") from None
+    except (OSError, ValueError, TypeError) as error:
+        # OSError: nothing answers; ValueError, TypeError: a malformed address
+        raise ExperimentError(
+            f"--scheduler {address}: cannot connect: {error} (expected an address such as "
+            "tcp://HOST:8786)"
+        ) from None
 
 
 def dask_worker_count(client: Any) -> int:
@@ -88,5 +134,7 @@ def executor_for(
     pool = process_pool(workers)
     try:
         yield pool, workers
-    finally:
-        pool.shutdown(cancel_futures=True)
+    except BaseException:  # Ctrl-C, SIGTERM (slam_env.cli) or a failed task
+        stop_pool(pool)
+        raise
+    pool.shutdown(cancel_futures=True)

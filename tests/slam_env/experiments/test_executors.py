@@ -1,0 +1,104 @@
+"""Local workers do not outlive the command: SIGTERM and Ctrl-C stop ``compare --workers 2``
+and its workers at once, with one line and the conventional status, and a parent killed
+outright takes its workers with it. Real processes, real signals (Linux)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from slam_env.experiments.executors import process_pool, stop_pool
+from tests.slam_env.process_helpers import REPO, alive, children, kill_all, wait_for
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+
+# long enough never to finish before the signal; only its start is paid
+COMPARE = [
+    sys.executable,
+    "-m",
+    "slam_env.cli",
+    "compare",
+    "--scenario",
+    "gutmann",
+    "--estimators",
+    "fastslam2",
+    "--seeds",
+    "8",
+    "--workers",
+    "2",
+]
+
+
+def _started_compare() -> tuple[subprocess.Popen, list[int]]:
+    """``compare --workers 2`` in a session of its own, once its two workers run."""
+    process = subprocess.Popen(
+        COMPARE, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+    )
+
+    def workers() -> list[int]:
+        return [pid for pid in children(process.pid) if b"spawn_main" in _command(pid)]
+
+    if not wait_for(lambda: len(workers()) == 2, timeout=60):
+        process.kill()
+        pytest.fail(f"the workers did not start: {process.communicate()}")
+    time.sleep(0.5)  # let them reach their first task
+    return process, children(process.pid)
+
+
+def _command(pid: int) -> bytes:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as handle:
+            return handle.read()
+    except OSError:
+        return b""
+
+
+@pytest.mark.parametrize(
+    ("signalled", "status", "line"),
+    [
+        ("SIGTERM to the command", 143, "slam-env compare: terminated"),
+        ("Ctrl-C to its process group", 130, "slam-env compare: interrupted"),
+    ],
+)
+def test_a_signal_stops_the_command_and_its_workers(signalled, status, line):
+    process, started = _started_compare()
+    try:
+        if signalled.startswith("SIGTERM"):
+            process.send_signal(signal.SIGTERM)
+        else:
+            os.killpg(process.pid, signal.SIGINT)
+        _out, err = process.communicate(timeout=30)
+        assert process.returncode == status, err
+        assert err.decode().splitlines() == [line]
+        assert wait_for(lambda: not any(alive(pid) for pid in started), timeout=10), [
+            pid for pid in started if alive(pid)
+        ]
+    finally:
+        kill_all([process.pid, *started])
+
+
+def test_workers_die_with_a_parent_killed_outright():
+    process, started = _started_compare()
+    try:
+        process.kill()  # SIGKILL: no handler runs; the kernel tells the workers
+        process.communicate(timeout=30)
+        assert wait_for(lambda: not any(alive(pid) for pid in started), timeout=10)
+    finally:
+        kill_all([process.pid, *started])
+
+
+def test_stop_pool_terminates_busy_workers_without_waiting_for_their_tasks():
+    pool = process_pool(2)
+    futures = [pool.submit(time.sleep, 60) for _ in range(6)]
+    # running = handed to the call queue: one per worker and one extra
+    assert wait_for(lambda: sum(f.running() for f in futures) >= 2, timeout=60)
+    assert wait_for(lambda: len(pool._processes) == 2, timeout=60)
+    workers = list(pool._processes.values())
+    stop_pool(pool)
+    assert not any(worker.is_alive() for worker in workers)
+    assert futures[-1].cancelled()
