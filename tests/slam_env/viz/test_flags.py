@@ -1,5 +1,5 @@
-"""Rerun's command-line flags: exactly ``rr.script_add_args``' plus ``--spawn``, declared
-without importing rerun."""
+"""Rerun's command-line flags: exactly ``rr.script_add_args``' plus ``--spawn`` and ``--bind``,
+declared without importing rerun."""
 
 from __future__ import annotations
 
@@ -35,7 +35,15 @@ def test_the_rerun_flags_are_exactly_those_of_rr_script_add_args():
     rerun_own.add_argument(
         "--spawn", action="store_true", help="Start a native Rerun Viewer and log to it"
     )
+    rerun_own.add_argument("--bind", default="127.0.0.1", help=ours[-1][-1])
     assert ours == described(rerun_own)
+
+
+def test_serve_listens_on_this_machine_unless_bind_says_otherwise():
+    assert rerun_parser().parse_args(["--serve"]).bind == "127.0.0.1"
+    args = rerun_parser().parse_args(["--serve", "--bind", "0.0.0.0"])
+    assert args.serve and args.bind == "0.0.0.0" and rerun_requested(args)
+    assert not rerun_requested(rerun_parser().parse_args(["--bind", "0.0.0.0"]))
 
 
 def test_building_the_command_line_imports_no_rerun():
