@@ -56,8 +56,8 @@ class AiboFieldEnv(gym.Env):
     ``Box(3,)`` float64: forward speed [m/s], sideways speed [m/s] (positive to the left) and
     turn rate [rad/s] (counter-clockwise), in the robot's frame, within the scenario's
     symmetric gait limits ``[-gait.max_forward, gait.max_forward]`` and so on. An action of the
-    wrong shape, with NaN or infinite values or outside the limits raises
-    ``slam_env.InvalidActionError``.
+    wrong shape or dtype (complex, object, text), with NaN or infinite values or outside the
+    limits raises ``slam_env.InvalidActionError``.
 
     ## Observation Space
 
@@ -95,7 +95,9 @@ class AiboFieldEnv(gym.Env):
     the head pan then [rad] and ``detection_time`` (K,) that frame's time [s], in
     ``(time - dt, time]`` (0 in empty slots, like the observation's empty slots: select with
     ``valid``. Not NaN, because ``gymnasium.utils.env_checker.check_env`` compares infos with
-    ``np.allclose``, for which NaN never equals NaN).
+    ``np.allclose``, for which NaN never equals NaN); ``dropped_detections``, the detections of
+    this step that found no free slot of the K (0 unless ``sensor.max_detections`` is smaller
+    than what the camera sees in a step).
 
     ## Starting State
 
@@ -137,7 +139,8 @@ class AiboFieldEnv(gym.Env):
     ## Version History
 
     * v0: initial version; detections reported at the end of the step (motion compensation),
-      odometry with the gait's one-substep lag, ``info["detection_time"]``.
+      odometry with the gait's one-substep lag, ``info["detection_time"]``,
+      ``info["dropped_detections"]``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -209,7 +212,6 @@ class AiboFieldEnv(gym.Env):
         self._noise = NoiseSource(self.np_random)
         self._world.reset()
         self._markers.reset()
-        self._camera.dropped = 0
         self._step_index = 0
         self._substep_index = 0
         self._previous_command = (0.0, 0.0, 0.0)
@@ -259,19 +261,21 @@ class AiboFieldEnv(gym.Env):
     def _gait_command(self, action: Any) -> tuple[float, float, float]:
         """The action as (forward, sideways, turn) floats, clipped to the gait limits when it
         exceeds them by no more than float32 rounding; anything else invalid raises."""
-        if type(action) is np.ndarray and action.shape == (3,):
+        if type(action) is np.ndarray and action.shape == (3,) and action.dtype.kind in "fiu":
             values = action.tolist()
         else:
             try:
-                array = np.asarray(action, dtype=np.float64)
+                array = np.asarray(action)
             except (TypeError, ValueError):
                 array = None
-            if array is None or array.shape != (3,):
+            # real numbers only: a complex action would lose its imaginary part silently, an
+            # object or text one fail in the comparisons below
+            if array is None or array.shape != (3,) or array.dtype.kind not in "biuf":
                 raise InvalidActionError(
-                    f"action: expected an array of shape (3,) (forward m/s, sideways m/s, "
+                    f"action: expected an array of 3 real numbers (forward m/s, sideways m/s, "
                     f"turn rad/s), got {action!r}"
                 )
-            values = array.tolist()
+            values = array.astype(np.float64).tolist()
         forward, sideways, turn = values
         limit_forward, limit_sideways, limit_turn = self._limits
         if (
@@ -319,14 +323,25 @@ class AiboFieldEnv(gym.Env):
             "detection_pose": detections.pose,
             "detection_pan": detections.pan,
             "detection_time": detections.time,
+            "dropped_detections": self._camera.dropped,
         }
         return observation, info
+
+    def close(self) -> None:
+        """Release the physics world's space now rather than when the garbage collector gets
+        to it (``slam_env.physics.World``); ``reset`` builds a new one."""
+        self._world.close()
+        self._noise = None
+        self._last_detections = None
+        super().close()
 
     def render(self) -> np.ndarray | None:
         """The current state drawn from above: (H, W, 3) uint8 (see ``slam_env.render``)."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
             return None
+        if self._world.closed:
+            raise EnvArgumentError("render: the environment is closed; call reset() first")
         if self._background is None:
             self._background = render.field_picture(self.geometry)
         x, y, theta = self._world.pose()

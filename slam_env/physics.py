@@ -8,6 +8,7 @@ stop it) and optional occluders that bounce around and block the camera's line o
 from __future__ import annotations
 
 import math
+import weakref
 
 import pymunk
 from pymunk._chipmunk import ffi, lib
@@ -28,7 +29,14 @@ _OBSTACLE_FRICTION = 1.0
 
 class World:
     """The pymunk space of one scenario. Poses are (x [m], y [m], theta [rad]) in the field
-    frame; ``theta`` is not wrapped here."""
+    frame; ``theta`` is not wrapped here.
+
+    The space is emptied before it is dropped, on :meth:`reset`, on :meth:`close` and when the
+    world itself is collected (a ``weakref.finalize``): freeing a Chipmunk space while the
+    garbage collector finalises one of its bodies can crash the process (pymunk issue #209),
+    whereas a space that holds nothing is always safe to free. After :meth:`close`, only
+    :meth:`reset` may be called (it builds a new space).
+    """
 
     def __init__(self, scenario: Scenario) -> None:
         self._scenario = scenario
@@ -101,6 +109,7 @@ class World:
             space.add(body, occluder_shape)
             self._occluders.append(body)
         self._space = space
+        self._emptied = weakref.finalize(self, _empty_space, space)
         self._cp_space = space._space
         self._cp_robot = self._robot._body
         self._cp_control = self._control._body
@@ -108,17 +117,21 @@ class World:
         self._query_info = ffi.new("cpSegmentQueryInfo *")
         self.command(0.0, 0.0, 0.0)
 
+    def close(self) -> None:
+        """Empty and drop the space now (see the class docstring)."""
+        self._release_space()
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` dropped the space (until the next :meth:`reset`)."""
+        return self._space is None
+
     def _release_space(self) -> None:
-        """Empty the previous space before it is dropped: freeing a Chipmunk space while the
-        garbage collector finalises one of its bodies aborts the process (seen in worker
-        processes), whereas a space that holds nothing is always safe to free."""
-        space = getattr(self, "_space", None)
-        if space is None:
-            return
-        space.remove(*space.constraints)
-        space.remove(*space.shapes)
-        space.remove(*space.bodies)
-        self._space = None
+        emptied = getattr(self, "_emptied", None)
+        if emptied is not None:
+            emptied()  # empties the space once; later calls do nothing
+        self._space = self._cp_space = self._cp_robot = self._cp_control = None
+        self._cp_poles = []
 
     @staticmethod
     def _obstacle(shape: pymunk.Shape) -> pymunk.Shape:
@@ -187,6 +200,13 @@ class World:
             else:
                 outlines.append(("robot", _box_corners(body, spec.length, spec.width)))
         return outlines
+
+
+def _empty_space(space: pymunk.Space) -> None:
+    """Remove everything from ``space`` (joints, then shapes, then bodies)."""
+    space.remove(*space.constraints)
+    space.remove(*space.shapes)
+    space.remove(*space.bodies)
 
 
 def _box_corners(body: pymunk.Body, length: float, width: float) -> list[tuple[float, float]]:

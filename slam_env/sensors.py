@@ -165,7 +165,8 @@ class Camera:
     ``[0, range_limit]``), ``wrap(phi + N(0, bearing_std^2))`` and a signature: the twin's id
     with probability ``misidentification_rate`` (poles without a twin keep theirs), -1 with
     probability ``unidentified_rate``, else the pole's id. Slots fill in frame order, within a
-    frame in pole order; detections beyond K in one step are dropped (``dropped`` counts them).
+    frame in pole order; detections beyond K in one step are dropped (``dropped`` counts the
+    step's).
 
     Motion compensation: :meth:`capture` may get ``motion`` = (dx, dy, dtheta), the robot's
     own account of its motion from the frame to the end of the step in the frame's body
@@ -204,6 +205,7 @@ class Camera:
 
     def begin_step(self) -> None:
         self._detections = []
+        self.dropped = 0
 
     def capture(
         self,

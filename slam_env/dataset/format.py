@@ -1,7 +1,7 @@
 """The slam-env dataset in memory, :class:`Dataset`, and :func:`load`, which reads one.
 
 A dataset is one episode: per step an ``(observation, info)`` pair in the env's contract
-(DESIGN.md), the action that led to it, the true landmarks, and a JSON metadata document
+(docs/simulator.md), the action that led to it, the true landmarks, and a JSON metadata document
 (format name and version, kind, scenario text, seed, step length, which fields are ground
 truth, counts, provenance). The rules it keeps are :mod:`slam_env.dataset.schema`'s, checked
 on every construction and every read; its bytes on disk are :mod:`slam_env.dataset.archive`'s
@@ -108,6 +108,7 @@ class Dataset:
         extras: Mapping[str, np.ndarray] | None = None,
         info_types: Mapping[str, str] | None = None,
         software: Mapping[str, str] | None = None,
+        dropped_detections: int | None = None,
     ) -> Dataset:
         """Assemble a dataset from stacked per-step arrays (leading axis T).
 
@@ -129,6 +130,9 @@ class Dataset:
             info_types: per info key, how ``steps()`` hands it out (INFO_TYPES); default:
                 ``time`` a float, ``marker`` an int, the rest arrays (as the env does).
             software: versions of the software that made the data (default: this one's).
+            dropped_detections: detections that found no free slot of the K (default: the
+                sum of ``infos["dropped_detections"]`` where the episode has it, else not
+                counted).
         """
         arrays: dict[str, np.ndarray] = {}
         for key, value in observations.items():
@@ -141,6 +145,9 @@ class Dataset:
         for key, value in (extras or {}).items():
             arrays[f"extras/{key}"] = np.asarray(value)
         valid = arrays.get("observations/valid")
+        if dropped_detections is None and "dropped_detections" in infos:
+            dropped_detections = int(np.sum(infos["dropped_detections"]))
+        dropped = {} if dropped_detections is None else {"dropped_detections": dropped_detections}
         metadata = {
             "format": FORMAT_NAME,
             "format_version": FORMAT_VERSION,
@@ -149,7 +156,7 @@ class Dataset:
             "software": dict(software) if software is not None else software_versions(),
             "scenario": None
             if scenario is None
-            else {"name": scenario.name, "source": str(scenario.source), "text": scenario.text},
+            else {"name": scenario.name, "source": scenario.source, "text": scenario.text},
             "seed": None if seed is None else int(seed),
             "dt": float(dt),
             "counts": {
@@ -159,6 +166,7 @@ class Dataset:
                 else 0,
                 "detections": int(np.count_nonzero(valid)) if valid is not None else 0,
                 "landmarks": int(arrays["landmarks/ids"].shape[0]),
+                **dropped,
             },
             "ground_truth": dict(ground_truth),
             "observation_keys": list(observations),
@@ -314,14 +322,22 @@ class Dataset:
             )
         return self._scenario
 
+    @property
+    def dropped_detections(self) -> int | None:
+        """Detections dropped for want of a free slot of the K (None where not counted)."""
+        return self._metadata["counts"].get("dropped_detections")
+
     def describe(self) -> str:
-        """A one-line summary: steps, detections, landmarks, ground truth."""
+        """A one-line summary: steps, detections (and those dropped beyond K), landmarks,
+        ground truth."""
         truth = self._metadata["ground_truth"]
+        dropped = self.dropped_detections
+        beyond = f"; {dropped:,} more dropped for want of a slot" if dropped else ""
         return (
             f"{self.name}: {len(self)} steps of {self.dt:g} s, "
-            f"{self._metadata['counts']['detections']} detections (K={self.max_detections}) "
-            f"of {self.landmark_ids.shape[0]} landmarks; ground truth: pose {truth['pose']}, "
-            f"landmarks {'yes' if truth['landmarks'] else 'no'}"
+            f"{self._metadata['counts']['detections']} detections (K={self.max_detections}"
+            f"{beyond}) of {self.landmark_ids.shape[0]} landmarks; ground truth: pose "
+            f"{truth['pose']}, landmarks {'yes' if truth['landmarks'] else 'no'}"
         )
 
     def __repr__(self) -> str:

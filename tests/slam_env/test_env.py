@@ -92,7 +92,9 @@ def test_observation_and_info_follow_the_contract(name):
             "detection_pose",
             "detection_pan",
             "detection_time",
+            "dropped_detections",
         }
+        assert info["dropped_detections"] == 0, "the shipped K holds every detection"
         assert info["pose"].shape == (3,) and -math.pi < info["pose"][2] <= math.pi
         assert info["detection_pose"].shape == (capacity, 3)
         assert info["detection_pan"].shape == info["detection_time"].shape == (capacity,)
@@ -170,6 +172,10 @@ BAD_ACTIONS = {
     "too fast turn": np.array((0.0, 0.0, -1.5)),
     "not numbers": "forward",
     "None": None,
+    "complex": np.array((0.1, 0.0, 0.0), dtype=complex),
+    "object": np.array((0.1, 0.0, 0.0), dtype=object),
+    "a list holding text": [0.1, 0.0, "left"],
+    "a list holding a complex number": [0.1, 0.0, 1j],
 }
 
 
@@ -191,6 +197,35 @@ def test_actions_at_the_bounds_are_accepted_in_any_float_type():
     sample = env.action_space.sample()
     assert sample in env.action_space
     env.step(sample)
+
+
+def test_close_releases_the_world_and_reset_builds_it_again():
+    env = AiboFieldEnv("thesis_synthetic", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.zeros(3))
+    env.close()
+    env.close()  # twice is fine
+    with pytest.raises(EnvArgumentError, match="reset"):
+        env.step(np.zeros(3))
+    with pytest.raises(EnvArgumentError, match="closed"):
+        env.render()
+    again = env.reset(seed=0)
+    fresh = AiboFieldEnv("thesis_synthetic").reset(seed=0)
+    np.testing.assert_array_equal(again[1]["pose"], fresh[1]["pose"])
+    assert env.render().ndim == 3
+
+
+def test_detections_beyond_the_slots_are_counted_in_the_info():
+    env = AiboFieldEnv("gutmann", overrides={"sensor.max_detections": 1})
+    observation, info = env.reset(seed=0)
+    pilot = slam_env.autopilot(env)
+    dropped = kept = 0
+    for _ in range(200):
+        observation, _, _, _, info = env.step(pilot(info))
+        assert isinstance(info["dropped_detections"], int)
+        dropped += info["dropped_detections"]
+        kept += int(observation["valid"].sum())
+    assert dropped > kept > 0, "gutmann sees several poles a step"
 
 
 def test_reset_options_and_call_order_are_checked():

@@ -3,6 +3,7 @@ block the line of sight."""
 
 from __future__ import annotations
 
+import gc
 import math
 
 import numpy as np
@@ -182,3 +183,22 @@ def test_raw_chipmunk_calls_agree_with_pymunks_public_api():
             )
             expected = hit is not None and hit.shape is public._pole_shapes[index]
             assert fast.line_of_sight(x, y, index) == expected
+
+
+def test_the_space_is_emptied_on_reset_on_close_and_when_the_world_is_collected():
+    """Freeing a space that still holds bodies can crash pymunk (issue #209): every space a
+    world drops is empty first."""
+    world = World(GUTMANN)
+    first = world._space
+    assert first.bodies and first.shapes and first.constraints
+    world.reset()
+    assert not (first.bodies or first.shapes or first.constraints)
+    second = world._space
+    world.close()
+    assert world.closed and not (second.bodies or second.shapes or second.constraints)
+    world.reset()
+    assert not world.closed
+    third = world._space
+    del world
+    gc.collect()
+    assert not (third.bodies or third.shapes or third.constraints)

@@ -5,9 +5,10 @@ Fox, IROS 2002), the thesis' real dataset, as a :class:`~slam_env.dataset.Datase
 The format (as the UvA course reader reads it; no original file is available here):
 
 - ``obs: <n> <x_mm> <y_mm> <theta_deg> <k> (<c1>:<c2> <dist_mm> <bearing_deg>) ...`` one line
-  per motion step: a frame number n, the cumulative odometry pose, and k detections, each the
-  colour codes of the pole's two bands (0 green, 1 magenta, 2 yellow, 3 blue), the distance
-  and the bearing in the robot frame (the head angle already accounted for);
+  per motion step: a frame number n (no two lines share one), the cumulative odometry pose,
+  and k detections, each the colour codes of the pole's two bands (0 green, 1 magenta,
+  2 yellow, 3 blue), the distance and the bearing in the robot frame (the head angle already
+  accounted for);
 - ``mark ...`` when the operator touched the robot's head at a marked point.
 
 Blank lines and comment lines (``#`` or ``%``) are skipped; any other line raises
@@ -17,8 +18,8 @@ Conversions: mm -> m, degrees -> radians (bearings wrapped to (-pi, pi]); the cu
 odometry becomes per-step odometry in the previous pose's frame; a colour pair that names no
 pole is kept as an unidentified detection (signature -1) and counted.
 
-Which pole a colour pair names is uncertain: the reader's landmark table (DESIGN.md) does not
-follow one band order (read as top:bottom it puts magenta on top of the middle pole of the
+Which pole a colour pair names is uncertain: the reader's landmark table (docs/field.md) does
+not follow one band order (read as top:bottom it puts magenta on top of the middle pole of the
 y = -1 side but at the bottom of the outer ones, while on the field the pink band is on the
 same level along a side), and the sources differ on which side is which. ``mapping`` chooses
 the reading, always giving the ``gutmann`` scenario's pole ids:
@@ -236,6 +237,7 @@ def _parse(log: Path, text: str) -> dict[str, Any]:
     detections: list[list[tuple[tuple[int, int], float, float]]] = []
     marks: list[int] = []
     repeated = 0
+    frame_lines: dict[int, int] = {}  # frame number -> the line that gave it
     lines = text.split("\n")
     for number, raw in enumerate(lines, start=1):
         line = raw.strip()
@@ -262,8 +264,17 @@ def _parse(log: Path, text: str) -> dict[str, Any]:
                 number,
                 f"expected an 'obs: ...' or 'mark' line, a comment or a blank line, got {line!r}",
             )
+        frame = int(match["n"])
+        if frame in frame_lines:
+            raise LogParseError(
+                log,
+                number,
+                f"frame number {frame} repeats that of line {frame_lines[frame]}: each 'obs:' "
+                "line is a frame of its own",
+            )
+        frame_lines[frame] = number
         pose = _finite(log, number, ("x", "y", "theta"), (match["x"], match["y"], match["theta"]))
-        frames.append(int(match["n"]))
+        frames.append(frame)
         poses.append((pose[0] / 1000.0, pose[1] / 1000.0, np.radians(pose[2])))
         detections.append(_groups(log, number, int(match["k"]), match["groups"]))
     return {

@@ -24,7 +24,8 @@ What the importer does (docs/dataset.md has the full account):
 - **Ground truth.** Vicon poses linearly interpolated to the step times (heading on the
   circle) and to each measurement's own time (``detection_pose``; 0 in empty slots, as the
   env has it); NaN before the first and after the last Vicon sample (robot 1's stops at about
-  772 s of 888 s) and inside Vicon gaps longer than ``max_gap``. Landmark positions from
+  772 s of 888 s) and inside Vicon gaps longer than ``max_gap``; a ground-truth file without
+  a pose in the robot's time range gives ``ground_truth["pose"] = "none"``. Landmark positions from
   ``Landmark_Groundtruth.dat`` (their standard deviations in
   ``extras["landmark_position_std"]``).
 """
@@ -39,7 +40,12 @@ from typing import Any
 import numpy as np
 
 from slam_env.dataset.format import Dataset
-from slam_env.dataset.importers.common import DetectionSlots, assemble_dataset, check_step_length
+from slam_env.dataset.importers.common import (
+    DetectionSlots,
+    assemble_dataset,
+    check_step_length,
+    require_import_memory,
+)
 from slam_env.dataset.importers.kinematics import integrate_commands, interpolate_poses
 from slam_env.dataset.importers.tables import LogTable, read_table
 from slam_env.errors import DatasetError, LogParseError
@@ -140,6 +146,8 @@ def import_mrclam(
     start = odometry.values[0, 0]
     command_times = odometry.column(0) - start
     motion_steps = int(np.floor(command_times[-1] / dt + _TIME_TOLERANCE))
+    what = f"robot {robot} of {root} at dt = {dt:g} s"
+    require_import_memory(motion_steps + 1, max_detections or 1, what)
     step_times = np.arange(motion_steps + 1) * dt
     command_poses, travelled = integrate_commands(
         command_times, odometry.column(1), odometry.column(2), step_times
@@ -164,6 +172,7 @@ def import_mrclam(
             "counts": binned["counts"]
         }
         width = max_detections
+    require_import_memory(motion_steps + 1, width, what)
     slots = DetectionSlots(step_times.shape[0], width, binned["steps"], binned["slots"])
     ranges, bearings = binned["range"], binned["bearing"]
     if motion_compensation:
@@ -224,10 +233,11 @@ def import_mrclam(
         landmark_positions=positions,
         dt=dt,
         ground_truth={
-            "pose": "dense",
-            "heading": True,
+            # an empty or out-of-range Vicon file leaves no true pose to speak of
+            "pose": "dense" if has_truth.any() else "none",
+            "heading": bool(has_truth.any()),
             "landmarks": True,
-            "detection_pose": True,
+            "detection_pose": bool(has_truth.any()),
             "time": "recorded",
         },
         estimator_defaults=estimator_defaults(dt),
@@ -236,6 +246,7 @@ def import_mrclam(
             "measurement_time": slots.spread(binned["time"], np.nan),
             "landmark_position_std": position_std,
         },
+        dropped_detections=overflow,
     )
 
 

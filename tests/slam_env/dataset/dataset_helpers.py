@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import zipfile
 from pathlib import Path
 
@@ -16,7 +17,10 @@ from slam_env.dataset import Dataset
 FIXTURES = Path(__file__).parent / "fixtures"
 MRCLAM_FIXTURE = FIXTURES / "mrclam_small"
 REPO = Path(__file__).resolve().parents[3]
-SHARED_MRCLAM = REPO.parent / "shared" / "datasets" / "mrclam6"
+# SLAM_ENV_MRCLAM6 names the recording where it is not beside the repository (a worktree)
+SHARED_MRCLAM = Path(
+    os.environ.get("SLAM_ENV_MRCLAM6") or REPO.parent / "shared" / "datasets" / "mrclam6"
+)
 
 
 def small_episode(steps: int = 6, slots: int = 2, seed: int = 0, **overrides) -> Dataset:

@@ -10,8 +10,9 @@ import pytest
 import estimators
 import scenarios
 import slam_env
+import slam_env.cli
 from slam_env.dataset import load, record
-from slam_env.errors import DatasetError
+from slam_env.errors import DatasetError, ResourceLimitError
 from slam_env.experiments import drive
 from tests.slam_env.dataset.dataset_helpers import assert_same_dataset
 
@@ -135,3 +136,57 @@ def test_bad_scenario_argument():
         record(42, 0)
     with pytest.raises(scenarios.ScenarioError):
         record("no_such_scenario", 0)
+
+
+def test_a_recording_too_large_for_the_machine_is_refused_before_the_env_is_made(monkeypatch):
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the env was made before the memory was checked")
+
+    monkeypatch.setattr("slam_env.dataset.recording.gymnasium.make", forbidden)
+    huge = scenarios.load("gutmann").with_overrides({"max_episode_steps": 10**12})
+    with pytest.raises(ResourceLimitError) as caught:
+        record(huge, 0)
+    message = str(caught.value)
+    assert message.startswith(
+        "recording 1,000,000,000,000 steps of scenario 'gutmann' with 32 detection slots "
+        "needs about 11,028 TB of memory, more than the "
+    )
+    assert message.endswith("; lower max_episode_steps or sensor.max_detections")
+    monkeypatch.setenv("SLAM_ENV_MEMORY_LIMIT", "100K")
+    with pytest.raises(ResourceLimitError, match="SLAM_ENV_MEMORY_LIMIT=100K"):
+        record(short("thesis_synthetic"), 0)
+
+
+def test_detections_beyond_the_slots_are_counted_in_the_info_and_the_metadata(capsys, tmp_path):
+    scenario = short("gutmann").with_overrides({"sensor.max_detections": 1})
+    recorded = record(scenario, 0)
+    per_step = recorded.infos["dropped_detections"]
+    assert per_step.shape == (STEPS + 1,) and per_step.sum() > 0
+    assert recorded.dropped_detections == int(per_step.sum())
+    assert recorded.metadata["counts"]["dropped_detections"] == int(per_step.sum())
+    assert f"{int(per_step.sum()):,} more dropped" in recorded.describe()
+    full = record(short("gutmann"), 0)
+    assert full.dropped_detections == 0 and "dropped" not in full.describe()
+    # every detection is either in a slot or counted: the full K keeps what K = 1 dropped
+    assert (
+        recorded.metadata["counts"]["detections"] + recorded.dropped_detections
+        == (full.metadata["counts"]["detections"])
+    )
+
+    output = tmp_path / "k1.npz"
+    arguments = ["generate", "--scenario", "gutmann", "--seed", "0", "--output", str(output)]
+    arguments += ["--set", f"max_episode_steps={STEPS}", "--set", "sensor.max_detections=1"]
+    assert slam_env.cli.main(arguments) == 0
+    note = capsys.readouterr().out.splitlines()[-1]
+    assert note.startswith(f"note: {recorded.dropped_detections:,} detections were dropped")
+    assert "sensor.max_detections = 1" in note
+
+
+def test_a_shipped_scenario_is_embedded_by_name_a_file_by_its_path(tmp_path):
+    recorded = record(short("thesis_synthetic"), 0)
+    assert recorded.metadata["scenario"]["source"] == "thesis_synthetic (with overrides)"
+    plain = scenarios.load("thesis_synthetic")
+    assert plain.source == "thesis_synthetic", "not this checkout's path of the file"
+    copy = tmp_path / "mine.toml"
+    copy.write_text(scenarios.load("thesis_synthetic").text.replace("4000", "2", 1))
+    assert record(copy, 0).metadata["scenario"]["source"] == str(copy)

@@ -7,7 +7,12 @@ import numpy as np
 import pytest
 
 from slam_env.dataset import FORMAT_VERSION, load
-from slam_env.errors import DatasetError, DatasetFormatError, DatasetVersionError
+from slam_env.errors import (
+    DatasetError,
+    DatasetFormatError,
+    DatasetVersionError,
+    ResourceLimitError,
+)
 from tests.slam_env.dataset.dataset_helpers import rewrite_archive, small_episode
 
 
@@ -90,3 +95,68 @@ def test_metadata_must_be_json(tmp_path):
 def test_construction_rejects_unknown_kind():
     with pytest.raises(DatasetFormatError, match="'kind'"):
         small_episode(kind="video")
+
+
+def _occupied_slot(path) -> tuple[int, int]:
+    valid = load(path).observations["valid"]
+    step, slot = np.argwhere(valid == 1)[0]
+    return int(step), int(slot)
+
+
+@pytest.mark.parametrize("bearing", [100.0, -np.pi, 3.2])
+def test_a_bearing_outside_minus_pi_pi_is_refused_on_reading(saved, tmp_path, bearing):
+    step, slot = _occupied_slot(saved)
+    bearings = np.array(load(saved).observations["bearing"])
+    bearings[step, slot] = bearing
+    damaged = tmp_path / "damaged.npz"
+    rewrite_archive(saved, damaged, replace={"observations/bearing.npy": bearings})
+    with pytest.raises(DatasetFormatError) as caught:
+        load(damaged)
+    assert str(caught.value) == (
+        f"{damaged}: array 'observations/bearing' holds {bearing!r} rad at step {step}, slot "
+        f"{slot}; bearings are wrapped to (-pi, pi]"
+    )
+    bearings[step, slot] = np.pi  # the upper end is in
+    rewrite_archive(saved, damaged, replace={"observations/bearing.npy": bearings})
+    assert load(damaged).observations["bearing"][step, slot] == np.pi
+
+
+@pytest.mark.parametrize("array", ["observations/signature", "infos/true_signature"])
+def test_a_signature_that_is_no_landmark_id_is_refused_on_reading(saved, tmp_path, array):
+    step, slot = _occupied_slot(saved)
+    group, key = array.split("/")
+    signatures = np.array(getattr(load(saved), group)[key])
+    signatures[step, slot] = 17
+    damaged = tmp_path / "damaged.npz"
+    rewrite_archive(saved, damaged, replace={f"{array}.npy": signatures})
+    with pytest.raises(DatasetFormatError) as caught:
+        load(damaged)
+    assert str(caught.value) == (
+        f"{damaged}: array '{array}' holds 17 at step {step}, slot {slot}, which is no landmark "
+        "id of the file (0, 1, 2, 3, 4, 5) nor -1 (unidentified)"
+    )
+    signatures[step, slot] = -1
+    rewrite_archive(saved, damaged, replace={f"{array}.npy": signatures})
+    assert load(damaged).landmark_ids.tolist() == [0, 1, 2, 3, 4, 5]
+
+
+def test_a_dataset_too_large_for_the_memory_budget_is_refused_before_its_arrays(saved, monkeypatch):
+    monkeypatch.setenv("SLAM_ENV_MEMORY_LIMIT", "1K")
+    with pytest.raises(ResourceLimitError, match=rf"^reading {saved} \(.* of arrays unc"):
+        load(saved)
+
+
+def test_dropped_detections_in_the_metadata_agree_with_the_info(saved, tmp_path):
+    base = small_episode(steps=5, slots=2)
+    infos = {**base.infos, "dropped_detections": np.array([0, 2, 0, 1, 0])}
+    assert small_episode(steps=5, slots=2, infos=infos).dropped_detections == 3
+    assert base.dropped_detections is None
+    damaged = tmp_path / "damaged.npz"
+    small_episode(steps=5, slots=2, infos=infos).save(tmp_path / "counted.npz")
+
+    def miscount(md):
+        md["counts"]["dropped_detections"] = 4
+
+    rewrite_archive(tmp_path / "counted.npz", damaged, metadata=miscount)
+    with pytest.raises(DatasetFormatError, match=r"counts 4 dropped detections, .* sums to 3"):
+        load(damaged)

@@ -143,6 +143,7 @@ VALID = "obs: 1 0.0 0.0 0.0 1 (3:1 1000.0 10.0)"
         ("obs: 2 1e999 0.0 0.0 0", "x 1e999 is not a finite number"),
         ("observation 2 0 0 0 0", "expected an 'obs: ...' or 'mark' line"),
         ("marker", "expected an 'obs: ...' or 'mark' line"),
+        ("obs: 1 10.0 0.0 0.0 0", "frame number 1 repeats that of line 2"),
     ],
 )
 def test_malformed_lines(tmp_path, line, message):

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from slam_env.dataset import import_mrclam, load
-from slam_env.errors import DatasetError, LogParseError
+from slam_env.errors import DatasetError, LogParseError, ResourceLimitError
 from slam_env.se2 import wrap_angles
 from tests.slam_env.dataset.dataset_helpers import (
     MRCLAM_FIXTURE,
@@ -313,3 +313,30 @@ def test_mrclam6_robot1_truth_stops_early():
     assert ds.infos["time"][last] <= end < ds.infos["time"][last + 1]
     assert not known[last + 1 :].any()
     assert known[: last + 1].mean() > 0.99
+
+
+def test_a_step_too_short_for_the_machine_is_refused_before_the_timeline_is_made():
+    with pytest.raises(ResourceLimitError) as caught:
+        import_mrclam(MRCLAM_FIXTURE, 1, dt=1e-12)
+    message = str(caught.value)
+    assert message.startswith(f"importing robot 1 of {MRCLAM_FIXTURE} at dt = 1e-12 s as ")
+    assert "needs about" in message and "choose a longer step (dt)" in message
+
+
+def test_an_empty_ground_truth_file_is_no_dense_truth(tmp_path):
+    copy = tmp_path / "mrclam"
+    shutil.copytree(MRCLAM_FIXTURE, copy)
+    (copy / "Robot1_Groundtruth.dat").write_text("# Time [s]  x [m]  y [m]  Orientation [rad]\n")
+    imported = import_mrclam(copy, 1)
+    assert not np.isfinite(imported.infos["pose"]).any()
+    assert imported.ground_truth["pose"] == "none"
+    assert imported.ground_truth["heading"] is False
+    assert imported.ground_truth["detection_pose"] is False
+    assert "ground truth: pose none" in imported.describe()
+    assert import_mrclam(MRCLAM_FIXTURE, 1).ground_truth["pose"] == "dense"
+
+
+def test_measurements_over_the_cap_are_counted_as_dropped_detections():
+    capped = import_mrclam(MRCLAM_FIXTURE, 1, max_detections=1)
+    assert capped.dropped_detections == capped.source["measurements"]["overflow"] > 0
+    assert import_mrclam(MRCLAM_FIXTURE, 1).dropped_detections == 0
