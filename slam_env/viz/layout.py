@@ -12,7 +12,7 @@ from slam_env.dataset import Dataset
 from slam_env.field import FieldGeometry
 
 DEFAULT_FIELD_OF_VIEW = float(np.deg2rad(57.6))
-"""[rad] the ERS-210 camera's horizontal field of view (DESIGN.md), where no scenario says."""
+"""[rad] the ERS-210 camera's horizontal field of view (docs/field.md), where no scenario says."""
 DEFAULT_REACH = 1.0
 """[m] drawn length of the camera cone where no range limit is known."""
 DEFAULT_ROBOT_SIZE = (0.30, 0.15)

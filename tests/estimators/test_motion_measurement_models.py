@@ -84,7 +84,7 @@ def test_measurement_jacobians_against_finite_differences(pose, landmark):
     assert np.allclose(
         H_m, numeric_jacobian(lambda m: models.measurement(pose, m), landmark), atol=1e-6
     )
-    # the corrected signs of DESIGN.md's errata
+    # the corrected signs of docs/errata.md
     delta = landmark - pose[:2]
     q = delta @ delta
     assert H_m[1, 1] == pytest.approx(delta[0] / q)

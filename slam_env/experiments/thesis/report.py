@@ -382,7 +382,7 @@ def _differences(report: Report) -> list[str]:
         "of the data and are not comparable one to one; for EKF-SLAM (deterministic given the "
         "data) they are all data.",
         "- **Implementation.** The thesis' motion and measurement models have sign errors and "
-        "use arctan instead of atan2 (DESIGN.md, errata); ours are the corrected forms, checked "
+        "use arctan instead of atan2 (docs/errata.md); ours are the corrected forms, checked "
         "against finite differences. Its FastSLAM details are not fully specified; ours follow "
         "Montemerlo et al. with N_eff-triggered stratified resampling and a validation gate "
         "against the mirror-twin misidentifications.",
