@@ -55,8 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print("slam-env: interrupted", file=sys.stderr)
+        return INTERRUPTED
     prefix = f"slam-env {args.verb}"
     try:
         with _sigterm_unwinds():

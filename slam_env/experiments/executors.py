@@ -56,13 +56,22 @@ def local_slots(scheduler: str | None = None, workers: int | None = None) -> int
 
 def process_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
     """``workers`` spawned processes (spawn: safe with threads, numba and every platform) that
-    exit when this process does (:func:`start_worker`)."""
-    return concurrent.futures.ProcessPoolExecutor(
+    exit when this process does and leave Ctrl-C to it (:func:`start_worker`), all started
+    now."""
+    pool = concurrent.futures.ProcessPoolExecutor(
         max_workers=workers,
         mp_context=multiprocessing.get_context("spawn"),
         initializer=start_worker,
         initargs=(os.getpid(),),
     )
+    # The workers start with SIGINT blocked (a child inherits the mask), so that a Ctrl-C
+    # while one still imports, before start_worker ignores it, prints no traceback of its
+    # own; here it is only deferred to the unblocking. Each submit starts one more worker
+    # until there are ``workers``, as none is idle yet.
+    with _sigint_blocked():
+        for _ in range(workers):
+            pool.submit(os.getpid)
+    return pool
 
 
 def start_worker(parent: int) -> None:
@@ -70,8 +79,23 @@ def start_worker(parent: int) -> None:
     Ctrl-C, which reaches the whole process group (the parent stops the pool), and keep no
     semaphore that would outlive the worker when it is terminated."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     exit_with_parent(parent)
     use_thread_lock()
+
+
+@contextlib.contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """SIGINT blocked in this thread for the block (where the platform can block signals)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def stop_pool(pool: concurrent.futures.ProcessPoolExecutor) -> None:

@@ -10,7 +10,7 @@ import time
 import pytest
 
 from slam_env.cli import main
-from tests.slam_env.test_cli_outputs import MRCLAM, SHORT, _one_line_error
+from tests.slam_env.cli.test_outputs import MRCLAM, SHORT, _one_line_error
 
 
 @pytest.fixture
