@@ -166,6 +166,15 @@ def check_parameters(
         group(**params)
 
 
+def memory_estimate(build: Factory, params: Mapping[str, Any], landmarks: int) -> int | None:
+    """Peak bytes the estimator ``build(**params)`` is expected to hold on data with
+    ``landmarks`` landmarks, from its sizes alone, before anything is allocated: the factory's
+    own ``memory_estimate(params, landmarks)`` where it has one (the built-ins have; a plug-in
+    may), else None (unknown)."""
+    estimate = getattr(build, "memory_estimate", None)
+    return None if not callable(estimate) else estimate(params, landmarks)
+
+
 def make(name: str, **params: Any):
     """Build the estimator registered under ``name`` with keyword ``params``.
 

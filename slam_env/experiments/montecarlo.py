@@ -32,7 +32,7 @@ import numpy as np
 from slam_env.dataset import Dataset
 from slam_env.errors import ExperimentError
 from slam_env.evaluation import Evaluation, History, finite_mean
-from slam_env.experiments.executors import InProcessExecutor, executor_for
+from slam_env.experiments.executors import InProcessExecutor, executor_for, local_slots
 from slam_env.experiments.parameters import (
     EstimatorSpec,
     ParameterSettings,
@@ -47,6 +47,7 @@ from slam_env.experiments.runs import (
     RunResult,
     json_number,
     replay_of,
+    require_run_memory,
     run_on_dataset,
 )
 from slam_env.experiments.sources import Source, as_source
@@ -193,12 +194,22 @@ class Sweep:
 
 
 def resolve_specs(
-    specs: Sequence[EstimatorSpec], source: Source, settings: ParameterSettings
+    specs: Sequence[EstimatorSpec],
+    source: Source,
+    settings: ParameterSettings,
+    *,
+    max_steps: int | None = None,
+    parallel: int = 1,
+    max_particles: int = 0,
 ) -> list[tuple[EstimatorSpec, dict[str, Any]]]:
-    """Each spec with its parameters resolved (:func:`resolve_parameters`), and built once
-    here, so that an unknown estimator, parameter or impossible value fails before any work
-    starts."""
+    """Each spec with its parameters resolved (:func:`resolve_parameters`), its memory
+    estimated (:func:`~slam_env.experiments.runs.require_run_memory`, ``parallel`` runs at a
+    time) and built once here, so that an unknown estimator, parameter, impossible value or
+    a run too large for the machine fails before any work starts."""
     resolved = resolve_parameters(specs, source, settings)
+    require_run_memory(
+        source, resolved, max_steps=max_steps, parallel=parallel, max_particles=max_particles
+    )
     for spec, params in resolved:
         spec.build(params)
     labels = [spec.title for spec in specs]
@@ -249,7 +260,15 @@ def monte_carlo(
     if not specs:
         raise ExperimentError("estimators: expected at least one")
     settings = ParameterSettings.of(noise=noise, params_file=params_file, params=params)
-    resolved = resolve_specs(specs, source, settings)
+    local = 1 if executor is not None else local_slots(scheduler, workers)
+    resolved = resolve_specs(
+        specs,
+        source,
+        settings,
+        max_steps=options.max_steps,
+        parallel=min(local, len(seeds) * len(specs)),
+        max_particles=max_particles if histories else 0,
+    )
     start = time.perf_counter()
     if executor is not None:
         context = contextlib.nullcontext((executor, workers or 1))
