@@ -38,9 +38,10 @@ PARALLEL_PARTICLES = 2048
 N_EFF_ROUNDING = 1e-9
 
 # bytes of one particle per landmark slot (mean 2, covariance 4 float64, tally 3 int64) and
-# of its pose, count and weights; its peak is about twice the set (resampling copies it)
+# of its pose, count, weights and proposal (mean 3, covariance 6); its peak is about twice the
+# set (resampling copies it)
 _SLOT_BYTES = (2 + 4 + 3) * 8
-_PARTICLE_BYTES = (3 + 1 + 2) * 8
+_PARTICLE_BYTES = (3 + 1 + 2 + 3 + 6) * 8
 _PEAK_FACTOR = 2
 
 # FastSLAM 2.0's proposal right after reset, where the pose is certain: a point
@@ -76,7 +77,7 @@ class ParticleSlam(ParticleParameters):
     @classmethod
     def memory_estimate(cls, params: Mapping[str, Any], landmarks: int) -> int | None:
         """Peak bytes of the particle set with ``params`` on data with ``landmarks``
-        landmarks, before anything is allocated: M x (C slots x 72 + 48) bytes, twice (the
+        landmarks, before anything is allocated: M x (C slots x 72 + 120) bytes, twice (the
         set and its resampled copy); None where ``n_particles`` is no integer >= 1 (the
         constructor refuses it)."""
         m = integer_parameter(params, "n_particles", cls.n_particles)

@@ -213,8 +213,9 @@ def _profile_noise(
 def resolve_parameters(
     specs: Sequence[EstimatorSpec], source: Any, settings: ParameterSettings
 ) -> list[tuple[EstimatorSpec, dict[str, Any]]]:
-    """Each spec with its resolved parameters (the layers of the module docstring) and its
-    ``noise`` set to the profile it got.
+    """Each spec with its resolved parameters (the layers of the module docstring), its
+    ``noise`` set to the profile it got and its ``params`` to the user's values it got (layers
+    4 and 5: what messages name as this configuration's own).
 
     Raises:
         UnknownParameterError: a ``NAME`` no listed estimator takes, an ``EST.NAME`` whose
@@ -245,15 +246,16 @@ def resolve_parameters(
         own = {**targeted.get(spec.name, {}), **targeted.get(spec.title, {})}
         _check_taken(spec, own, "parameter " + spec.title + ".{}")
         _check_taken(spec, dict(spec.params), "parameter {}")
+        yours = {key: value for key, value in shared.items() if spec.takes(key)}
+        yours.update(own)
+        yours.update(spec.params)
         params = dict(defaults.get(spec.name, {}))
         if noise is not None:
             named = spec.accepted_parameters()
             params.update({key: value for key, value in noise.items() if key in named})
         params.update(settings.tables.get(spec.name, {}))
-        params.update({key: value for key, value in shared.items() if spec.takes(key)})
-        params.update(own)
-        params.update(spec.params)
-        resolved.append((dataclasses.replace(spec, noise=profile), params))
+        params.update(yours)
+        resolved.append((dataclasses.replace(spec, params=yours, noise=profile), params))
     return resolved
 
 

@@ -26,7 +26,7 @@ def test_a_billion_particles_are_refused_with_the_estimate(capsys):
     assert main(arguments) == 2
     err = _one_line_error(capsys, "run")
     assert "running fastslam2 (n_particles=1000000000) on thesis_synthetic (5 steps)" in err
-    assert "needs about 4.7 TB of memory, more than the" in err
+    assert "needs about 4.85 TB of memory, more than the" in err
 
 
 def test_an_import_at_a_microsecond_step_is_refused_with_the_estimate(tmp_path, capsys):

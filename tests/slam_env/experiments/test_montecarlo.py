@@ -155,7 +155,7 @@ def test_runs_too_large_for_the_machine_are_refused_before_an_estimator_is_built
         message = str(caught.value)
         assert message.startswith(
             "running fastslam2 (n_particles=1000000000) on thesis_synthetic (20 steps) needs "
-            "about 4.7 TB of memory, more than the "
+            "about 4.85 TB of memory, more than the "
         )
         assert message.endswith("; use fewer particles, steps or workers")
 
