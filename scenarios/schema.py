@@ -142,19 +142,38 @@ class Physics:
     substeps: int = option(Integer(1), doc="pymunk steps per motion step")
 
 
+#: How the head moves: on its fixed sinusoid, or toward the pan an agent commands.
+HEAD_MODES = ("sweep", "commanded")
+
+
 @_frozen
 class Head:
-    """The head's pan schedule: pan(t) = amplitude * sin(2 pi t / period + phase)."""
+    """The head's pan: ``"sweep"``, the schedule pan(t) = amplitude * sin(2 pi t / period +
+    phase); ``"commanded"``, slewed at ``pan_speed`` toward the pan target an agent sets
+    (``AiboFieldEnv.point_head``), starting at ``start_pan_deg``, within the pan limits."""
 
+    mode: str = option(Text(HEAD_MODES), "sweep", doc='"sweep" or "commanded"')
     pan_period: float = option(_POSITIVE, doc="period of one full swing [s]")
     pan_amplitude_deg: float = option(
         Real(0.0, PAN_LIMIT_DEG), PAN_LIMIT_DEG, doc="swing amplitude [deg]"
     )
     pan_phase_deg: float = option(_HEADING_DEG, 0.0, doc="phase at t = 0 [deg]")
+    pan_speed: float = option(
+        Real(0.0, PAN_SPEED_LIMIT, low_open=True),
+        PAN_SPEED_LIMIT,
+        doc="commanded mode: the speed the head slews at [rad/s] (ERS-210 at most 3.011)",
+    )
+    start_pan_deg: float = option(
+        Real(-PAN_LIMIT_DEG, PAN_LIMIT_DEG), 0.0, doc="commanded mode: the pan at reset [deg]"
+    )
 
     @property
     def pan_amplitude(self) -> float:
         return math.radians(self.pan_amplitude_deg)
+
+    @property
+    def start_pan(self) -> float:
+        return math.radians(self.start_pan_deg)
 
     @property
     def pan_phase(self) -> float:

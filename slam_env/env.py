@@ -23,6 +23,7 @@ from slam_env.physics import World
 from slam_env.se2 import wrap_angle
 from slam_env.sensors import (
     Camera,
+    CommandedHead,
     Detections,
     HeadSchedule,
     NoiseSource,
@@ -58,6 +59,12 @@ class AiboFieldEnv(gym.Env):
     symmetric gait limits ``[-gait.max_forward, gait.max_forward]`` and so on. An action of the
     wrong shape, with NaN or infinite values or outside the limits raises
     ``slam_env.InvalidActionError``.
+
+    The head is not part of the action. It sweeps on the scenario's schedule
+    (``head.mode = "sweep"``, the default) or, with ``head.mode = "commanded"``, slews toward
+    the pan last given to ``env.unwrapped.point_head(target)`` at ``head.pan_speed`` (at most
+    the ERS-210's 3.011 rad/s) within +-89.6 deg, starting at ``head.start_pan_deg``: the
+    ``slam_env/AiboActive-v0`` task (``slam_env.active``) points it so.
 
     ## Observation Space
 
@@ -158,7 +165,9 @@ class AiboFieldEnv(gym.Env):
         scenario = self.scenario
         self.geometry = FieldGeometry(scenario)
         self._world = World(scenario)
-        self._head = HeadSchedule(scenario)
+        self._head = (
+            CommandedHead(scenario) if scenario.head.mode == "commanded" else HeadSchedule(scenario)
+        )
         self._camera = Camera(scenario, self.geometry, self._world)
         self._odometer = Odometer(scenario)
         self._markers = MarkerTracker(self.geometry)
@@ -213,6 +222,7 @@ class AiboFieldEnv(gym.Env):
         self._step_index = 0
         self._substep_index = 0
         self._previous_command = (0.0, 0.0, 0.0)
+        self._head.reset()
         self._camera.begin_step()
         x, y, theta = self._world.pose()
         self._pan = self._head.pan(0.0)
@@ -255,6 +265,32 @@ class AiboFieldEnv(gym.Env):
         self._previous_command = command
         observation, info = self._emit(odometry, *(pose or world.pose()))
         return observation, 0.0, False, False, info
+
+    def point_head(self, target: float) -> None:
+        """Commanded head only (``head.mode = "commanded"``): slew the head toward pan
+        ``target`` [rad] from now on, at ``head.pan_speed``; it holds the target once there.
+        ``target`` must be finite and within the software limit +-89.6 deg (values beyond it
+        by no more than float32 rounding are clipped); anything else raises
+        ``slam_env.InvalidActionError``."""
+        head = self._head
+        if not isinstance(head, CommandedHead):
+            raise EnvArgumentError(
+                "point_head: the scenario's head sweeps (head.mode = 'sweep'); set "
+                "head.mode = 'commanded' to point it"
+            )
+        if self._noise is None:
+            raise EnvArgumentError("point_head: call reset() before pointing the head")
+        try:
+            value = float(target)
+        except (TypeError, ValueError):
+            value = math.nan
+        limit = head.limit
+        if not -limit * (1.0 + _ACTION_SLACK) <= value <= limit * (1.0 + _ACTION_SLACK):
+            raise InvalidActionError(
+                f"point_head: expected a finite pan target within +-{limit:.6g} rad "
+                f"(+-{PAN_LIMIT_DEG} deg), got {target!r}"
+            )
+        head.point(min(max(value, -limit), limit), self._substep_index * self._substep)
 
     def _gait_command(self, action: Any) -> tuple[float, float, float]:
         """The action as (forward, sideways, turn) floats, clipped to the gait limits when it

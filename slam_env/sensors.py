@@ -1,4 +1,4 @@
-"""The AIBO's sensors: the head's pan schedule, the camera's pole detections (field of view,
+"""The AIBO's sensors: the head's pan (a fixed sweep or commanded), the camera's pole detections (field of view,
 range, occlusion, detection probability, noise, mirror-twin misidentification, unidentified
 poles) and the odometry (the gait motion walked, with slip noise).
 
@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from scenarios import Scenario
+from scenarios.schema import PAN_LIMIT_DEG
 from slam_env.field import FieldGeometry
 from slam_env.physics import World
 from slam_env.se2 import clip_symmetric, wrap_angle
@@ -88,7 +89,8 @@ class NoiseSource:
 
 
 class HeadSchedule:
-    """Head pan angle [rad] over time: ``amplitude * sin(2 pi t / period + phase)``."""
+    """Head pan angle [rad] over time: ``amplitude * sin(2 pi t / period + phase)``
+    (``head.mode = "sweep"``)."""
 
     def __init__(self, scenario: Scenario) -> None:
         head = scenario.head
@@ -96,8 +98,48 @@ class HeadSchedule:
         self._angular_frequency = 2.0 * math.pi / head.pan_period
         self._phase = head.pan_phase
 
+    def reset(self) -> None:
+        """The schedule has no state: a function of time alone."""
+
     def pan(self, time: float) -> float:
         return self.amplitude * math.sin(self._angular_frequency * time + self._phase)
+
+
+class CommandedHead:
+    """Head pan angle [rad] over time when an agent points the head (``head.mode =
+    "commanded"``): from the pan it has when a target is set, the head slews toward the target
+    at ``head.pan_speed`` (at most the ERS-210's 3.011 rad/s) and holds it once there. Targets
+    lie within the software limit ``+-PAN_LIMIT_DEG``, so the pan never leaves it."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.limit = math.radians(PAN_LIMIT_DEG)
+        self.speed = scenario.head.pan_speed
+        self._start_pan = scenario.head.start_pan
+        self.reset()
+
+    def reset(self) -> None:
+        """At ``head.start_pan_deg``, holding it."""
+        self._origin = self._target = self._start_pan
+        self._since = 0.0
+
+    @property
+    def target(self) -> float:
+        """The pan [rad] the head is slewing toward or holding."""
+        return self._target
+
+    def point(self, target: float, time: float) -> None:
+        """Slew toward ``target`` [rad, within +-limit] from where the head is at ``time`` [s]."""
+        self._origin = self.pan(time)
+        self._since = time
+        self._target = target
+
+    def pan(self, time: float) -> float:
+        """The pan at ``time`` [s], no earlier than the last :meth:`point`."""
+        travel = self.speed * (time - self._since)
+        remaining = self._target - self._origin
+        if abs(remaining) <= travel:
+            return self._target
+        return self._origin + math.copysign(travel, remaining)
 
 
 def twist_motion(

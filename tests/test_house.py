@@ -6,8 +6,11 @@ The layers, from the bottom up (a module may import from its own layer or below;
 ``experiments`` are siblings that never import each other):
 
     estimators -> scenarios -> slam_env._about, errors, se2, files, progress
-    -> field, physics, sensors, pilot, render, env, episode -> evaluation -> dataset
+    -> field, physics, sensors, pilot, render, env, episode -> evaluation -> active, dataset
     -> viz | experiments -> bench, cli
+
+(``active``, the active SLAM task, sits above ``evaluation`` because its reward and its
+comparison use the ground-truth errors, and below ``experiments``.)
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ LAYERS: tuple[tuple[int, tuple[str, ...]], ...] = (
     (3, ("slam_env.field", "slam_env.physics", "slam_env.sensors", "slam_env.pilot")),
     (3, ("slam_env.render", "slam_env.env", "slam_env.episode")),
     (4, ("slam_env.evaluation",)),
-    (5, ("slam_env.dataset",)),
+    (5, ("slam_env.active", "slam_env.dataset")),
     (6, ("slam_env.viz", "slam_env.experiments")),
     (7, ("slam_env.bench", "slam_env.cli")),
     (8, ("slam_env",)),  # the package face: imported by users, by nothing inside
@@ -47,6 +50,8 @@ SOLE_IMPORTERS = {
     "pymunk": ("slam_env.physics",),
     "rerun": ("slam_env.viz",),
     "matplotlib": ("slam_env.experiments.plots",),
+    "stable_baselines3": ("slam_env.active.learned",),
+    "minari": ("slam_env.active.minari_export",),
 }
 
 

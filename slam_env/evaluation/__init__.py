@@ -14,6 +14,7 @@ from slam_env.evaluation.metrics import (
     finite_mean,
     nis_from_diagnostics,
     pose_errors,
+    position_errors,
 )
 
 __all__ = [
@@ -33,6 +34,7 @@ __all__ = [
     "nis_from_diagnostics",
     "pose_errors",
     "pose_nees",
+    "position_errors",
     "strided_particles",
     "umeyama_se2",
 ]

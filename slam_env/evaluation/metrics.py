@@ -183,13 +183,20 @@ class PoseErrors(NamedTuple):
     nees: np.ndarray
 
 
+def position_errors(poses: np.ndarray, true_poses: np.ndarray) -> np.ndarray:
+    """(T,) the position error [m] of estimated ``poses`` (T, 3) against ``true_poses`` (T, 3)
+    in the same frame, as :func:`pose_errors` and :func:`evaluate` report it; on its own for
+    a live loop that needs no NEES (the active task's reward)."""
+    return np.linalg.norm(poses[:, :2] - true_poses[:, :2], axis=1)
+
+
 def pose_errors(poses: np.ndarray, pose_covs: np.ndarray, true_poses: np.ndarray) -> PoseErrors:
     """The errors of estimated ``poses`` (T, 3) with covariances ``pose_covs`` (T, 3, 3) against
     ``true_poses`` (T, 3) in the same frame: the per-step errors :func:`evaluate` reports, for a
     whole run or one step of a live one."""
     poses = np.asarray(poses, dtype=np.float64)
     return PoseErrors(
-        position=np.linalg.norm(poses[:, :2] - true_poses[:, :2], axis=1),
+        position=position_errors(poses, true_poses),
         heading=wrap_angles(poses[:, 2] - true_poses[:, 2]),
         nees=pose_nees(poses, pose_covs, true_poses),
     )
