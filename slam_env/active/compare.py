@@ -14,12 +14,12 @@ import dataclasses
 import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from scenarios import Scenario
 from slam_env._about import ACTIVE_ENV_ID
 from slam_env.active import controllers
 from slam_env.active.env import AiboActiveEnv
@@ -64,7 +64,7 @@ class EpisodeResult:
 
 
 def run_episode(
-    scenario: str | Scenario,
+    scenario: str | Path,
     spec: str,
     seed: int,
     *,
@@ -74,7 +74,8 @@ def run_episode(
     max_steps: int | None = None,
     record: bool = False,
 ) -> tuple[EpisodeResult, Recording | None]:
-    """One episode of controller ``spec`` (``controllers.make``) on ``seed``: its errors
+    """One episode of controller ``spec`` (``controllers.make``) on ``seed`` of ``scenario`` (a
+    shipped name or a TOML path, so that the env's arguments stay plain data): its errors
     (``slam_env.evaluation.evaluate`` on the estimator's history against the truth) and, with
     ``record``, its transitions."""
     started = time.perf_counter()
@@ -83,20 +84,14 @@ def run_episode(
     if max_steps is not None:
         overrides["max_episode_steps"] = max_steps
     env_kwargs = {
-        "scenario": scenario if isinstance(scenario, str) else scenario.text,
+        "scenario": str(scenario),
+        "overrides": overrides,
         "control": controller.control,
         "observation": controller.observation,
         "estimator": estimator,
+        "estimator_params": dict(estimator_params or {}),
     }
-    env = gym.make(
-        ACTIVE_ENV_ID,
-        scenario=scenario,
-        overrides=overrides,
-        control=controller.control,
-        observation=controller.observation,
-        estimator=estimator,
-        estimator_params=estimator_params,
-    )
+    env = gym.make(ACTIVE_ENV_ID, **env_kwargs)
     try:
         active: AiboActiveEnv = env.unwrapped
         observation, info = env.reset(seed=seed)
@@ -248,7 +243,7 @@ def _seed_range(seeds: Sequence[int]) -> str:
 
 
 def compare(
-    scenario: str | Scenario,
+    scenario: str | Path,
     specs: Sequence[str],
     seeds: Iterable[int],
     *,
@@ -291,8 +286,7 @@ def compare(
             recordings[spec].append(recording)
     baseline = BASELINE if BASELINE in specs else specs[0]
     rows = tuple(_row(spec, by_spec[spec], by_spec[baseline]) for spec in specs)
-    name = scenario if isinstance(scenario, str) else scenario.name
-    return ActiveComparison(str(name), estimator, seeds, baseline, rows, recordings)
+    return ActiveComparison(str(scenario), estimator, seeds, baseline, rows, recordings)
 
 
 def _row(

@@ -167,7 +167,7 @@ class Planner:
         env = self._env
         swept = float(wrap_angles(axis - self._axis))
         low = min(self._axis, self._axis + swept) - self._half_fov
-        inside = wrap_angles(self._bins - low) <= abs(swept) + 2.0 * self._half_fov
+        inside = np.mod(self._bins - low, 2.0 * math.pi) <= abs(swept) + 2.0 * self._half_fov
         self._looked[inside] = env.time
         self._axis = axis
 

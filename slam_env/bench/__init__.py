@@ -15,6 +15,7 @@ BENCHMARKS = {
     "estimators": "slam_env.bench.estimators",
     "runner": "slam_env.bench.runner",
     "rerun": "slam_env.bench.rerun",
+    "active": "slam_env.bench.active",
 }
 
 

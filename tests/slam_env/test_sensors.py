@@ -364,3 +364,44 @@ def test_twist_motion_and_gait_step_motion_in_closed_form():
         for p, t, d in zip(previous.tolist(), twists.tolist(), durations.tolist(), strict=True)
     ]
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("speed", [3.011, 1.0])
+def test_commanded_head_slews_at_its_speed_within_the_limits(speed):
+    scenario = scenarios.load("gutmann").with_overrides(
+        {"head.mode": "commanded", "head.pan_speed": speed, "head.start_pan_deg": 10.0}
+    )
+    head = CommandedHead(scenario)
+    limit = math.radians(89.6)
+    assert head.pan(0.0) == pytest.approx(math.radians(10.0))
+    rng = np.random.default_rng(3)
+    times, pans, now = [0.0], [head.pan(0.0)], 0.0
+    for _ in range(200):
+        target = float(rng.uniform(-limit, limit))
+        head.point(target, now)
+        assert head.target == target
+        for _ in range(int(rng.integers(1, 30))):
+            now += 0.02
+            times.append(now)
+            pans.append(head.pan(now))
+        # at full speed until the target, then held there
+        step = abs(pans[-1] - pans[-2])
+        assert pans[-1] == target or step == pytest.approx(0.02 * speed)
+    pans, times = np.array(pans), np.array(times)
+    assert np.abs(pans).max() <= limit
+    assert np.abs(np.diff(pans) / np.diff(times)).max() <= speed * (1 + 1e-9)
+    head.point(0.5, now)
+    assert head.pan(now + 10.0) == 0.5
+    head.reset()
+    assert head.pan(0.0) == pytest.approx(math.radians(10.0)) and head.target == head.pan(0.0)
+
+
+def test_head_mode_is_validated():
+    gutmann = scenarios.load("gutmann")
+    assert gutmann.head.mode == "sweep" and gutmann.head.pan_speed == 3.011
+    with pytest.raises(scenarios.ScenarioError, match=r"head\.mode"):
+        gutmann.with_overrides({"head.mode": "wiggle"})
+    with pytest.raises(scenarios.ScenarioError, match=r"head\.pan_speed"):
+        gutmann.with_overrides({"head.pan_speed": 3.5})
+    with pytest.raises(scenarios.ScenarioError, match=r"head\.start_pan_deg"):
+        gutmann.with_overrides({"head.start_pan_deg": 95.0})
