@@ -1,6 +1,6 @@
-"""The AIBO's sensors: the head's pan (a fixed sweep or commanded), the camera's pole detections (field of view,
-range, occlusion, detection probability, noise, mirror-twin misidentification, unidentified
-poles) and the odometry (the gait motion walked, with slip noise).
+"""The AIBO's sensors: the head's pan (a fixed sweep or commanded), the camera's pole
+detections (field of view, range, occlusion, detection probability, noise, mirror-twin
+misidentification, unidentified poles) and the odometry (the gait motion walked, with slip noise).
 
 All randomness comes from one ``numpy.random.Generator`` through :class:`NoiseSource`.
 The camera sits at the robot's centre. A detection is measured in its camera frame, relative

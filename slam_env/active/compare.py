@@ -222,7 +222,10 @@ class ActiveComparison:
             f"{'NEES':>6} {'robot ratio':>11} {'better':>7} {'lm ratio':>8} {'ctrl ms':>8}",
         ]
         for row in self.rows:
-            robot = f"{1e3 * row.mean('robot_error_mean'):.2f} +- {1e3 * row.std('robot_error_mean'):.2f}"
+            robot = (
+                f"{1e3 * row.mean('robot_error_mean'):.2f} +- "
+                f"{1e3 * row.std('robot_error_mean'):.2f}"
+            )
             landmark = (
                 f"{1e3 * row.mean('landmark_error_final'):.2f} +- "
                 f"{1e3 * row.std('landmark_error_final'):.2f}"
@@ -276,7 +279,9 @@ def compare(
     if executor is None:
         outcomes = [run_episode(scenario, spec, seed, **options) for spec, seed in tasks]
     else:
-        futures = [executor.submit(run_episode, scenario, spec, seed, **options) for spec, seed in tasks]
+        futures = [
+            executor.submit(run_episode, scenario, spec, seed, **options) for spec, seed in tasks
+        ]
         outcomes = [future.result() for future in futures]
     by_spec: dict[str, list[EpisodeResult]] = {spec: [] for spec in specs}
     recordings: dict[str, list[Recording]] = {spec: [] for spec in specs}
@@ -289,9 +294,7 @@ def compare(
     return ActiveComparison(str(scenario), estimator, seeds, baseline, rows, recordings)
 
 
-def _row(
-    spec: str, episodes: list[EpisodeResult], baseline: list[EpisodeResult]
-) -> ControllerRow:
+def _row(spec: str, episodes: list[EpisodeResult], baseline: list[EpisodeResult]) -> ControllerRow:
     robot = np.array([e.robot_error_mean for e in episodes])
     robot_base = np.array([e.robot_error_mean for e in baseline])
     landmark = np.array([e.landmark_error_final for e in episodes])

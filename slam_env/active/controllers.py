@@ -152,6 +152,7 @@ class Planner:
         self._dt = scenario.dt
         self._bins = np.linspace(-math.pi, math.pi, EXPLORE_BINS, endpoint=False)
         self._looked = np.full(EXPLORE_BINS, -math.inf)
+        self._exploring: int | None = None
         self._axis = env.estimate.pose[2] + env.pan
         self._mark_looked(self._axis)
 
@@ -172,19 +173,26 @@ class Planner:
         self._axis = axis
 
     def _exploration_target(self) -> float | None:
+        """The pan toward the direction to explore, or None. A direction once chosen is kept
+        until the camera has looked at it (or it left the head's reach), so that the head
+        does not dither between two equally old ones."""
         env = self._env
+        if not self.explore_s:
+            return None
         heading = float(env.estimate.pose[2])
         relative = wrap_angles(self._bins - heading)
         reachable = np.abs(relative) <= env.pan_limit + self._half_fov
         age = env.time - self._looked
         stale = reachable & (age > self.explore_s)
-        if not self.explore_s or not stale.any():
+        if not stale.any():
+            self._exploring = None
             return None
-        # oldest first; among equals (never looked at) the farthest from the camera axis
-        distance = np.abs(wrap_angles(relative - env.pan))
-        order = np.lexsort((-distance, -np.minimum(age, 1e300)))
-        chosen = order[np.flatnonzero(stale[order])[0]]
-        return float(np.clip(relative[chosen], -env.pan_limit, env.pan_limit))
+        if self._exploring is None or not stale[self._exploring]:
+            # the oldest; among equally old ones (never looked at) the nearest to the axis
+            distance = np.abs(wrap_angles(relative - env.pan))
+            order = np.lexsort((distance, -np.minimum(age, 1e300)))
+            self._exploring = int(order[np.flatnonzero(stale[order])[0]])
+        return float(np.clip(relative[self._exploring], -env.pan_limit, env.pan_limit))
 
     def expected_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """(targets (C,) [rad], expected gain of each by the criterion (C,)): the reward term
@@ -205,7 +213,9 @@ class Planner:
             poses, pans, belief.landmarks, self._half_fov, self._max_range
         )
         weights = self._detection * np.einsum("cfn,f->cn", visible, self.discount**steps)
-        after = planning.posterior_covariances(covariance, information, weights)
+        after, mutual_information = planning.posterior_covariances(covariance, information, weights)
+        if self.criterion == "information":
+            return self._targets, mutual_information
         return self._targets, planning.scores(self.criterion, belief.covariance, after, count)
 
     def __call__(self, observation: Any, info: Mapping[str, Any]) -> np.ndarray:

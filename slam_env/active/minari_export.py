@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import re
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -64,15 +65,21 @@ def export(recordings: Sequence[Recording], dataset_id: str, *, algorithm_name: 
             )
             for index, recording in enumerate(recordings)
         ]
-        return minari.create_dataset_from_buffers(
-            dataset_id=dataset_id,
-            buffer=buffers,
-            env=env.spec,
-            algorithm_name=algorithm_name,
-            description=f"slam_env/AiboActive-v0 episodes driven by {algorithm_name}",
-            action_space=env.action_space,
-            observation_space=env.observation_space,
-        )
+        with warnings.catch_warnings():
+            # Minari advises an author, e-mail and code link for published datasets; these are
+            # a user's local ones, described by their env spec and controller
+            warnings.filterwarnings("ignore", message=r"`(code_permalink|author|author_email)`")
+            return minari.create_dataset_from_buffers(
+                dataset_id=dataset_id,
+                buffer=buffers,
+                env=env.spec,
+                eval_env=env.spec,
+                algorithm_name=algorithm_name,
+                author="slam-env active compare",
+                description=f"slam_env/AiboActive-v0 episodes driven by {algorithm_name}",
+                action_space=env.action_space,
+                observation_space=env.observation_space,
+            )
     finally:
         env.close()
 

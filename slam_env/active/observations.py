@@ -5,11 +5,14 @@ signatures under ``known`` and ``gated`` association; under ``unknown`` its own 
 count from 0 the same way). ``belief`` is a Dict (keys sorted, as ``gymnasium.spaces.Dict``
 keeps them):
 
-| key | shape | columns |
-| --- | --- | --- |
-| ``landmarks`` | (n, 6) | mapped (0/1); sin, cos of the bearing relative to the camera axis; range / ``sensor.max_range`` (clipped to [0, 4]); log10 of the landmark's position sigma [m] (clipped to [-4, 1]); time since last seen / ``seen_horizon`` (clipped to [0, 1]) |
-| ``robot`` | (3,) | log10 of the position sigma [m] and of the heading sigma [rad] (clipped to [-4, 1]); pan / 89.6 deg |
-| ``truth`` | (n + 3,) | privileged only: true landmark position error [m] per slot (0 where unmapped), then the pose error (dx, dy [m], dtheta [rad]) in the map frame; each clipped to [-10, 10] |
+* ``landmarks`` (n, 6): mapped (0/1); sin and cos of the bearing relative to the camera axis;
+  range / ``sensor.max_range`` (clipped to [0, 4]); log10 of the landmark's position sigma
+  [m] (clipped to [-4, 1]); time since last seen / ``seen_horizon`` (clipped to [0, 1]).
+* ``robot`` (3,): log10 of the position sigma [m] and of the heading sigma [rad] (clipped to
+  [-4, 1]); pan / 89.6 deg.
+* ``truth`` (n + 3,), privileged only: the true landmark position error [m] per slot (0 where
+  unmapped), then the pose error (dx, dy [m], dtheta [rad]) in the map frame; clipped to
+  [-10, 10].
 
 Unmapped slots hold 0 except "time since last seen" (1). Sigmas are sqrt of the covariance's
 trace (position block for the robot). ``belief_vector`` is the same Dict flattened, landmarks

@@ -30,10 +30,14 @@ from slam_env.active.config import MeasurementModel
 from slam_env.active.rewards import LANDMARK_FLOOR, POSE_FLOOR
 from slam_env.se2 import wrap_angles
 
-CRITERIA = ("position", "pose_logdet", "entropy")
-"""What a plan is scored by, the expected value of the reward term of the same meaning:
-``position`` tr P_xy (A-optimal), ``pose_logdet`` log det of the pose covariance (D-optimal),
-``entropy`` the block-diagonal entropy of pose and map (``slam_env.active.rewards``)."""
+CRITERIA = ("position", "map", "pose_logdet", "entropy", "information")
+"""What a plan is scored by. The expected value of the reward term of the same meaning
+(``slam_env.active.rewards``): ``position`` tr P_xy (A-optimal), ``pose_logdet`` log det of the
+pose covariance (D-optimal), ``entropy`` the block-diagonal entropy of pose and map. And two
+without a reward term: ``map``, tr P_xy plus every landmark's trace (A-optimal on every
+position the belief holds); ``information``, the mutual information of the expected
+measurements and the joint state, 0.5 log det(I + Sigma- J) (the joint entropy reduction,
+cross-covariances included)."""
 
 _POSE_FLOOR_VARIANCES = np.square(POSE_FLOOR)
 
@@ -147,13 +151,15 @@ def frames_in_view(
 
 def posterior_covariances(
     covariance: np.ndarray, information: np.ndarray, weights: np.ndarray
-) -> np.ndarray:
-    """(C, D, D) Sigma+ = (I + Sigma- J_c)^-1 Sigma- for J_c = sum_i weights[c, i] A_i, with
-    ``information`` A (n, D, D) and ``weights`` (C, n)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """(Sigma+ (C, D, D), mutual information (C,) [nats]) for J_c = sum_i weights[c, i] A_i,
+    with ``information`` A (n, D, D) and ``weights`` (C, n): Sigma+ = (I + Sigma- J_c)^-1 Sigma-
+    and 0.5 log det(I + Sigma- J_c)."""
     J = np.einsum("cn,nde->cde", weights, information)
     dim = covariance.shape[0]
     system = np.eye(dim) + covariance[None] @ J
-    return np.linalg.solve(system, np.broadcast_to(covariance, system.shape))
+    after = np.linalg.solve(system, np.broadcast_to(covariance, system.shape))
+    return after, 0.5 * np.linalg.slogdet(system)[1]
 
 
 def scores(
@@ -164,6 +170,9 @@ def scores(
     reward term of that name measures it."""
     if criterion == "position":
         return before[0, 0] + before[1, 1] - after[:, 0, 0] - after[:, 1, 1]
+    if criterion == "map":
+        positions = np.r_[0, 1, 3 : before.shape[0]]
+        return before[positions, positions].sum() - after[:, positions, positions].sum(axis=1)
     pose_now = np.linalg.slogdet(before[:3, :3] + np.diag(_POSE_FLOOR_VARIANCES))[1]
     pose_after = np.linalg.slogdet(after[:, :3, :3] + np.diag(_POSE_FLOOR_VARIANCES))[1]
     if criterion == "pose_logdet":

@@ -7,15 +7,17 @@ and its update), so an episode's sum telescopes to what the episode removed; pos
 Costs (``position_error``, ``head_travel``, ``gait_effort``) are non-negative magnitudes that a
 negative weight turns into penalties.
 
-| term | definition | unit |
-| --- | --- | --- |
-| ``position_gain`` | tr P_xy(t-1) - tr P_xy(t), the position block of the pose covariance (A-optimal) | m^2 |
-| ``pose_logdet_gain`` | log det(P(t-1) + F) - log det(P(t) + F), the pose covariance (D-optimal) | nats x 2 |
-| ``entropy_gain`` | H(t-1) - H(t), Gaussian entropy of pose and landmarks, over the landmarks mapped at t-1 | nats |
-| ``position_error`` | the true position error in the map frame (privileged) | m |
-| ``new_landmarks`` | landmarks that entered the map this step | count |
-| ``head_travel`` | pan change over the step (a commanded head moves one way in a step) | rad |
-| ``gait_effort`` | sum of squares of the gait command over the gait limits | 1 |
+* ``position_gain`` [m^2]: tr P_xy(t-1) - tr P_xy(t), the position block of the pose
+  covariance (A-optimal).
+* ``pose_logdet_gain``: log det(P(t-1) + F) - log det(P(t) + F) of the pose covariance
+  (D-optimal; twice the pose entropy reduction in nats).
+* ``entropy_gain`` [nats]: H(t-1) - H(t), the Gaussian entropy of pose and landmarks, over
+  the landmarks mapped at t-1.
+* ``position_error`` [m]: the true position error in the map frame (privileged).
+* ``new_landmarks``: landmarks that entered the map this step.
+* ``head_travel`` [rad]: the pan change over the step (a commanded head moves one way in a
+  step).
+* ``gait_effort``: the sum of squares of the gait command over the gait limits.
 
 F = diag(POSE_FLOOR^2) keeps the exactly known start pose at a finite entropy; landmarks get
 LANDMARK_FLOOR likewise. The joint entropy is that of the block-diagonal Gaussian of the pose

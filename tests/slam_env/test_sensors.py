@@ -12,6 +12,7 @@ import pytest
 import scenarios
 import slam_env
 from slam_env.sensors import (
+    CommandedHead,
     HeadSchedule,
     NoiseSource,
     Odometer,

@@ -65,15 +65,23 @@ def test_registered_with_each_scenarios_time_limit():
     env = gym.make(slam_env.ACTIVE_ENV_ID, scenario="thesis_synthetic")
     assert isinstance(env.unwrapped, AiboActiveEnv)
     assert env.spec.max_episode_steps == 4000
-    short = gym.make(slam_env.ACTIVE_ENV_ID, scenario="thesis_synthetic", overrides={"max_episode_steps": 3})
+    short = gym.make(
+        slam_env.ACTIVE_ENV_ID, scenario="thesis_synthetic", overrides={"max_episode_steps": 3}
+    )
     short.reset(seed=0)
     assert [short.step(short.action_space.sample())[3] for _ in range(3)] == [False, False, True]
 
 
 def test_every_reward_term_is_reported_every_step_and_weighted_into_the_reward():
-    weights = {"position_gain": 1e4, "pose_logdet_gain": 0.5, "entropy_gain": 0.25,
-               "position_error": -10.0, "new_landmarks": 1.0, "head_travel": -0.1,
-               "gait_effort": -0.01}
+    weights = {
+        "position_gain": 1e4,
+        "pose_logdet_gain": 0.5,
+        "entropy_gain": 0.25,
+        "position_error": -10.0,
+        "new_landmarks": 1.0,
+        "head_travel": -0.1,
+        "gait_effort": -0.01,
+    }
     env = AiboActiveEnv("thesis_synthetic", control="both", reward=weights)
     _, info = env.reset(seed=1)
     assert sorted(info["reward_terms"]) == sorted(REWARD_TERMS)
@@ -105,7 +113,9 @@ def test_head_actions_point_the_head_within_its_limits():
     grid = AiboActiveEnv("thesis_synthetic", control="head_grid", pan_grid=5)
     grid.reset(seed=0)
     for index in range(5):
-        assert grid.step(index)[4]["pan_target"] == pytest.approx(np.linspace(-1, 1, 5)[index] * PAN_LIMIT)
+        assert grid.step(index)[4]["pan_target"] == pytest.approx(
+            np.linspace(-1, 1, 5)[index] * PAN_LIMIT
+        )
 
 
 def test_gait_control_is_aibo_field_with_the_estimator_alongside():
@@ -151,7 +161,7 @@ def test_bad_actions_and_arguments_raise_clear_errors():
             AiboActiveEnv("thesis_synthetic", **options)
     field = gym.make(slam_env.ENV_ID, scenario="thesis_synthetic").unwrapped
     field.reset(seed=0)
-    with pytest.raises(EnvArgumentError, match="head.mode"):
+    with pytest.raises(EnvArgumentError, match=r"head\.mode"):
         field.point_head(0.1)
 
 

@@ -34,7 +34,7 @@ def test_posterior_is_the_sequential_ekf_update_of_every_expected_measurement():
     model = MeasurementModel.of({"range_noise": 0.1, "bearing_noise": 0.05})
     information, ranges, _ = planning.information_matrices(mean, model)
     weights = np.array([[0, 2, 1, 0], [3, 0, 0, 1], [0, 0, 0, 0]], dtype=float)
-    after = planning.posterior_covariances(Sigma, information, weights)
+    after, mutual_information = planning.posterior_covariances(Sigma, information, weights)
     for candidate in range(weights.shape[0]):
         expected = Sigma.copy()
         for landmark in range(4):
@@ -48,6 +48,8 @@ def test_posterior_is_the_sequential_ekf_update_of_every_expected_measurement():
                 I_KH = np.eye(Sigma.shape[0]) - K @ H
                 expected = I_KH @ expected @ I_KH.T + K @ Q @ K.T
         np.testing.assert_allclose(after[candidate], expected, rtol=1e-9, atol=1e-15)
+        entropy_drop = 0.5 * (np.linalg.slogdet(Sigma)[1] - np.linalg.slogdet(expected)[1])
+        assert mutual_information[candidate] == pytest.approx(entropy_drop, rel=1e-9, abs=1e-12)
 
 
 def test_frames_in_view_is_the_field_of_view_and_range_test():
@@ -81,7 +83,11 @@ def _one_pole_env() -> AiboActiveEnv:
 
 @pytest.mark.parametrize(
     "criterion, term",
-    [("position", "position_gain"), ("pose_logdet", "pose_logdet_gain"), ("entropy", "entropy_gain")],
+    [
+        ("position", "position_gain"),
+        ("pose_logdet", "pose_logdet_gain"),
+        ("entropy", "entropy_gain"),
+    ],
 )
 def test_greedy_expected_gain_is_the_ekfs_actual_gain_on_one_pole(criterion, term):
     env = _one_pole_env()

@@ -80,9 +80,10 @@ def test_reordered_and_lost_landmarks_count_only_what_both_beliefs_have():
         previous, current, position_error=0.0, head_travel=0.0, gait_effort=0.0
     )
     floor = rewards.LANDMARK_FLOOR**2
-    expected = 0.5 * (math.log(np.linalg.det(b + floor * np.eye(2))) - math.log(
-        np.linalg.det(b / 2 + floor * np.eye(2))
-    ))
+    expected = 0.5 * (
+        math.log(np.linalg.det(b + floor * np.eye(2)))
+        - math.log(np.linalg.det(b / 2 + floor * np.eye(2)))
+    )
     assert terms["entropy_gain"] == pytest.approx(expected)
     assert terms["new_landmarks"] == 0.0
 

@@ -1,0 +1,87 @@
+"""The baseline controllers: specs, valid actions in their env, determinism, exploration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from slam_env.active import controllers
+from slam_env.active.env import AiboActiveEnv
+from slam_env.errors import EnvArgumentError
+
+SPECS = [
+    "sweep",
+    "fixed",
+    "fixed(30)",
+    "random",
+    "greedy",
+    "greedy(entropy, 5)",
+    "greedy(criterion=map, explore_s=0)",
+    "lookahead(3)",
+    "lookahead(horizon=2, criterion=information)",
+]
+
+
+def _drive(spec: str, steps: int, seed: int = 0) -> tuple[list, AiboActiveEnv]:
+    controller = controllers.make(spec)
+    env = AiboActiveEnv("gutmann", control=controller.control, observation=controller.observation)
+    observation, info = env.reset(seed=seed)
+    controller.reset(env, seed)
+    actions = []
+    for _ in range(steps):
+        action = controller(observation, info)
+        assert env.action_space.contains(action), (spec, action)
+        actions.append(np.asarray(action).copy())
+        observation, _, _, _, info = env.step(action)
+    return actions, env
+
+
+@pytest.mark.parametrize("spec", SPECS)
+def test_each_controller_drives_its_env_with_valid_actions_deterministically(spec):
+    first, _ = _drive(spec, 40)
+    second, _ = _drive(spec, 40)
+    np.testing.assert_array_equal(np.array(first), np.array(second))
+
+
+def test_fixed_holds_and_sweep_is_the_scenarios_head():
+    _, env = _drive("fixed(-45)", 10)
+    assert env.pan == pytest.approx(math.radians(-45))
+    _, env = _drive("sweep", 10)
+    assert env.config.control == "gait"
+    assert env.pan == pytest.approx(env.world._head.pan(10 * 0.42))
+
+
+def test_exploration_looks_everywhere_it_can_first():
+    controller = controllers.make("greedy(position, 20)")
+    env = AiboActiveEnv("gutmann", control="head", observation="raw")
+    observation, info = env.reset(seed=0)
+    controller.reset(env, 0)
+    pans = []
+    for _ in range(8):
+        observation, *_, info = env.step(controller(observation, info))
+        pans.append(env.pan)
+    # both pan limits visited within the first steps: the four poles in reach are mapped
+    assert min(pans) == pytest.approx(-env.pan_limit) and max(pans) == pytest.approx(env.pan_limit)
+    assert sorted(env.estimate.landmark_ids.tolist()) == [2, 3, 4, 5]
+
+
+def test_bad_specs_raise_clear_errors():
+    for spec, match in (
+        ("wiggle", "unknown name"),
+        ("greedy(happiness)", "criterion"),
+        ("greedy(position, -1)", "explore_s"),
+        ("lookahead(0)", "horizon"),
+        ("greedy(position", "NAME"),
+        ("greedy(explore_s=3, position)", "positional"),
+        ("fixed(1, 2, 3)", "fixed"),
+        ("ppo:/no/such/model.zip", "no such model"),
+        ("", "spec"),
+    ):
+        with pytest.raises(EnvArgumentError, match=match):
+            controllers.make(spec)
+    env = AiboActiveEnv("thesis_synthetic", control="head")
+    env.reset(seed=0)
+    with pytest.raises(EnvArgumentError, match="pan_deg"):
+        controllers.make("fixed(100)").reset(env, 0)
