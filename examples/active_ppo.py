@@ -5,7 +5,7 @@ disjoint from training.
     python examples/active_ppo.py --scenario thesis_synthetic --timesteps 600000 --output out/ppo
 
 Training: ``slam_env/AiboActive-v0`` with ``control="head"`` (a pan target, the autopilot drives
-the body), the ``belief_vector`` observation and the chosen reward, on ``--envs`` copies seeded
+the body; ``--control head_grid`` for 19 discrete targets), the ``belief_vector`` observation and the chosen reward, on ``--envs`` copies seeded
 0..envs-1 at their first reset (later episodes continue those streams), episodes cut to
 ``--episode-steps``. Evaluation: ``slam_env.active.compare`` (what ``slam-env active compare``
 runs) on whole episodes of seeds ``--first-seed`` .. ``--first-seed + --seeds - 1`` (1000 and
@@ -47,6 +47,9 @@ def main() -> None:
     parser.add_argument("--envs", type=int, default=4)
     parser.add_argument("--episode-steps", type=int, default=1000)
     parser.add_argument("--reward", choices=sorted(REWARDS), default="error")
+    parser.add_argument(
+        "--control", choices=("head", "head_grid"), default="head", help="Box(1) or Discrete"
+    )
     parser.add_argument("--seeds", type=int, default=8, help="evaluation episodes")
     parser.add_argument("--first-seed", type=int, default=1000, help="first evaluation seed")
     parser.add_argument("--eval-steps", type=int, default=None, help="cut evaluation episodes")
@@ -63,7 +66,7 @@ def main() -> None:
             slam_env.ACTIVE_ENV_ID,
             scenario=args.scenario,
             overrides={"max_episode_steps": args.episode_steps},
-            control="head",
+            control=args.control,
             observation="belief_vector",
             reward=REWARDS[args.reward],
         ),

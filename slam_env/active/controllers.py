@@ -1,13 +1,14 @@
 """Baseline controllers of the active task: ``sweep`` (today's sinusoid), ``fixed``, ``random``,
 ``greedy(criterion, explore_s)`` (one-step expected information gain) and
-``lookahead(horizon)`` (the same over several steps, slew time included).
+``lookahead(horizon_s)`` (the same over the frames of ``horizon_s`` seconds, slew time
+included).
 
 A controller is made for an :class:`~slam_env.active.env.AiboActiveEnv` whose ``control`` is
 its :attr:`control` and whose ``observation`` is its :attr:`observation`; ``reset(env, seed)``
 hands it the env (unwrapped) at each episode start, then ``controller(observation, info)``
 returns the action. The planners read the estimator's belief through the env, never the truth.
 :func:`make` builds one from a spec such as ``"greedy(position, 20)"`` or
-``"lookahead(horizon=4)"``; ``"ppo:PATH"`` loads a Stable-Baselines3 model
+``"lookahead(horizon_s=0.8)"``; ``"ppo:PATH"`` loads a Stable-Baselines3 model
 (:mod:`slam_env.active.learned`, the ``rl`` extra).
 """
 
@@ -99,7 +100,8 @@ class Planner:
     """Expected information gain over the camera frames of the next ``horizon`` steps, for
     ``candidates`` pan targets evenly spread over the pan limits, each slewed to from the
     present pan at the head's speed and then held (so slewing far costs frames); the best
-    target by ``criterion`` (``planning.CRITERIA``) wins. Frames of later steps weigh
+    target by ``criterion`` (``planning.CRITERIA``; ``information`` by default, the one that
+    lowered the true error most in ``docs/active.md``) wins. Frames of later steps weigh
     ``discount`` per step. Directions of the map frame not looked at for ``explore_s`` seconds
     take precedence (the oldest first, all of them at the start), so that poles not yet in the
     map are found and old ones refreshed; ``explore_s = 0`` switches that off.
@@ -114,7 +116,7 @@ class Planner:
 
     def __init__(
         self,
-        criterion: str = "position",
+        criterion: str = "information",
         explore_s: float = 20.0,
         horizon: int = 1,
         candidates: int = 19,
@@ -240,16 +242,31 @@ def _extrapolate(pose: np.ndarray, odometry: np.ndarray, steps: np.ndarray) -> n
     return np.stack((x, y, theta), axis=1)
 
 
-def greedy(criterion: str = "position", explore_s: float = 20.0) -> Planner:
+def greedy(criterion: str = "information", explore_s: float = 20.0) -> Planner:
     """One-step expected gain (``Planner`` with horizon 1)."""
     return Planner(criterion, explore_s)
 
 
-def lookahead(
-    horizon: int = 4, criterion: str = "position", explore_s: float = 20.0, discount: float = 1.0
-) -> Planner:
-    """Expected gain over ``horizon`` steps with the slew to each target accounted for."""
-    return Planner(criterion, explore_s, horizon=horizon, discount=discount)
+class Lookahead(Planner):
+    """A :class:`Planner` whose horizon is ``horizon_s`` seconds of camera frames (at least
+    one step; 0.4 s is one ``gutmann`` step and four ``thesis_synthetic`` steps), the slew to
+    each target and the frames it costs accounted for."""
+
+    def __init__(
+        self,
+        horizon_s: float = 0.4,
+        criterion: str = "information",
+        explore_s: float = 20.0,
+        discount: float = 1.0,
+    ) -> None:
+        if not (isinstance(horizon_s, int | float) and horizon_s > 0):
+            raise EnvArgumentError(f"horizon_s: expected a time > 0 [s], got {horizon_s!r}")
+        super().__init__(criterion, explore_s, discount=discount)
+        self.horizon_s = float(horizon_s)
+
+    def reset(self, env: AiboActiveEnv, seed: int | None) -> None:
+        self.horizon = max(1, round(self.horizon_s / env.scenario.dt))
+        super().reset(env, seed)
 
 
 FACTORIES: dict[str, Callable[..., Controller]] = {
@@ -257,7 +274,7 @@ FACTORIES: dict[str, Callable[..., Controller]] = {
     "fixed": Fixed,
     "random": Random,
     "greedy": greedy,
-    "lookahead": lookahead,
+    "lookahead": Lookahead,
 }
 """The built-in controllers by name, as :func:`make` knows them."""
 

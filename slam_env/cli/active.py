@@ -44,7 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="SPEC;SPEC",
         help=f"controllers separated by ';' (or ',' when no spec has arguments): "
         f"{', '.join(controllers.FACTORIES)} with optional arguments, e.g. "
-        f"'greedy(entropy, 20)', 'lookahead(horizon=6)', or ppo:MODEL.zip "
+        f"'greedy(entropy, 20)', 'lookahead(horizon_s=0.8)', or ppo:MODEL.zip "
         f"(default {DEFAULT_CONTROLLERS})",
     )
     compare.add_argument("--estimator", default="ekf", metavar="NAME", help="default ekf")

@@ -19,8 +19,8 @@ SPECS = [
     "greedy",
     "greedy(entropy, 5)",
     "greedy(criterion=map, explore_s=0)",
-    "lookahead(3)",
-    "lookahead(horizon=2, criterion=information)",
+    "lookahead(0.3)",
+    "lookahead(horizon_s=0.2, criterion=position)",
 ]
 
 
@@ -72,7 +72,7 @@ def test_bad_specs_raise_clear_errors():
         ("wiggle", "unknown name"),
         ("greedy(happiness)", "criterion"),
         ("greedy(position, -1)", "explore_s"),
-        ("lookahead(0)", "horizon"),
+        ("lookahead(0)", "horizon_s"),
         ("greedy(position", "NAME"),
         ("greedy(explore_s=3, position)", "positional"),
         ("fixed(1, 2, 3)", "fixed"),
