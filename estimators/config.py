@@ -13,12 +13,14 @@ into the compiled forms the kernels use: :class:`MotionConfig`, :class:`Measurem
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from estimators import validation
-from estimators.association import MODE_CODES, chi_square_threshold
+from estimators.association import MODE_CODES, Association, chi_square_threshold
 from estimators.errors import ParameterError
 from estimators.models import (
     NOISE_READINGS,
@@ -104,9 +106,9 @@ class AssociationConfig:
     replace_after: int
 
     @property
-    def kernel_arguments(self) -> tuple[int, float, float, int]:
-        """(code, gate, new_threshold, replace_after), in the compiled steps' order."""
-        return self.code, self.gate, self.new_threshold, self.replace_after
+    def rule(self) -> Association:
+        """The rule as the compiled steps take it."""
+        return Association(self.code, self.gate, self.new_threshold, self.replace_after)
 
     @classmethod
     def build(cls, parameters: MapParameters) -> AssociationConfig:
@@ -131,6 +133,29 @@ class AssociationConfig:
 
 INITIAL_LANDMARK_CAPACITY = 8
 """Landmark slots an estimator allocates on reset; its buffers double when a step needs more."""
+CAPACITY_PER_LANDMARK = 4
+"""Slots a map may end with per landmark of the data, for memory estimates: landmarks
+re-initialised after misidentifications, and under ``unknown`` association spurious ones, take
+slots of their own (gutmann's six poles end in 32 slots)."""
+
+
+def expected_capacity(landmarks: int) -> int:
+    """The landmark capacity C that a run over data with ``landmarks`` landmarks is expected
+    to reach (doubling from INITIAL_LANDMARK_CAPACITY to CAPACITY_PER_LANDMARK slots per
+    landmark), for the estimators' ``memory_estimate``."""
+    capacity = INITIAL_LANDMARK_CAPACITY
+    while capacity < CAPACITY_PER_LANDMARK * landmarks:
+        capacity *= 2
+    return capacity
+
+
+def integer_parameter(params: Mapping[str, Any], name: str, default: int) -> int | None:
+    """``params[name]`` (or ``default``) if it is an integer >= 1, else None (left to the
+    estimator's own validation to refuse)."""
+    value = params.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        return None
+    return int(value)
 
 
 class LandmarkLabels:
@@ -148,18 +173,16 @@ class LandmarkLabels:
     def targets(self, signatures: np.ndarray) -> np.ndarray:
         """(k,) int64 slot per measurement (-1: to be associated by maximum likelihood); a
         signature seen for the first time gets the next free slot."""
-        targets = np.full(signatures.shape[0], -1, dtype=np.int64)
         if not self.by_signature:
-            return targets
-        for j, signature in enumerate(signatures.tolist()):
-            if signature < 0:
-                continue
-            slot = self._slot_of.get(signature)
-            if slot is None:
+            return np.full(signatures.shape[0], -1, dtype=np.int64)
+        targets = []
+        for signature in signatures.tolist():
+            slot = self._slot_of.get(signature, -1)
+            if slot < 0 <= signature:
                 slot = self._slot_of[signature] = len(self.ids)
                 self.ids.append(signature)
-            targets[j] = slot
-        return targets
+            targets.append(slot)
+        return np.array(targets, dtype=np.int64)
 
 
 # ---------------------------------------------------------------------------------------------

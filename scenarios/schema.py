@@ -26,9 +26,12 @@ from scenarios.kinds import (
     Table,
     Tables,
     Text,
+    build,
+    document,
     join,
     option,
 )
+from scenarios.overrides import apply_overrides
 
 #: Colour bands a pole can carry, in the order of the Gutmann log's colour codes 0..3.
 COLORS = ("green", "magenta", "yellow", "blue")
@@ -36,6 +39,12 @@ COLORS = ("green", "magenta", "yellow", "blue")
 #: Sony ERS-210 head pan limits (Tekkotsu ERS210Info.h): software limit and top speed.
 PAN_LIMIT_DEG = 89.6
 PAN_SPEED_LIMIT = 3.011
+
+#: The most detection slots K a step may have: every step allocates and copies K-slot arrays
+#: (more than any camera's frames per step times the poles of a field fill).
+MAX_DETECTION_SLOTS = 4096
+#: The most physics substeps a motion step may have (each is a Python call into pymunk).
+MAX_SUBSTEPS = 100_000
 
 _POSITIVE = Real(0.0, low_open=True)
 _NON_NEGATIVE = Real(0.0)
@@ -139,7 +148,7 @@ class Gait:
 class Physics:
     """Integration of the world."""
 
-    substeps: int = option(Integer(1), doc="pymunk steps per motion step")
+    substeps: int = option(Integer(1, MAX_SUBSTEPS), doc="pymunk steps per motion step")
 
 
 #: How the head moves: on its fixed sinusoid, or toward the pan an agent commands.
@@ -204,7 +213,9 @@ class Sensor:
         _NON_NEGATIVE, doc="range noise standard deviation as a fraction of the true range"
     )
     bearing_std_deg: float = option(_NON_NEGATIVE, doc="bearing noise standard deviation [deg]")
-    max_detections: int = option(Integer(1), doc="detection slots per step (K)")
+    max_detections: int = option(
+        Integer(1, MAX_DETECTION_SLOTS), doc="detection slots per step (K)"
+    )
     fov_deg: float = option(
         Real(0.0, 180.0, low_open=True), 57.6, doc="horizontal field of view [deg] (ERS-210)"
     )
@@ -340,8 +351,8 @@ class Occluder:
 
 @_frozen
 class Scenario:
-    """A validated scenario. ``text`` (the TOML it was read from) and ``source`` (its path or
-    ``"<string>"``) do not take part in equality: ``loads(s.text) == s``."""
+    """A validated scenario. ``text`` (the TOML it was read from) and ``source`` (its path, its
+    shipped name or ``"<string>"``) do not take part in equality: ``loads(s.text) == s``."""
 
     name: str = option(Text(non_empty=True), doc="the scenario's name")
     description: str = option(Text(), "", doc="one line shown by `slam-env scenarios`")
@@ -378,9 +389,11 @@ class Scenario:
         """A new validated scenario with the dotted ``overrides`` applied, e.g.
         ``{"sensor.misidentification_rate": 0.1, "field.poles.0.radius": 0.04}``. Its ``text``
         is the whole overridden scenario, so ``scenarios.loads(new.text) == new``."""
-        from scenarios.loader import override
-
-        return override(self, overrides)
+        source = f"{self.source} (with overrides)"
+        data = document(self)
+        header = f"Scenario {self.name!r} from {self.source} with overrides:"
+        text = apply_overrides(data, overrides, header=header, source=source)
+        return build_scenario(data, text=text, source=source)
 
     def check(self, key: str, context: Context) -> None:
         frames = 1.0 / (self.sensor.frame_rate * self.substep)
@@ -457,3 +470,10 @@ class Scenario:
 def _inside(field: Field, position: tuple[float, float], margin: float) -> bool:
     x, y = position
     return abs(x) + margin <= field.length / 2 and abs(y) + margin <= field.width / 2
+
+
+def build_scenario(data: Mapping[str, Any], *, text: str, source: str) -> Scenario:
+    """The validated scenario of the TOML ``data`` read from ``text``; ``source`` names it in
+    error messages and becomes ``Scenario.source``."""
+    scenario = build(Scenario, data, "", Context(source))
+    return dataclasses.replace(scenario, text=text, source=source)

@@ -22,6 +22,7 @@ from slam_env.errors import (
     InvalidActionError,
     LogParseError,
     OutputPathError,
+    ResourceLimitError,
     SlamEnvError,
 )
 from slam_env.pilot import autopilot
@@ -46,7 +47,9 @@ _SUBMODULES = frozenset(
         "files",
         "physics",
         "pilot",
+        "processes",
         "progress",
+        "resources",
         "render",
         "se2",
         "sensors",
@@ -73,6 +76,7 @@ __all__ = [
     "InvalidActionError",
     "LogParseError",
     "OutputPathError",
+    "ResourceLimitError",
     "SlamEnvError",
     "__version__",
     "autopilot",
