@@ -5,12 +5,13 @@ disjoint from training.
     python examples/active_ppo.py --scenario thesis_synthetic --timesteps 600000 --output out/ppo
 
 Training: ``slam_env/AiboActive-v0`` with ``control="head"`` (a pan target, the autopilot drives
-the body; ``--control head_grid`` for 19 discrete targets), the ``belief_vector`` observation and the chosen reward, on ``--envs`` copies seeded
-0..envs-1 at their first reset (later episodes continue those streams), episodes cut to
-``--episode-steps``. Evaluation: ``slam_env.active.compare`` (what ``slam-env active compare``
-runs) on whole episodes of seeds ``--first-seed`` .. ``--first-seed + --seeds - 1`` (1000 and
-up by default, never a training seed), the policy as ``ppo:MODEL.zip`` beside the sweep and the
-greedy controller. The same comparison from the command line:
+the body; ``--control head_grid`` for 19 discrete targets), the ``belief_vector`` observation
+and the chosen reward, on ``--envs`` copies seeded 0..envs-1 at their first reset (later
+episodes continue those streams), episodes cut to ``--episode-steps``. Evaluation:
+``slam_env.active.compare`` (what ``slam-env active compare`` runs) on whole episodes of seeds
+``--first-seed`` .. ``--first-seed + --seeds - 1`` (1000 and up by default, never a training
+seed), the policy as ``ppo:MODEL.zip`` beside the sweep and the greedy controller. The same
+comparison from the command line:
 
     slam-env active compare --scenario thesis_synthetic --first-seed 1000 \\
         --controllers "sweep;greedy(information, 20);ppo:out/ppo/ppo.zip"

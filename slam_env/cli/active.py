@@ -10,7 +10,13 @@ import estimators
 from slam_env import files
 from slam_env.active import compare as active_compare
 from slam_env.active import controllers
-from slam_env.cli.arguments import add_settings_argument, check_output_files, positive_int, seed
+from slam_env.cli.arguments import (
+    REPLACED,
+    add_settings_argument,
+    declare_paths,
+    positive_int,
+    seed,
+)
 from slam_env.errors import ExperimentError
 from slam_env.experiments.executors import executor_for
 from slam_env.experiments.runs import json_number
@@ -73,7 +79,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="N",
         help="local worker processes (default: one per CPU; 1 = this process)",
     )
-    compare.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+    compare.add_argument(
+        "--json", metavar="FILE", help=f"also write the table as JSON ({REPLACED})"
+    )
     compare.add_argument(
         "--minari",
         metavar="NAMESPACE",
@@ -82,6 +90,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "says where)",
     )
     compare.set_defaults(func=_compare)
+    declare_paths(compare, outputs=("json",), inputs=("scenario",))
 
 
 def split_specs(text: str) -> list[str]:
@@ -101,7 +110,6 @@ def split_specs(text: str) -> list[str]:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    check_output_files(args, "json")
     specs = split_specs(args.controllers)
     if args.estimator not in estimators.names():
         raise ExperimentError(

@@ -6,14 +6,12 @@ from __future__ import annotations
 import json
 import runpy
 import sys
-from pathlib import Path
 
 import pytest
 
 from slam_env.cli import main
 from slam_env.cli.active import split_specs
-
-ROOT = Path(__file__).resolve().parents[2]
+from tests.slam_env.process_helpers import REPO
 
 
 def test_active_compare_prints_and_writes_its_table(tmp_path, capsys):
@@ -114,7 +112,7 @@ def test_the_ppo_example_trains_and_compares_for_a_few_thousand_steps(tmp_path, 
             str(output),
         ],
     )
-    runpy.run_path(str(ROOT / "examples" / "active_ppo.py"), run_name="__main__")
+    runpy.run_path(str(REPO / "examples" / "active_ppo.py"), run_name="__main__")
     document = json.loads((output / "compare.json").read_text())
     assert document["seeds"] == [1000]
     assert document["results"][-1]["controller"] == f"ppo:{output / 'ppo.zip'}"
