@@ -10,11 +10,12 @@ and the chosen reward, on ``--envs`` copies seeded 0..envs-1 at their first rese
 episodes continue those streams), episodes cut to ``--episode-steps``. Evaluation:
 ``slam_env.active.compare`` (what ``slam-env active compare`` runs) on whole episodes of seeds
 ``--first-seed`` .. ``--first-seed + --seeds - 1`` (1000 and up by default, never a training
-seed), the policy as ``ppo:MODEL.zip`` beside the sweep and the greedy controller. The same
+seed), the policy as ``ppo:MODEL.zip`` beside the sweep and the best hand controller
+(``lookahead``). The same
 comparison from the command line:
 
     slam-env active compare --scenario thesis_synthetic --first-seed 1000 \\
-        --controllers "sweep;greedy(information, 20);ppo:out/ppo/ppo.zip"
+        --controllers "sweep;lookahead;ppo:out/ppo/ppo.zip"
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from slam_env.active.compare import compare
 from slam_env.experiments.executors import executor_for
 
 REWARDS = {
-    "information": {"position_gain": 1.0e4},
+    "information": {"map_gain": 1.0e4},
     "error": {"position_error": -1.0e3},
 }
 """``information``: the env's deployable default; ``error``: the privileged true position error
@@ -90,7 +91,7 @@ def main() -> None:
     with executor_for(workers=args.workers) as (executor, _slots):
         comparison = compare(
             args.scenario,
-            ["sweep", "greedy(information, 20)", f"ppo:{path}"],
+            ["sweep", "lookahead", f"ppo:{path}"],
             seeds,
             max_steps=args.eval_steps,
             executor=executor,

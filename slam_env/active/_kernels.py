@@ -118,14 +118,16 @@ def information_terms(
     pose_floor,
     landmark_floor,
 ):
-    """(position_gain [m^2], pose_logdet_gain, entropy_gain [nats], new_landmarks) of one step
-    (``slam_env.active.rewards``); floors are variances: pose_floor (3,), landmark_floor."""
+    """(position_gain [m^2], map_gain [m^2], pose_logdet_gain, entropy_gain [nats],
+    new_landmarks) of one step (``slam_env.active.rewards``); floors are variances: pose_floor
+    (3,), landmark_floor."""
     position_gain = (
         previous_pose_cov[0, 0] + previous_pose_cov[1, 1] - pose_cov[0, 0] - pose_cov[1, 1]
     )
     f0, f1, f2 = pose_floor[0], pose_floor[1], pose_floor[2]
     logdet_gain = _log_det_3x3(previous_pose_cov, f0, f1, f2) - _log_det_3x3(pose_cov, f0, f1, f2)
     entropy_gain = 0.5 * logdet_gain
+    map_gain = position_gain
     common = 0
     for i in range(previous_ids.shape[0]):
         for k in range(ids.shape[0]):
@@ -134,5 +136,7 @@ def information_terms(
                 before = _log_det_2x2(previous_covs[i], landmark_floor)
                 after = _log_det_2x2(covs[k], landmark_floor)
                 entropy_gain += 0.5 * (before - after)
+                map_gain += previous_covs[i, 0, 0] + previous_covs[i, 1, 1]
+                map_gain -= covs[k, 0, 0] + covs[k, 1, 1]
                 break
-    return position_gain, logdet_gain, entropy_gain, ids.shape[0] - common
+    return position_gain, map_gain, logdet_gain, entropy_gain, ids.shape[0] - common

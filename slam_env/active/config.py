@@ -38,6 +38,7 @@ own generating models) or ``thesis`` (the scenario's ``[estimators.<name>]`` tab
 
 REWARD_TERMS = (
     "position_gain",
+    "map_gain",
     "pose_logdet_gain",
     "entropy_gain",
     "position_error",
@@ -51,11 +52,13 @@ sum weighted by :class:`RewardWeights`."""
 MEASUREMENT_KEYS = ("range_noise", "bearing_noise", "min_range_noise", "noise_reading")
 """The estimator parameters that make its measurement noise Q."""
 
-DEFAULT_WEIGHTS = {"position_gain": 1.0e4}
-"""The default reward: information gain on the position (A-optimal) per cm^2 of trace removed,
-deployable because it needs no ground truth. Measured on the baselines (``docs/active.md``),
-the estimator's covariance understates the true gain of a better head policy, so
-``position_error`` (privileged) is the term to add where truth is available."""
+DEFAULT_WEIGHTS = {"map_gain": 1.0e4}
+"""The default reward: information gain on the robot's position and the map (A-optimal over
+every position the belief holds) per cm^2 of trace removed, deployable because it needs no
+ground truth. Measured on the baselines (``docs/active.md``), a gain on the robot's position
+alone is a poor guide (the exactly known start pose gains nothing from looking while the map
+is best built), and the estimator's covariance understates the true gain of a better head
+policy, so ``position_error`` (privileged) is the term to add where truth is available."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +67,7 @@ class RewardWeights:
     term is reported in ``info["reward_terms"]`` whatever its weight)."""
 
     position_gain: float = 0.0
+    map_gain: float = 0.0
     pose_logdet_gain: float = 0.0
     entropy_gain: float = 0.0
     position_error: float = 0.0

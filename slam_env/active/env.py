@@ -75,9 +75,9 @@ class AiboActiveEnv(gym.Env):
     ## Rewards
 
     ``sum(weight * term)`` over the terms of ``slam_env.active.rewards`` (``position_gain``,
-    ``pose_logdet_gain``, ``entropy_gain``, ``position_error``, ``new_landmarks``,
+    ``map_gain``, ``pose_logdet_gain``, ``entropy_gain``, ``position_error``, ``new_landmarks``,
     ``head_travel``, ``gait_effort``), all reported every step in ``info["reward_terms"]``.
-    The default, ``{"position_gain": 1e4}``, needs no ground truth; see ``docs/active.md`` for
+    The default, ``{"map_gain": 1e4}``, needs no ground truth; see ``docs/active.md`` for
     why the true error may tell a different story.
 
     ## Starting State
@@ -103,7 +103,7 @@ class AiboActiveEnv(gym.Env):
 
     ```python
     env = gym.make("slam_env/AiboActive-v0", scenario="thesis_synthetic", control="head",
-                   observation="belief_vector", estimator="ekf", reward={"position_gain": 1e4})
+                   observation="belief_vector", estimator="ekf", reward={"map_gain": 1e4})
     ```
 
     ``scenario``, ``overrides``, ``render_mode`` as ``AiboField-v0``; ``control``,

@@ -9,6 +9,8 @@ negative weight turns into penalties.
 
 * ``position_gain`` [m^2]: tr P_xy(t-1) - tr P_xy(t), the position block of the pose
   covariance (A-optimal).
+* ``map_gain`` [m^2]: ``position_gain`` plus tr P_i(t-1) - tr P_i(t) of every landmark mapped
+  at t-1 (A-optimal on every position the belief holds).
 * ``pose_logdet_gain``: log det(P(t-1) + F) - log det(P(t) + F) of the pose covariance
   (D-optimal; twice the pose entropy reduction in nats).
 * ``entropy_gain`` [nats]: H(t-1) - H(t), the Gaussian entropy of pose and landmarks, over
@@ -59,7 +61,7 @@ def reward_terms(
     ``previous`` to ``current`` (the information terms compiled in
     :func:`slam_env.active._kernels.information_terms`), with ``position_error`` [m],
     ``head_travel`` [rad] and ``gait_effort`` as given."""
-    position_gain, logdet_gain, entropy_gain, new_landmarks = information_terms(
+    position_gain, map_gain, logdet_gain, entropy_gain, new_landmarks = information_terms(
         previous.pose_cov,
         previous.landmark_ids,
         previous.landmark_covs,
@@ -71,6 +73,7 @@ def reward_terms(
     )
     return {
         "position_gain": float(position_gain),
+        "map_gain": float(map_gain),
         "pose_logdet_gain": float(logdet_gain),
         "entropy_gain": float(entropy_gain),
         "position_error": float(position_error),

@@ -75,6 +75,7 @@ def test_registered_with_each_scenarios_time_limit():
 def test_every_reward_term_is_reported_every_step_and_weighted_into_the_reward():
     weights = {
         "position_gain": 1e4,
+        "map_gain": 2e3,
         "pose_logdet_gain": 0.5,
         "entropy_gain": 0.25,
         "position_error": -10.0,

@@ -85,6 +85,7 @@ def _one_pole_env() -> AiboActiveEnv:
     "criterion, term",
     [
         ("position", "position_gain"),
+        ("map", "map_gain"),
         ("pose_logdet", "pose_logdet_gain"),
         ("entropy", "entropy_gain"),
     ],

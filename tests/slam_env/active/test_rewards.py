@@ -42,6 +42,8 @@ def test_information_terms_on_a_constructed_step():
         previous, current, position_error=0.012, head_travel=0.3, gait_effort=0.5
     )
     assert terms["position_gain"] == pytest.approx((4e-4 + 9e-4) - (1e-4 + 2e-4))
+    # landmark 3 unchanged, 1 lost 3/4 of its trace 0.05, the new 5 does not count
+    assert terms["map_gain"] == pytest.approx(terms["position_gain"] + 0.75 * 0.05)
     logdet = math.log(np.linalg.det(before_pose + floor_pose)) - math.log(
         np.linalg.det(after_pose + floor_pose)
     )
