@@ -10,6 +10,8 @@ the current measurements (3.33-3.39). The per-particle work runs in compiled loo
 
 from __future__ import annotations
 
+import os
+
 import numba
 import numpy as np
 
@@ -23,6 +25,14 @@ from estimators.resampling import SCHEMES
 
 # from this many particles on, the kernels run on all of numba's threads
 PARALLEL_PARTICLES = 2048
+
+# numba's OpenMP threading layer lets a thread that finished its part of a parallel loop spin
+# (busy-wait) for the next one; on cores busy with other work the spinning threads take the
+# time of the ones still working, and an update on 2 threads ran 4 to 40 times slower than on
+# one. Waiting passively (asleep until the next loop) keeps the parallel path at about the
+# one-thread time or better on busy cores. OpenMP reads the setting when numba starts its
+# threads (the first parallel kernel), so it is made on import, unless the user chose one.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 # N_eff of equal weights, computed in floating point, falls short of M by a few ulps for many
 # M; resample_threshold = 1 must still leave equal weights alone

@@ -4,6 +4,10 @@ address, or this process for a single worker.
 
 Every task is seeded by its arguments alone, so the numbers do not depend on which executor or
 worker ran it.
+
+Each local worker process gets its share of the CPUs for numba's threads (:func:`thread_share`):
+FastSLAM's kernels go parallel at large particle sets, and N workers on numba's default of one
+thread per CPU would run N times as many threads as there are cores.
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterator
 from typing import Any
+
+import numba
 
 from slam_env.errors import ExperimentError
 
@@ -38,10 +44,26 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def thread_share(workers: int) -> int:
+    """numba threads per worker when ``workers`` processes share this process's CPUs: an equal
+    share, at least one."""
+    return max(1, default_workers() // max(1, workers))
+
+
+def _start_worker(threads: int) -> None:
+    """A worker process's initializer: numba's parallel kernels use ``threads`` threads (the
+    setting belongs to the calling thread, the one that runs the pool's tasks)."""
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+
+
 def process_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
-    """``workers`` spawned processes (spawn: safe with threads, numba and every platform)."""
+    """``workers`` spawned processes (spawn: safe with threads, numba and every platform), each
+    with its :func:`thread_share` of numba threads."""
     return concurrent.futures.ProcessPoolExecutor(
-        max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_start_worker,
+        initargs=(thread_share(workers),),
     )
 
 

@@ -4,6 +4,10 @@ real, reproducibility under a seed."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -348,3 +352,18 @@ def test_the_estimators_share_one_parameter_list():
     slam = estimators.make("fastslam2", n_particles=7, range_noise=0.2, motion_model="odometry")
     assert (slam.n_particles, slam.range_noise) == (7, 0.2)
     assert "n_particles=7" in repr(slam)
+
+
+@pytest.mark.parametrize(("chosen", "expected"), [(None, "PASSIVE"), ("ACTIVE", "ACTIVE")])
+def test_openmp_threads_wait_passively_unless_the_user_chose_otherwise(chosen, expected):
+    """Spinning OpenMP threads took the busy cores' time from the threads still working (a
+    parallel update ran many times slower than on one thread); importing the estimators makes
+    them wait passively, before numba starts them, but keeps a policy the user set."""
+    environment = {key: value for key, value in os.environ.items() if key != "OMP_WAIT_POLICY"}
+    if chosen is not None:
+        environment["OMP_WAIT_POLICY"] = chosen
+    script = "import os, estimators; print(os.environ['OMP_WAIT_POLICY'])"
+    result = subprocess.run(
+        [sys.executable, "-c", script], env=environment, capture_output=True, text=True, check=True
+    )
+    assert result.stdout.strip() == expected
