@@ -10,6 +10,7 @@ be used without the simulator.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
@@ -17,6 +18,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from estimators.errors import MeasurementError
+
+OBSERVATION_KEYS = ("range", "bearing", "signature", "valid")
+"""The keys of an env observation that :meth:`Measurements.from_observation` reads."""
 
 
 def _as_float_vector(value: Any, name: str) -> np.ndarray:
@@ -30,6 +34,35 @@ def _as_float_vector(value: Any, name: str) -> np.ndarray:
     return array
 
 
+def _as_signatures(value: Any) -> np.ndarray:
+    signatures = np.asarray(value)
+    if signatures.ndim != 1:
+        raise MeasurementError(f"signatures: expected a 1-D array, got shape {signatures.shape}")
+    if signatures.dtype.kind not in "iuf":
+        raise MeasurementError(
+            f"signatures: expected integers (-1 = unidentified), got dtype {signatures.dtype}"
+        )
+    if signatures.size and not np.issubdtype(signatures.dtype, np.integer):
+        if not np.all(np.isfinite(signatures)) or np.any(signatures != np.round(signatures)):
+            raise MeasurementError("signatures: expected integers (-1 = unidentified)")
+    return signatures.astype(np.int64)
+
+
+def _check_values(ranges: np.ndarray, bearings: np.ndarray, signatures: np.ndarray) -> None:
+    """The value rules of :class:`Measurements` on its (k,) float64, float64 and int64 arrays
+    of one length. A step holds a few measurements, for which Python's own loops over lists
+    cost a fraction of numpy's reductions."""
+    if not ranges.shape[0]:
+        return
+    values = ranges.tolist()
+    if not (all(map(math.isfinite, values)) and min(values) >= 0.0):
+        raise MeasurementError(f"ranges: expected finite values >= 0, got {ranges}")
+    if not all(map(math.isfinite, bearings.tolist())):
+        raise MeasurementError(f"bearings: expected finite values, got {bearings}")
+    if min(signatures.tolist()) < -1:
+        raise MeasurementError(f"signatures: expected values >= -1, got {signatures}")
+
+
 @dataclass(frozen=True, slots=True)
 class Measurements:
     """The landmark detections of one step, in the robot frame at the end of the step.
@@ -40,8 +73,9 @@ class Measurements:
             the robot's heading, finite (not necessarily wrapped).
         signatures: (k,) int64 identities as reported by the sensor; -1 = unidentified.
 
-    ``k`` may be 0. Construction validates shapes and values and raises
-    :class:`~estimators.errors.MeasurementError` naming the offending field.
+    ``k`` may be 0. Construction copies the arrays, validates shapes and values and raises
+    :class:`~estimators.errors.MeasurementError` naming the offending field; estimators take
+    a ``Measurements`` as validated.
     """
 
     ranges: np.ndarray
@@ -51,32 +85,13 @@ class Measurements:
     def __post_init__(self) -> None:
         ranges = _as_float_vector(self.ranges, "ranges")
         bearings = _as_float_vector(self.bearings, "bearings")
-        signatures = np.asarray(self.signatures)
-        if signatures.ndim != 1:
-            raise MeasurementError(
-                f"signatures: expected a 1-D array, got shape {signatures.shape}"
-            )
-        if signatures.dtype.kind not in "iuf":
-            raise MeasurementError(
-                f"signatures: expected integers (-1 = unidentified), got dtype {signatures.dtype}"
-            )
-        if signatures.size and not np.issubdtype(signatures.dtype, np.integer):
-            if not np.all(np.isfinite(signatures)) or np.any(signatures != np.round(signatures)):
-                raise MeasurementError("signatures: expected integers (-1 = unidentified)")
-        signatures = signatures.astype(np.int64)
+        signatures = _as_signatures(self.signatures)
         if not ranges.shape == bearings.shape == signatures.shape:
             raise MeasurementError(
                 "ranges, bearings and signatures must have the same length, got "
                 f"{ranges.shape[0]}, {bearings.shape[0]} and {signatures.shape[0]}"
             )
-        if ranges.size:
-            # min/max propagate NaN, which fails every comparison
-            if not (ranges.min() >= 0.0 and ranges.max() < np.inf):
-                raise MeasurementError(f"ranges: expected finite values >= 0, got {ranges}")
-            if not np.abs(bearings).max() < np.inf:
-                raise MeasurementError(f"bearings: expected finite values, got {bearings}")
-            if signatures.min() < -1:
-                raise MeasurementError(f"signatures: expected values >= -1, got {signatures}")
+        _check_values(ranges, bearings, signatures)
         object.__setattr__(self, "ranges", ranges)
         object.__setattr__(self, "bearings", bearings)
         object.__setattr__(self, "signatures", signatures)
@@ -89,28 +104,71 @@ class Measurements:
         return cls(np.empty(0), np.empty(0), np.empty(0, dtype=np.int64))
 
     @classmethod
+    def _of_arrays(
+        cls, ranges: np.ndarray, bearings: np.ndarray, signatures: np.ndarray
+    ) -> Measurements:
+        """Arrays of this class's dtypes and one length (k,), owned by the new object: only
+        their values are checked, nothing is copied."""
+        _check_values(ranges, bearings, signatures)
+        measurements = object.__new__(cls)
+        object.__setattr__(measurements, "ranges", ranges)
+        object.__setattr__(measurements, "bearings", bearings)
+        object.__setattr__(measurements, "signatures", signatures)
+        return measurements
+
+    @classmethod
     def from_observation(cls, observation: Mapping[str, Any]) -> Measurements:
         """The valid detections of one env observation (the Dict of ``slam_env``'s contract:
-        keys ``range``, ``bearing``, ``signature``, ``valid``, each of shape (K,))."""
-        keys = ("range", "bearing", "signature", "valid")
-        missing = [key for key in keys if key not in observation]
-        if missing:
-            raise MeasurementError(f"observation: missing keys {missing}")
-        flags = np.asarray(observation["valid"])
-        if flags.ndim != 1:
-            raise MeasurementError(f"valid: expected shape (K,), got {flags.shape}")
-        valid = flags == 1
-        if not np.all(valid | (flags == 0)):
+        keys ``range``, ``bearing``, ``signature``, ``valid``, each of shape (K,)).
+
+        The valid slots are picked out (new arrays) and checked once, as construction would;
+        a step without detections gives one shared empty instance (it holds nothing)."""
+        ranges, bearings, signatures, flags = _observation_arrays(observation)
+        slots = flags.tolist()
+        unset = slots.count(0)
+        if unset == len(slots):
+            return _NO_MEASUREMENTS
+        if unset + slots.count(1) != len(slots):
             raise MeasurementError(f"valid: expected 0 or 1 in every slot, got {flags}")
-        arrays = {}
-        for key in ("range", "bearing", "signature"):
-            array = np.asarray(observation[key])
-            if array.shape != valid.shape:
-                raise MeasurementError(
-                    f"{key}: expected shape {valid.shape} like 'valid', got {array.shape}"
-                )
-            arrays[key] = array[valid]
-        return cls(arrays["range"], arrays["bearing"], arrays["signature"])
+        chosen = flags.nonzero()[0]
+        ranges, bearings, signatures = ranges[chosen], bearings[chosen], signatures[chosen]
+        if ranges.dtype == bearings.dtype == np.float64 and signatures.dtype == np.int64:
+            return cls._of_arrays(ranges, bearings, signatures)
+        return cls(ranges, bearings, signatures)  # other dtypes: converted and checked
+
+
+def _observation_arrays(
+    observation: Mapping[str, Any],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The observation's (range, bearing, signature, valid) arrays, of one shape (K,). Called
+    at every step: plain statements, as generators and unpacking would double its cost."""
+    try:
+        ranges = observation["range"]
+        bearings = observation["bearing"]
+        signatures = observation["signature"]
+        flags = np.asarray(observation["valid"])
+    except KeyError:
+        missing = [key for key in OBSERVATION_KEYS if key not in observation]
+        raise MeasurementError(f"observation: missing keys {missing}") from None
+    shape = flags.shape
+    if (
+        isinstance(ranges, np.ndarray)
+        and isinstance(bearings, np.ndarray)
+        and isinstance(signatures, np.ndarray)
+        and len(shape) == 1
+        and ranges.shape == bearings.shape == signatures.shape == shape
+    ):
+        return ranges, bearings, signatures, flags
+    if flags.ndim != 1:
+        raise MeasurementError(f"valid: expected shape (K,), got {flags.shape}")
+    values = [np.asarray(value) for value in (ranges, bearings, signatures)]
+    for key, array in zip(OBSERVATION_KEYS, values, strict=False):
+        if array.shape != shape:
+            raise MeasurementError(f"{key}: expected shape {shape} like 'valid', got {array.shape}")
+    return values[0], values[1], values[2], flags
+
+
+_NO_MEASUREMENTS = Measurements.empty()
 
 
 @dataclass(frozen=True, slots=True)

@@ -15,6 +15,20 @@ from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
 from estimators.config import INITIAL_LANDMARK_CAPACITY, LandmarkLabels, MapParameters
 from estimators.registry import register
 
+_NO_MEASUREMENT = UpdateDiagnostics.empty()
+
+
+def _covariance_index(n: int, capacity: int) -> np.ndarray:
+    """Flat indices into Sigma (capacity, capacity) of the pose block (3, 3) followed by the
+    N landmark blocks (2, 2), row by row."""
+    rows = np.concatenate(
+        (np.repeat(np.arange(3), 3), 3 + 2 * np.repeat(np.arange(n), 4) + np.tile([0, 0, 1, 1], n))
+    )
+    columns = np.concatenate(
+        (np.tile(np.arange(3), 3), 3 + 2 * np.repeat(np.arange(n), 4) + np.tile([0, 1, 0, 1], n))
+    )
+    return rows * capacity + columns
+
 
 @register("ekf")
 class EkfSlam(MapParameters):
@@ -48,8 +62,10 @@ class EkfSlam(MapParameters):
         self._n_landmarks = 0
         self._tally = np.zeros((INITIAL_LANDMARK_CAPACITY, 3), dtype=np.int64)
         self._labels = LandmarkLabels(self.association_config.mode)
-        self._diagnostics: UpdateDiagnostics | None = UpdateDiagnostics.empty()
+        self._diagnostics: UpdateDiagnostics | None = _NO_MEASUREMENT
         self._outcomes: Outcomes | None = None  # the last update's, until diagnostics() reads them
+        self._estimate_index: tuple = (-1, -1, None)  # (N, capacity, _covariance_index)
+        self._ids = np.empty(0, dtype=np.int64)
 
     @property
     def dim(self) -> int:
@@ -83,7 +99,7 @@ class EkfSlam(MapParameters):
         measurements = validation.measurements(measurements)
         k = len(measurements)
         if k == 0:
-            self._diagnostics = UpdateDiagnostics.empty()
+            self._diagnostics = _NO_MEASUREMENT
             return
         targets = self._labels.targets(measurements.signatures)
         self._reserve(self._n_landmarks + k)
@@ -103,21 +119,27 @@ class EkfSlam(MapParameters):
 
     def estimate(self) -> SlamEstimate:
         """mu and Sigma split into pose (3,), pose_cov (3, 3), landmarks (N, 2) and their
-        marginal covariances (N, 2, 2)."""
+        marginal covariances (N, 2, 2).
+
+        Taken at every step: the means are one copy of mu, the covariances one ``take`` of
+        Sigma's entries, each split into views, and the ids one copy of an array kept until
+        the map grows."""
         n = self._n_landmarks
-        dim = self.dim
-        blocks = self._Sigma[3:dim, 3:dim].reshape(n, 2, n, 2)
-        index = np.arange(n)
-        if self._labels.by_signature:
-            ids = np.array(self._labels.ids, dtype=np.int64)
-        else:
-            ids = index.astype(np.int64)
+        capacity = self._mu.shape[0]
+        if self._estimate_index[:2] != (n, capacity):
+            self._estimate_index = (n, capacity, _covariance_index(n, capacity))
+            if self._labels.by_signature:
+                self._ids = np.array(self._labels.ids, dtype=np.int64)
+            else:
+                self._ids = np.arange(n, dtype=np.int64)
+        mu = self._mu[: self.dim].copy()
+        covariances = self._Sigma.take(self._estimate_index[2])
         return SlamEstimate(
-            pose=self._mu[:3].copy(),
-            pose_cov=self._Sigma[:3, :3].copy(),
-            landmark_ids=ids,
-            landmarks=self._mu[3:dim].reshape(n, 2).copy(),
-            landmark_covs=blocks[index, :, index, :],
+            pose=mu[:3],
+            pose_cov=covariances[:9].reshape(3, 3),
+            landmark_ids=self._ids.copy(),
+            landmarks=mu[3:].reshape(n, 2),
+            landmark_covs=covariances[9:].reshape(n, 2, 2),
         )
 
     def diagnostics(self) -> UpdateDiagnostics:

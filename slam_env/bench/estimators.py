@@ -7,7 +7,14 @@ For each built-in estimator on a ``thesis_synthetic`` recording (4,000 motion st
   every step; the ``Measurements`` are built beforehand, as a replayed dataset would);
 * microseconds per particle-observation update: the time spent in the ``update`` calls that
   had measurements, divided by M times the number of observations (per observation for
-  EKF-SLAM, which has no particles).
+  EKF-SLAM, which has no particles);
+* microseconds per step in ``estimate`` (targets: <= 5 for EKF-SLAM, <= 10 for the particle
+  filters).
+
+Before them, the cost around the estimators: ``Measurements.from_observation`` per step of
+the recording (target <= 3 us), and the README's loop as written (``env.step`` of
+``gymnasium.make``, the autopilot, ``from_observation`` and EKF-SLAM's ``predict``, ``update``
+and ``estimate`` at every step) in steps per second on one core (target >= 15,000).
 
 Then FastSLAM 2.0 at M = 10,000 (on all of numba's threads, and on one), EKF-SLAM's
 milliseconds per step with the dataset's 6 landmarks, and its growth with the map size on
@@ -24,51 +31,82 @@ import math
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import NamedTuple
 
+import gymnasium as gym
 import numba
 import numpy as np
 
 import estimators
 import scenarios
 from estimators import Measurements
+from slam_env._about import ENV_ID
 from slam_env.bench import Figure
-from slam_env.dataset import record
+from slam_env.dataset import Dataset, record
+from slam_env.pilot import autopilot
 
 SCENARIO = "thesis_synthetic"
 SEED = 0
 NAMES = ("dead_reckoning", "ekf", "fastslam1", "fastslam2")
 LARGE_M = 10_000
 MAP_SIZES = (6, 12, 25, 50, 100, 200)  # the exponent below uses the last two
+ESTIMATE_TARGET_US = {"ekf": 5, "fastslam1": 10, "fastslam2": 10}
+README_STEPS = 3000  # of the 4,000 of an episode
+
+
+class Timing(NamedTuple):
+    """Seconds of one driving loop: all of it, inside updates that had measurements, inside
+    ``estimate``."""
+
+    total: float
+    updates: float
+    estimates: float
 
 
 def run(quick: bool) -> Iterator[Figure]:
     repeats = 1 if quick else 3
-    odometry, measurements = _stream(quick)
+    recording = record(SCENARIO, SEED)
+    odometry, measurements = _stream(recording)
     observations = sum(len(m) for m in measurements)
     steps = len(measurements) - 1
+    yield Figure(
+        f"estimators/from_observation/{SCENARIO}/us_per_step (target <= 3)",
+        _from_observation_seconds(recording, repeats + 2) * 1e6,
+        "us",
+    )
+    yield Figure(
+        f"estimators/readme_loop/{SCENARIO}/steps_per_s (target >= 15000)",
+        _readme_loop_rate(500 if quick else README_STEPS, repeats + 2),
+        "steps/s",
+    )
     tuned = scenarios.load(SCENARIO).estimators
     for name in NAMES:
         params = {**tuned.get(name, {})}
         if "n_particles" in estimators.parameters(name):
             params["n_particles"] = 100
-        seconds, update_seconds = _best(
-            estimators.make(name, **params), odometry, measurements, repeats
-        )
+        timing = _best(estimators.make(name, **params), odometry, measurements, repeats)
         prefix = f"estimators/{name}/{SCENARIO}"
-        yield Figure(f"{prefix}/s_per_4000_steps", seconds * 4000 / steps, "s")
+        yield Figure(f"{prefix}/s_per_4000_steps", timing.total * 4000 / steps, "s")
         if name == "ekf":
-            per = update_seconds / observations
+            per = timing.updates / observations
             yield Figure(f"{prefix}/update_us_per_observation", per * 1e6, "us")
-            yield Figure(f"{prefix}/ms_per_step (target <= 0.1)", seconds / steps * 1e3, "ms")
+            yield Figure(f"{prefix}/ms_per_step (target <= 0.1)", timing.total / steps * 1e3, "ms")
         elif name != "dead_reckoning":
-            per = update_seconds / (params["n_particles"] * observations)
+            per = timing.updates / (params["n_particles"] * observations)
             target = " (target <= 1)" if name == "fastslam2" else ""
             yield Figure(f"{prefix}/update_us_per_particle_observation{target}", per * 1e6, "us")
+        if name in ESTIMATE_TARGET_US:
+            m = f" M={params['n_particles']}" if "n_particles" in params else ""
+            yield Figure(
+                f"{prefix}/estimate_us_per_step{m} (target <= {ESTIMATE_TARGET_US[name]})",
+                timing.estimates / len(measurements) * 1e6,
+                "us",
+            )
     large = {**tuned.get("fastslam2", {}), "n_particles": LARGE_M}
     short = slice(0, 401 if quick else len(measurements))
     for threads in sorted({numba.get_num_threads(), 1}, reverse=True):
         with _numba_threads(threads):
-            seconds, update_seconds = _best(
+            timing = _best(
                 estimators.make("fastslam2", **large),
                 odometry[short],
                 measurements[short],
@@ -76,54 +114,91 @@ def run(quick: bool) -> Iterator[Figure]:
             )
         n_obs = sum(len(m) for m in measurements[short])
         prefix = f"estimators/fastslam2/{SCENARIO}/M={LARGE_M}/threads={threads}"
-        yield Figure(f"{prefix}/s_per_4000_steps", seconds * 4000 / (short.stop - 1), "s")
-        per = update_seconds / (LARGE_M * n_obs)
+        yield Figure(f"{prefix}/s_per_4000_steps", timing.total * 4000 / (short.stop - 1), "s")
+        per = timing.updates / (LARGE_M * n_obs)
         target = " (target <= 0.2)" if threads > 1 else ""
         yield Figure(f"{prefix}/update_us_per_particle_observation{target}", per * 1e6, "us")
     yield from _ekf_growth(quick, repeats)
 
 
-def _stream(quick: bool) -> tuple[np.ndarray, list[Measurements]]:
+def _stream(recording: Dataset) -> tuple[np.ndarray, list[Measurements]]:
     """The recorded dataset as odometry (T, 3) and T Measurements."""
-    recording = record(SCENARIO, SEED)
     observations = recording.observations
-    count = len(recording)
     measurements = [
         Measurements.from_observation({key: observations[key][t] for key in observations})
-        for t in range(count)
+        for t in range(len(recording))
     ]
     return np.asarray(observations["odometry"], dtype=np.float64), measurements
 
 
-def _drive(
-    estimator, odometry: np.ndarray, measurements: list[Measurements]
-) -> tuple[float, float]:
-    """(seconds of the whole loop, seconds inside updates that had measurements)."""
+def _from_observation_seconds(recording: Dataset, repeats: int) -> float:
+    """Best seconds per call of ``Measurements.from_observation`` over the recording's
+    observations (the env's dicts of (K,) arrays)."""
+    rows = [
+        {key: np.array(values[t]) for key, values in recording.observations.items()}
+        for t in range(len(recording))
+    ]
+    convert = Measurements.from_observation
+    best = math.inf
+    with _no_gc():
+        for _ in range(repeats):
+            start = time.perf_counter()
+            for row in rows:
+                convert(row)
+            best = min(best, time.perf_counter() - start)
+    return best / len(rows)
+
+
+def _readme_loop_rate(steps: int, repeats: int) -> float:
+    """Steps per second of the README's loop: the env through ``gymnasium.make`` driven by the
+    autopilot, each step's measurements into EKF-SLAM (gated association), its estimate
+    taken at every step; the best of ``repeats`` (after a warm-up), garbage collection on as
+    in a user's script."""
+    env = gym.make(ENV_ID, scenario=SCENARIO)
+    pilot = autopilot(env)
+    ekf = estimators.make("ekf", association="gated")
+    best = math.inf
+    for length in [50] + [steps] * repeats:
+        observation, info = env.reset(seed=SEED)
+        ekf.reset(seed=SEED)
+        ekf.update(Measurements.from_observation(observation))
+        start = time.perf_counter()
+        for _ in range(length):
+            observation, _, _, _, info = env.step(pilot(info))
+            ekf.predict(observation["odometry"])
+            ekf.update(Measurements.from_observation(observation))
+            ekf.estimate()
+        best = min(best, (time.perf_counter() - start) / length)
+    env.close()
+    return 1.0 / best
+
+
+def _drive(estimator, odometry: np.ndarray, measurements: list[Measurements]) -> Timing:
+    """One timed run of the driving loop over the stream."""
     clock = time.perf_counter
     estimator.reset(seed=SEED)
-    in_updates = 0.0
+    in_updates = in_estimates = 0.0
     start = clock()
     for t, step in enumerate(measurements):
         if t:
             estimator.predict(odometry[t])
         before = clock()
         estimator.update(step)
+        after = clock()
         if len(step):
-            in_updates += clock() - before
+            in_updates += after - before
         estimator.estimate()
-    return clock() - start, in_updates
+        in_estimates += clock() - after
+    return Timing(clock() - start, in_updates, in_estimates)
 
 
-def _best(estimator, odometry, measurements, repeats: int) -> tuple[float, float]:
-    """Best (smallest) loop and update times over ``repeats`` runs, after a warm-up run that
-    loads the compiled kernels; garbage collection paused while timing."""
+def _best(estimator, odometry, measurements, repeats: int) -> Timing:
+    """Best (smallest) loop, update and estimate times over ``repeats`` runs, after a warm-up
+    run that loads the compiled kernels; garbage collection paused while timing."""
     _drive(estimator, odometry[:50], measurements[:50])
-    best_total = best_update = math.inf
     with _no_gc():
-        for _ in range(repeats):
-            total, in_updates = _drive(estimator, odometry, measurements)
-            best_total, best_update = min(best_total, total), min(best_update, in_updates)
-    return best_total, best_update
+        timings = [_drive(estimator, odometry, measurements) for _ in range(repeats)]
+    return Timing(*(min(values) for values in zip(*timings, strict=True)))
 
 
 def _ekf_growth(quick: bool, repeats: int) -> Iterator[Figure]:
