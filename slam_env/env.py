@@ -20,6 +20,7 @@ from slam_env import render
 from slam_env.errors import EnvArgumentError, InvalidActionError
 from slam_env.field import FieldGeometry, MarkerTracker
 from slam_env.physics import World
+from slam_env.rays import ray_codes
 from slam_env.se2 import wrap_angle
 from slam_env.sensors import (
     Camera,
@@ -330,6 +331,7 @@ class AiboFieldEnv(gym.Env):
         if self._background is None:
             self._background = render.field_picture(self.geometry)
         x, y, theta = self._world.pose()
+        rays, classes = self._rays((x, y, theta))
         return render.draw_state(
             self._background,
             self.geometry,
@@ -338,28 +340,32 @@ class AiboFieldEnv(gym.Env):
             camera_axis=theta + self._pan,
             fov=self.scenario.sensor.fov,
             max_range=self.scenario.sensor.max_range,
-            rays=self._rays((x, y, theta)),
+            rays=rays,
+            ray_classes=classes,
             occluders=self._world.occluder_outlines(),
+            heading_length=render.HEADING_LENGTH * self.scenario.robot.length,
         )
 
     def _rays(
         self, end_pose: tuple[float, float, float]
-    ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    ) -> tuple[list[tuple[tuple[float, float], tuple[float, float]]], np.ndarray]:
         """The last step's detections as rays from the camera at its frame to where the
         measured range and bearing put the pole, seen from the pose they are relative to (the
-        step's end pose when motion-compensated, else the frame's pose)."""
+        step's end pose when motion-compensated, else the frame's pose), and their classes
+        (codes of ``slam_env.rays.ray_codes``)."""
         detections = self._last_detections
         if detections is None:
-            return []
+            return [], np.empty(0, dtype=np.int64)
+        slots = np.flatnonzero(detections.valid)
         rays = []
-        for index in np.flatnonzero(detections.valid).tolist():
+        for index in slots.tolist():
             frame_x, frame_y, frame_theta = detections.pose[index].tolist()
             x, y, theta = end_pose if self._compensate else (frame_x, frame_y, frame_theta)
             direction = theta + detections.bearing[index]
             reach = detections.range[index]
             tip = (x + reach * math.cos(direction), y + reach * math.sin(direction))
             rays.append(((frame_x, frame_y), tip))
-        return rays
+        return rays, ray_codes(detections.signature[slots], detections.true_signature[slots])
 
 
 def make_env(

@@ -1,7 +1,9 @@
 """Top-down pictures of the field as numpy rasters (no pygame): the carpet and its boundary,
 the marked points, the poles in their band colours (outer ring the top band, inner disc the
-bottom band), the robot, the camera's field of view and the rays of the step's detections
-(from the pose of each detection to its measured range and bearing).
+bottom band), the robot with an arrow along its heading, the camera's field of view and the
+rays of the step's detections (from the pose of each detection to its measured range and
+bearing), coloured by class as the Rerun viewer draws them (``slam_env.rays``: correct,
+misidentified, unidentified, unverified).
 
 Image rows run from the field's +y edge down to its -y edge, columns from -x to +x.
 """
@@ -14,6 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from slam_env.field import COLOR_RGB, FieldGeometry
+from slam_env.rays import ray_palette
 
 #: Pixels per metre.
 SCALE = 160.0
@@ -25,10 +28,16 @@ CARPET = (30, 110, 60)
 LINE = (255, 255, 255)
 MARKED_POINT = (255, 255, 255)
 ROBOT = (255, 140, 0)
-ROBOT_NOSE = (0, 0, 0)
+HEADING = (20, 20, 20)
+"""The heading arrow: dark, on the orange body and the green carpet alike."""
+HEADING_LENGTH = 0.8
+"""Length of the heading arrow as a fraction of the body's length [1], from its centre."""
+HEADING_WIDTH = 3
+"""Width of the heading arrow's shaft [px]."""
 FIELD_OF_VIEW = (255, 255, 150)
-RAY = (255, 60, 60)
 OCCLUDER = (120, 120, 220)
+RAY_COLORS = ray_palette()
+"""(4, 3) the rays' colours, by ``slam_env.rays.ray_codes``."""
 
 
 def _to_pixels(geometry: FieldGeometry, x: float, y: float) -> tuple[float, float]:
@@ -81,11 +90,21 @@ def _polygon(image: np.ndarray, corners: list[tuple[float, float]], color) -> No
     image[top:bottom, left:right][inside] = color
 
 
-def _line(image: np.ndarray, start: tuple[float, float], end: tuple[float, float], color) -> None:
+def _line(
+    image: np.ndarray,
+    start: tuple[float, float],
+    end: tuple[float, float],
+    color,
+    width: int = 1,
+) -> None:
+    """A line of ``width`` pixels (odd) between two (row, column) points."""
     length = math.hypot(end[0] - start[0], end[1] - start[1])
     count = max(int(length * 1.5) + 2, 2)
-    rows = np.floor(np.linspace(start[0], end[0], count)).astype(int)
-    columns = np.floor(np.linspace(start[1], end[1], count)).astype(int)
+    offsets = np.arange(width) - width // 2
+    rows = np.floor(np.linspace(start[0], end[0], count))[:, None, None] + offsets[:, None]
+    columns = np.floor(np.linspace(start[1], end[1], count))[:, None, None] + offsets
+    rows, columns = np.broadcast_arrays(rows, columns)
+    rows, columns = rows.astype(int).ravel(), columns.astype(int).ravel()
     keep = (rows >= 0) & (rows < image.shape[0]) & (columns >= 0) & (columns < image.shape[1])
     image[rows[keep], columns[keep]] = color
 
@@ -137,7 +156,9 @@ def draw_state(
     fov: float,
     max_range: float,
     rays: list[tuple[tuple[float, float], tuple[float, float]]],
+    ray_classes: np.ndarray,
     occluders: list[tuple[str, object]],
+    heading_length: float,
 ) -> np.ndarray:
     """``background`` (from :func:`field_picture`) with the dynamic state drawn on a copy:
     (H, W, 3) uint8.
@@ -149,7 +170,10 @@ def draw_state(
         fov: horizontal field of view [rad]; ``max_range`` [m] the length of its edges.
         rays: the detections as (camera position, where the measurement puts the pole),
             each (x, y) in the field frame [m].
+        ray_classes: (len(rays),) each ray's class, as a code of ``slam_env.rays.ray_codes``
+            (correct, misidentified, unidentified, unverified), which gives its colour.
         occluders: as ``slam_env.physics.World.occluder_outlines``.
+        heading_length: length [m] of the heading arrow from the robot's centre.
     """
     image = background.image.copy()
     for kind, outline in occluders:
@@ -163,10 +187,33 @@ def draw_state(
     for edge in (camera_axis - fov / 2, camera_axis + fov / 2):
         tip = (x + max_range * math.cos(edge), y + max_range * math.sin(edge))
         _line(image, origin, _to_pixels(geometry, *tip), FIELD_OF_VIEW)
-    for start, tip in rays:
-        _line(image, _to_pixels(geometry, *start), _to_pixels(geometry, *tip), RAY)
+    for (start, tip), code in zip(rays, np.asarray(ray_classes).tolist(), strict=True):
+        _line(image, _to_pixels(geometry, *start), _to_pixels(geometry, *tip), RAY_COLORS[code])
     image[background.poles] = background.image[background.poles]
     _polygon(image, [_to_pixels(geometry, cx, cy) for cx, cy in robot_corners], ROBOT)
-    nose = (x + 0.12 * math.cos(theta), y + 0.12 * math.sin(theta))
-    _line(image, origin, _to_pixels(geometry, *nose), ROBOT_NOSE)
+    _arrow(image, geometry, (x, y), theta, heading_length)
     return image
+
+
+def _arrow(
+    image: np.ndarray,
+    geometry: FieldGeometry,
+    origin: tuple[float, float],
+    theta: float,
+    length: float,
+) -> None:
+    """The heading: a shaft from ``origin`` [m] along ``theta`` and an arrowhead at its tip,
+    reaching past the front of the body so that it shows on the carpet too."""
+    x, y = origin
+    c, s = math.cos(theta), math.sin(theta)
+    tip = (x + length * c, y + length * s)
+    head = 0.35 * length
+    _line(image, _to_pixels(geometry, x, y), _to_pixels(geometry, *tip), HEADING, HEADING_WIDTH)
+    base = (tip[0] - head * c, tip[1] - head * s)
+    half = 0.5 * head
+    corners = [
+        _to_pixels(geometry, *tip),
+        _to_pixels(geometry, base[0] - half * s, base[1] + half * c),
+        _to_pixels(geometry, base[0] + half * s, base[1] - half * c),
+    ]
+    _polygon(image, corners, HEADING)

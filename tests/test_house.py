@@ -6,7 +6,7 @@ The layers, from the bottom up (a module may import from its own layer or below;
 ``experiments`` are siblings that never import each other):
 
     estimators -> scenarios -> slam_env._about, errors, se2, files, progress
-    -> field, physics, sensors, pilot, render, env, episode -> evaluation -> dataset
+    -> field, physics, sensors, pilot, render, rays, env, episode -> evaluation -> dataset
     -> viz | experiments -> bench, cli
 """
 
@@ -30,7 +30,7 @@ LAYERS: tuple[tuple[int, tuple[str, ...]], ...] = (
     (2, ("slam_env._about", "slam_env.errors", "slam_env.se2", "slam_env.files")),
     (2, ("slam_env.progress",)),
     (3, ("slam_env.field", "slam_env.physics", "slam_env.sensors", "slam_env.pilot")),
-    (3, ("slam_env.render", "slam_env.env", "slam_env.episode")),
+    (3, ("slam_env.render", "slam_env.rays", "slam_env.env", "slam_env.episode")),
     (4, ("slam_env.evaluation",)),
     (5, ("slam_env.dataset",)),
     (6, ("slam_env.viz", "slam_env.experiments")),

@@ -17,8 +17,9 @@ Entity tree (field frame, metres):
 ``field/estimators/<name>/{particles,landmarks,       particles (radius by weight), landmark
 landmark_covariances}``                               estimates and their 2-sigma ellipses
 ``errors/{position,heading,landmarks,nees}/<name>``   time series, one line per estimator
-``events``, ``events/<name>``                         marked points reached, resampling, gate
-                                                      rejections, new landmarks (text log)
+``events/marked_points``                              marked points reached (INFO)
+``events/{new_landmarks,resampling,gate_rejections}/  an estimator's events, one entity per
+<name>``                                              kind (INFO, DEBUG, DEBUG)
 ====================================================  ======================================
 """
 
@@ -33,6 +34,7 @@ import rerun as rr
 from scenarios import Scenario
 from slam_env.errors import VizError
 from slam_env.evaluation import StepDiagnostics, chi2_band
+from slam_env.rays import ray_palette
 from slam_env.viz import columns, geometry, style
 from slam_env.viz.columns import Recording, TimeIndex
 from slam_env.viz.geometry import FieldEstimates
@@ -43,12 +45,22 @@ RAYS = "field/observations/rays"
 DEAD_RECKONING = "field/dead_reckoning"
 ESTIMATORS = "field/estimators"
 EVENTS = "events"
+MARKED_POINTS = f"{EVENTS}/marked_points"
+DEAD_RECKONING_ESTIMATOR = "dead_reckoning"
+"""The built-in baseline: drawn like the dataset's dead reckoning, under everything else."""
 METRICS = ("position", "heading", "landmarks", "nees")
 """The error series, ``errors/<metric>/<name>``."""
 NEES_BAND = ("chi2_lower", "chi2_upper")
 """The bounds of the NEES's 95% band, ``errors/nees/<bound>``."""
 DIAGNOSTIC_KEYS = ("resampled", "n_eff", "new_landmark", "rejected")
 """The fields of ``estimators.UpdateDiagnostics`` that become events."""
+EVENT_KINDS = {
+    "new_landmarks": ("INFO", "new_landmark", "new landmark from signature(s)"),
+    "gate_rejections": ("DEBUG", "rejected", "validation gate rejected signature(s)"),
+}
+"""Per-measurement events, ``events/<kind>/<name>``: (level, diagnostics field, text)."""
+RESAMPLING = "resampling"
+"""The per-update event ``events/resampling/<name>`` (DEBUG)."""
 
 
 def entity_name(label: str) -> str:
@@ -262,8 +274,8 @@ def send_rays(
     codes = geometry.ray_codes(
         np.asarray(observations["signature"])[drawn], np.asarray(infos["true_signature"])[drawn]
     )
-    palette = np.array([style.RAY_COLORS[name] for name in style.RAY_CLASSES], dtype=np.uint8)
-    columns.send_strips(recording, RAYS, index, rays, drawn.sum(axis=1), colors=palette[codes])
+    colors = ray_palette()[codes]
+    columns.send_strips(recording, RAYS, index, rays, drawn.sum(axis=1), colors=colors)
 
 
 # ------------------------------------------------------------------------------ pose tracks
@@ -292,7 +304,7 @@ def send_pose_track(
 
 
 def log_dead_reckoning_styles(recording: Recording) -> None:
-    """The dead reckoning's grey, drawn under the estimates."""
+    """The dead reckoning's light grey, drawn under the estimates and the truth."""
     log_pose_track_styles(
         recording, DEAD_RECKONING, style.DEAD_RECKONING_COLOR, style.DEAD_RECKONING_ORDER
     )
@@ -309,10 +321,16 @@ def send_dead_reckoning(
 
 
 def log_estimator_styles(recording: Recording, name: str) -> None:
-    """An estimator's colour on every entity of it, and its time series' names."""
+    """An estimator's colour on every entity of it, and its time series' names; the
+    dead-reckoning baseline's track is drawn like the dataset's dead reckoning."""
     path = f"{ESTIMATORS}/{name}"
     color = style.estimator_color(name)
-    log_pose_track_styles(recording, path, color, style.ESTIMATE_ORDER)
+    if name == DEAD_RECKONING_ESTIMATOR:
+        log_pose_track_styles(
+            recording, path, style.DEAD_RECKONING_COLOR, style.DEAD_RECKONING_ORDER
+        )
+    else:
+        log_pose_track_styles(recording, path, color, style.ESTIMATE_ORDER)
     columns.log_line_style(recording, f"{path}/covariance", color)
     columns.log_line_style(recording, f"{path}/landmark_covariances", color)
     columns.log_style(
@@ -409,13 +427,13 @@ def send_errors(
 
 
 def log_nees_band_styles(recording: Recording) -> None:
-    """The NEES band's two grey lines and their legend names."""
+    """The NEES band's two grey lines, one legend entry for both."""
     for bound in NEES_BAND:
         rr.log(
             f"errors/nees/{bound}",
             rr.SeriesLines(
                 colors=style.NEES_BAND_COLOR,
-                names=f"95% band ({bound[5:]})",
+                names="95% band",
                 widths=style.NEES_BAND_WIDTH,
             ),
             static=True,
@@ -450,7 +468,7 @@ def send_markers(
             x, y = layout.marked_points[marker]
             where = f" at ({x:.2f}, {y:.2f}) m"
         texts.append(f"marked point M{marker} reached{where}")
-    columns.send_events(recording, EVENTS, index, rows, texts, "INFO")
+    columns.send_events(recording, MARKED_POINTS, index, rows, texts, "INFO")
 
 
 def send_estimator_events(
@@ -460,18 +478,21 @@ def send_estimator_events(
     diagnostics: Sequence[StepDiagnostics | None] | None,
     signatures: Sequence[np.ndarray],
 ) -> None:
-    """An estimator's events (:func:`diagnostic_events`) at ``events/<name>``."""
-    for level, (rows, texts) in diagnostic_events(diagnostics, signatures).items():
-        columns.send_events(recording, f"{EVENTS}/{name}", index, rows, texts, level)
+    """An estimator's events (:func:`diagnostic_events`), one entity per kind:
+    ``events/<kind>/<name>``."""
+    for kind, (level, rows, texts) in diagnostic_events(diagnostics, signatures).items():
+        columns.send_events(recording, f"{EVENTS}/{kind}/{name}", index, rows, texts, level)
 
 
 def diagnostic_events(
     diagnostics: Sequence[StepDiagnostics | None] | None, signatures: Sequence[np.ndarray]
-) -> dict[str, tuple[np.ndarray, list[str]]]:
-    """Per text log level, the rows and texts of the events in per-step diagnostics (objects
-    or mappings with the fields of ``estimators.UpdateDiagnostics``; None at steps without):
-    resampling (DEBUG), new landmarks (INFO), gate rejections (WARN). ``signatures[t]`` are the
-    step's measured signatures in the order the estimator got them."""
+) -> dict[str, tuple[str, np.ndarray, list[str]]]:
+    """Per kind of event, its text log level and the rows and texts of the events in
+    per-step diagnostics (objects or mappings with the fields of
+    ``estimators.UpdateDiagnostics``; None at steps without): resampling (DEBUG), new
+    landmarks (INFO), gate rejections (DEBUG: a gated filter rejects outliers all the time).
+    ``signatures[t]`` are the step's measured signatures in the order the estimator got
+    them."""
     present = [row for row, item in enumerate(diagnostics or ()) if item is not None]
     if not present:
         return {}
@@ -487,17 +508,14 @@ def diagnostic_events(
         for n_eff, flag in zip(values["n_eff"], resampled, strict=True)
         if flag
     ]
-    events = {"DEBUG": (rows[resampled], resampling_texts)}
-    for level, key, what in (
-        ("INFO", "new_landmark", "new landmark from signature(s)"),
-        ("WARN", "rejected", "validation gate rejected signature(s)"),
-    ):
+    events = {RESAMPLING: ("DEBUG", rows[resampled], resampling_texts)}
+    for kind, (level, key, what) in EVENT_KINDS.items():
         flags = [np.zeros(0, dtype=bool) if f is None else np.asarray(f, bool) for f in values[key]]
         lengths = np.array([flag.size for flag in flags])
         flagged = np.concatenate(flags) if flags else np.zeros(0, dtype=bool)
         which = np.unique(np.repeat(np.arange(len(flags)), lengths)[flagged])
         texts = [f"{what} {_listed(signatures[rows[i]], flags[i])}" for i in which]
-        events[level] = (rows[which], texts)
+        events[kind] = (level, rows[which], texts)
     return events
 
 

@@ -9,8 +9,10 @@ from typing import Protocol
 
 import numpy as np
 
+from slam_env.rays import ray_classes as ray_classes  # the rays' classes, shared with render
+from slam_env.rays import ray_codes as ray_codes
 from slam_env.se2 import apply_to_poses, apply_to_positions, rotation
-from slam_env.viz.style import CONE_ARC_POINTS, ELLIPSE_POINTS, RAY_CLASSES, SIGMA_SCALE
+from slam_env.viz.style import CONE_ARC_POINTS, ELLIPSE_POINTS, SIGMA_SCALE
 
 
 def covariance_ellipses(
@@ -97,20 +99,6 @@ def segments(positions: np.ndarray, previous: np.ndarray) -> np.ndarray:
 def previous(values: np.ndarray) -> np.ndarray:
     """Each row's predecessor; the first row is its own."""
     return np.concatenate([values[:1], values[:-1]])
-
-
-def ray_codes(signatures: np.ndarray, true_signatures: np.ndarray) -> np.ndarray:
-    """Indices into :data:`~slam_env.viz.style.RAY_CLASSES` of detections with reported and
-    true signatures of the same shape; a true signature of -1 on a detection means the truth
-    is unknown."""
-    conditions = [signatures < 0, true_signatures < 0, signatures == true_signatures]
-    return np.select(conditions, [0, 1, 2], 3)
-
-
-def ray_classes(signatures: np.ndarray, true_signatures: np.ndarray) -> np.ndarray:
-    """Class names (:data:`~slam_env.viz.style.RAY_CLASSES`, the keys of ``RAY_COLORS``) of
-    detections, see :func:`ray_codes`."""
-    return np.array(RAY_CLASSES)[ray_codes(signatures, true_signatures)]
 
 
 def observation_rays(

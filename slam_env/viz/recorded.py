@@ -20,7 +20,7 @@ from slam_env.errors import VizError
 from slam_env.evaluation import Evaluation, History
 from slam_env.se2 import integrate_odometry, inverse_of_pose
 from slam_env.viz import entities, geometry
-from slam_env.viz.blueprint import send_default_blueprint
+from slam_env.viz.blueprint import error_ranges, send_default_blueprint
 from slam_env.viz.columns import Recording, TimeIndex
 from slam_env.viz.entities import entity_name
 from slam_env.viz.layout import FieldLayout, dataset_layout
@@ -147,7 +147,18 @@ def log_runs(
         raise VizError(f"evaluations: expected one per history, missing {missing}")
     episodes = {name: _history_episode(name, dataset, h) for name, h in histories.items()}
     if send_blueprint:
-        send_default_blueprint(dataset, list(histories), recording=recording)
+        send_default_blueprint(
+            dataset,
+            list(histories),
+            y_ranges=error_ranges(
+                {
+                    "position": [e.position_error for e in evaluations.values()],
+                    "heading": [e.heading_error for e in evaluations.values()],
+                    "landmarks": [e.landmark_error_per_step for e in evaluations.values()],
+                }
+            ),
+            recording=recording,
+        )
     first = next(iter(episodes.values()))
     _log_episode(recording, first)
     _log_nees_band(recording, first.index)

@@ -12,6 +12,8 @@ import zlib
 
 from slam_env.errors import VizError
 from slam_env.field import COLOR_RGB
+from slam_env.rays import RAY_CLASSES as RAY_CLASSES  # the rays' classes, shared with render
+from slam_env.rays import RAY_COLORS as RAY_COLORS
 
 Color = tuple[int, int, int]
 """8-bit RGB."""
@@ -25,19 +27,6 @@ POLE_COLORS: dict[str, Color] = {
 }
 """Display colours of the poles' band names (``slam_env.field.COLOR_RGB``, and common other
 names of those colours for layouts made by hand)."""
-
-RAY_CLASSES = ("unidentified", "unverified", "correct", "misidentified")
-"""The classes of an observation ray, in the order of their codes
-(:func:`slam_env.viz.geometry.ray_codes`)."""
-
-RAY_COLORS: dict[str, Color] = {
-    "correct": (100, 200, 100),
-    "misidentified": (255, 0, 0),
-    "unidentified": (150, 150, 150),
-    "unverified": (190, 150, 0),
-}
-"""Observation rays: signature equals the true one, differs from it, is -1, or the truth is
-unknown (real logs)."""
 
 ESTIMATOR_COLORS: dict[str, Color] = {
     "ekf": (255, 140, 0),
@@ -56,11 +45,14 @@ OTHER_ESTIMATOR_COLORS: tuple[Color, ...] = (
 """Colours of other estimators, chosen by a hash of the name."""
 
 TRUTH_COLOR: Color = (0, 150, 170)
-DEAD_RECKONING_COLOR: Color = (130, 130, 130)
+DEAD_RECKONING_COLOR: Color = (165, 165, 165)
+"""A light grey, so that the drifting loops of the dead reckoning recede behind the truth and
+the estimates (Rerun draws lines opaque: an alpha channel would only darken them)."""
 FIELD_COLOR: Color = (185, 185, 185)
-FOV_COLOR = (128, 128, 128, 150)
-"""The camera cone: grey, translucent (RGBA)."""
-NEES_BAND_COLOR: Color = (120, 120, 120)
+FOV_COLOR: Color = (110, 185, 195)
+"""The camera cone: a light shade of the truth's teal (opaque: Rerun draws lines opaque)."""
+NEES_BAND_COLOR: Color = (40, 120, 220)
+"""Blue: no estimator is drawn in it, so the band reads among the curves."""
 PARTICLE_ALPHA = 150
 """Opacity of particles (of 255), so that dense clouds show their density."""
 
@@ -84,7 +76,7 @@ LINE = -1.5
 POSE_ARROW = -2.0
 POINT = -4.0
 SERIES_WIDTH = 1.5
-NEES_BAND_WIDTH = 1.0
+NEES_BAND_WIDTH = 2.0
 
 # ------------------------------------------------------------------------------ draw orders
 

@@ -24,6 +24,8 @@ from tests.slam_env.viz.viz_helpers import (
     save_recording,
 )
 
+EVENT_PATHS = [f"{kind}/fake" for kind in ("resampling", "new_landmarks", "gate_rejections")]
+
 
 def test_an_unknown_pole_colour_is_a_clear_error():
     layout = FieldLayout.from_scenario(scenarios.load("gutmann"))
@@ -106,19 +108,30 @@ def test_particle_radii_grow_with_weight(recorded, history):
     assert np.all(np.diff(radii[np.argsort(weights)]) >= 0)
 
 
-def test_events_tell_markers_resampling_and_gate_rejections(recorded):
+def test_events_tell_markers_resampling_and_gate_rejections_one_entity_per_kind(recorded):
+    """Events can be shown or hidden by kind; only marked points and new landmarks are INFO:
+    a gated filter rejects outliers all the time, which is no warning."""
     rows, _ = recorded
-    markers = rows["/events"]
-    assert [row["step"] for row in markers] == [MARKER_STEP]
-    assert "M1" in markers[0]["TextLog:text"][0]
-    texts = {
-        row["step"]: (row["TextLog:text"][0], row["TextLog:level"][0])
-        for row in rows["/events/fake"]
+
+    def events(kind: str) -> dict[int, tuple[str, str]]:
+        return {
+            row["step"]: (row["TextLog:text"][0], row["TextLog:level"][0])
+            for row in rows[f"/events/{kind}"]
+        }
+
+    markers = events("marked_points")
+    assert list(markers) == [MARKER_STEP]
+    assert "M1" in markers[MARKER_STEP][0] and markers[MARKER_STEP][1] == "INFO"
+    resampling = events("resampling/fake")
+    assert list(resampling) == [RESAMPLED_STEP] and resampling[RESAMPLED_STEP][1] == "DEBUG"
+    assert "resampled" in resampling[RESAMPLED_STEP][0]
+    rejections = events("gate_rejections/fake")
+    assert list(rejections) == [MISIDENTIFIED_STEP]
+    assert "gate rejected" in rejections[MISIDENTIFIED_STEP][0]
+    assert rejections[MISIDENTIFIED_STEP][1] == "DEBUG"
+    assert {path for path in rows if path.startswith("/events")} <= {
+        f"/events/{kind}" for kind in ("marked_points", *EVENT_PATHS)
     }
-    assert "resampled" in texts[RESAMPLED_STEP][0]
-    assert (
-        "gate rejected" in texts[MISIDENTIFIED_STEP][0] and texts[MISIDENTIFIED_STEP][1] == "WARN"
-    )
 
 
 def test_labels_become_entity_names():

@@ -45,8 +45,9 @@ def test_the_recording_holds_every_entity(recorded):
             "/field/observations/rays",
             "/field/dead_reckoning/pose",
             "/field/dead_reckoning/trail",
-            "/events",
-            "/events/fake",
+            "/events/marked_points",
+            "/events/resampling/fake",
+            "/events/gate_rejections/fake",
             "/errors/nees/chi2_lower",
             "/errors/nees/chi2_upper",
         }
