@@ -246,7 +246,9 @@ class _Batches:
             self._previous_estimates = {}
 
     def add(
-        self, row: _Row, estimates: Mapping[str, tuple[estimators.SlamEstimate, object]]
+        self,
+        row: _Row,
+        estimates: Mapping[str, tuple[estimators.SlamEstimate, StepDiagnostics | None]],
     ) -> None:
         """Buffer a row and each estimator's (estimate, diagnostics) of it."""
         with self._lock:
