@@ -13,7 +13,8 @@ parallel kernels beside other work.
   core keeps the cores busy, on all of numba's threads and on one. Target: on all threads at
   most 1.5x the time on one (spinning OpenMP threads made it 40x).
 
-``--quick`` does 4 runs of 500 steps, and the M = 4,096 runs over 300 steps.
+``--quick`` does 4 runs of 500 steps, the M = 4,096 runs over 300 steps, and the one beside
+busy cores over 100 steps, once.
 """
 
 from __future__ import annotations
@@ -90,15 +91,16 @@ def _busy_cores() -> Iterator[None]:
             burner.join()
 
 
-def _one_run(spec: EstimatorSpec, steps: int, threads: int) -> float:
-    """Seconds of one run in this process on ``threads`` numba threads (best of a few)."""
+def _one_run(spec: EstimatorSpec, steps: int, threads: int, repeats: int) -> float:
+    """Seconds of one run in this process on ``threads`` numba threads (best of
+    ``repeats``)."""
     previous = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
         source = ScenarioSource.load(SCENARIO, max_steps=steps)
         options = RunOptions(max_steps=steps, series=False)
         best = float("inf")
-        for _ in range(BUSY_REPEATS):
+        for _ in range(repeats):
             start = time.perf_counter()
             monte_carlo(source, [spec], [0], options=options, workers=1, progress=False)
             best = min(best, time.perf_counter() - start)
@@ -125,11 +127,12 @@ def run(quick: bool = False) -> Iterator[Figure]:
     yield Figure(f"{label}, 2 workers", two / LARGE_RUNS, "s/run")
     yield Figure(f"{label}, speed-up 2 vs 1 workers (target >= 1)", one / two, "x")
 
-    label = f"{ESTIMATOR} M={LARGE_M}, {steps} steps, one busy process per core"
-    _one_run(large, 20, numba.get_num_threads())  # imports, numba caches
+    steps, repeats = (100, 1) if quick else (LARGE_STEPS, BUSY_REPEATS)
+    label = f"runner {ESTIMATOR} M={LARGE_M}, {steps} steps, one busy process per core"
+    _one_run(large, 20, numba.get_num_threads(), 1)  # imports, numba caches
     with _busy_cores():
-        single = _one_run(large, steps, 1)
-        every = _one_run(large, steps, numba.get_num_threads())
+        single = _one_run(large, steps, 1, repeats)
+        every = _one_run(large, steps, numba.get_num_threads(), repeats)
     yield Figure(f"{label}: 1 thread", single, "s")
     yield Figure(f"{label}: {numba.get_num_threads()} threads", every, "s")
     yield Figure(f"{label}: all threads / 1 thread (target <= 1.5)", every / single, "x")
