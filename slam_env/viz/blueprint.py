@@ -101,20 +101,20 @@ def default_blueprint(
 
 def error_ranges(series: Mapping[str, Sequence[np.ndarray]]) -> dict[str, tuple[float, float]]:
     """Y ranges for the error plots from the series they will show (per metric, the
-    estimators' (T,) series): [0, HEADROOM x the largest error] for the non-negative errors,
-    the same around zero for the heading error, whose curves then fill the lower half; metrics
-    without a finite value are left out (the viewer scales them)."""
+    estimators' (T,) series), in which the curves fill the lower half: [0, HEADROOM x e] for
+    the non-negative errors, [-e, (2 HEADROOM - 1) e] for the signed heading error, e the
+    largest absolute error; metrics without a finite value are left out (the viewer scales
+    them)."""
     ranges = {}
     for metric, values in series.items():
         finite = [np.abs(v[np.isfinite(v)]) for v in values]
         largest = max((float(v.max()) for v in finite if v.size), default=0.0)
         if largest <= 0.0:
             continue
-        signed = metric == "heading"
-        ranges[metric] = (
-            -largest if signed else 0.0,
-            largest * (HEADROOM * 2 - 1 if signed else HEADROOM),
-        )
+        if metric == "heading":
+            ranges[metric] = (-largest, (2.0 * HEADROOM - 1.0) * largest)
+        else:
+            ranges[metric] = (0.0, HEADROOM * largest)
     return ranges
 
 
