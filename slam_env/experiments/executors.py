@@ -8,6 +8,10 @@ worker ran it.
 Local workers die with the process that started them (:func:`slam_env.processes.exit_with_parent`)
 and leave Ctrl-C to it; when the work is interrupted or fails, the pool's queued tasks are
 cancelled and its workers terminated at once rather than waited for.
+
+Each local worker process gets its share of the CPUs for numba's threads (:func:`thread_share`):
+FastSLAM's kernels go parallel at large particle sets, and N workers on numba's default of one
+thread per CPU would run N times as many threads as there are cores.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ import os
 import signal
 from collections.abc import Callable, Iterator
 from typing import Any
+
+import numba
 
 from slam_env.errors import ExperimentError
 from slam_env.processes import exit_with_parent
@@ -45,6 +51,12 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def thread_share(workers: int) -> int:
+    """numba threads per worker when ``workers`` processes share this process's CPUs: an equal
+    share, at least one."""
+    return max(1, default_workers() // max(1, workers))
+
+
 def local_slots(scheduler: str | None = None, workers: int | None = None) -> int:
     """How many runs :func:`executor_for` puts on this machine at a time: ``workers`` (default
     :func:`default_workers`), or 1 with a Dask ``scheduler`` (only the runs kept for the viewer
@@ -56,13 +68,13 @@ def local_slots(scheduler: str | None = None, workers: int | None = None) -> int
 
 def process_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
     """``workers`` spawned processes (spawn: safe with threads, numba and every platform) that
-    exit when this process does and leave Ctrl-C to it (:func:`start_worker`), all started
-    now."""
+    exit when this process does, leave Ctrl-C to it and run numba on their
+    :func:`thread_share` of the CPUs (:func:`start_worker`), all started now."""
     pool = concurrent.futures.ProcessPoolExecutor(
         max_workers=workers,
         mp_context=multiprocessing.get_context("spawn"),
         initializer=start_worker,
-        initargs=(os.getpid(),),
+        initargs=(os.getpid(), thread_share(workers)),
     )
     # The workers start with SIGINT blocked (a child inherits the mask), so that a Ctrl-C
     # while one still imports, before start_worker ignores it, prints no traceback of its
@@ -74,10 +86,13 @@ def process_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
     return pool
 
 
-def start_worker(parent: int) -> None:
+def start_worker(parent: int, threads: int) -> None:
     """A local worker's start: exit when the process ``parent`` that started it dies, ignore
-    Ctrl-C, which reaches the whole process group (the parent stops the pool), and keep no
-    semaphore that would outlive the worker when it is terminated."""
+    Ctrl-C, which reaches the whole process group (the parent stops the pool), keep no
+    semaphore that would outlive the worker when it is terminated, and run numba's parallel
+    kernels on ``threads`` threads (the setting belongs to the calling thread, the one that
+    runs the pool's tasks)."""
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
