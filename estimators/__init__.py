@@ -9,11 +9,13 @@ third-party packages add theirs under the entry-point group ``slam_env.estimator
 # the built-ins register themselves on import
 from estimators import dead_reckoning, ekf_slam, fastslam
 from estimators.base import (
+    ODOMETRY_EXTRA_VARIANCE,
     Estimator,
     Measurements,
     SlamEstimate,
     UpdateDiagnostics,
     diagnostics_of,
+    odometry_extra_variance,
     step,
 )
 from estimators.errors import (
@@ -26,6 +28,7 @@ from estimators.errors import (
 from estimators.registry import make, names, parameters, register
 
 __all__ = [
+    "ODOMETRY_EXTRA_VARIANCE",
     "Estimator",
     "EstimatorError",
     "MeasurementError",
@@ -41,6 +44,7 @@ __all__ = [
     "fastslam",
     "make",
     "names",
+    "odometry_extra_variance",
     "parameters",
     "register",
     "step",

@@ -60,7 +60,7 @@ def _propagate(Sigma, dim, g02, g12, R00, R01, R11, R22):
 
 @njit(cache=True)
 def predict_odometry(mu, Sigma, dim, u, coefficients):
-    """EKF prediction (3.15, 3.16) with the odometry model; u (3,), coefficients (6,) of M.
+    """EKF prediction (3.15, 3.16) with the odometry model; u (3,), coefficients (8,) of M.
 
     R = V M V^T with V = dg/du the rotation into the map frame."""
     x, y, theta, c, s = odometry_motion_kernel(mu[0], mu[1], mu[2], u[0], u[1], u[2])
@@ -83,15 +83,18 @@ def predict_move_forward(mu, Sigma, dim, d, variances):
     _propagate(Sigma, dim, -d * s, d * c, variances[0], 0.0, variances[1], variances[2])
 
 
-def predict(mu, Sigma, dim, motion, odometry) -> None:
+def predict(mu, Sigma, dim, motion, odometry, extra_variance=None) -> None:
     """EKF prediction (3.15, 3.16) of the leading ``dim`` entries of the state with the motion
     model of ``motion`` (a ``config.MotionConfig``); odometry (3,) = (dx, dy, dtheta) in the
-    previous pose frame, validated (and ignored by the move-forward model)."""
+    previous pose frame, validated (and ignored by the move-forward model); extra_variance
+    (3,) or None: what the step's odometry carries beyond the model, added to its noise
+    (``MotionConfig.for_step``)."""
     u = validation.odometry(odometry)
+    coefficients = motion.for_step(validation.extra_variance(extra_variance))
     if motion.model == "odometry":
-        predict_odometry(mu, Sigma, dim, u, motion.coefficients)
+        predict_odometry(mu, Sigma, dim, u, coefficients)
     else:
-        predict_move_forward(mu, Sigma, dim, motion.step_length, motion.coefficients)
+        predict_move_forward(mu, Sigma, dim, motion.step_length, coefficients)
 
 
 class StateInnovation(NamedTuple):

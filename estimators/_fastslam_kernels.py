@@ -91,7 +91,7 @@ class MotionModel(NamedTuple):
     Attributes:
         code: ``ODOMETRY`` or ``MOVE_FORWARD``.
         step_length: d of the move-forward model [m].
-        coefficients: (6,) odometry noise coefficients (``models.odometry_variances_kernel``)
+        coefficients: (8,) odometry noise coefficients (``models.odometry_variances_kernel``)
             or (3,) variances of R (5.2) for the move-forward model.
     """
 

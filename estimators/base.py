@@ -10,6 +10,8 @@ be used without the simulator.
 
 from __future__ import annotations
 
+import functools
+import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
@@ -17,6 +19,14 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from estimators.errors import MeasurementError
+
+ODOMETRY_EXTRA_VARIANCE = "odometry_extra_variance"
+"""The optional observation key of a step's odometry uncertainty beyond the estimators' motion
+model: (3,) variances of (dx, dy, dtheta) [m^2, m^2, rad^2] in the frame of the previous pose,
+zero where the odometry is as the model has it. Real logs carry it where they know better (the
+MRCLAM importer: across gaps in the odometry records); the simulator's odometry is exactly the
+model's and has no such key. :func:`step` hands it to ``predict(odometry, extra_variance=...)``
+of the estimators that take it; the built-ins add it to the step's motion noise."""
 
 
 def _as_float_vector(value: Any, name: str) -> np.ndarray:
@@ -181,7 +191,8 @@ class Estimator(Protocol):
 
     def predict(self, odometry: np.ndarray) -> None:
         """Motion step. ``odometry``: (3,) measured (dx, dy, dtheta) [m, m, rad] in the frame
-        of the previous pose."""
+        of the previous pose. An estimator may also take the keyword ``extra_variance``
+        ((3,) or None, :data:`ODOMETRY_EXTRA_VARIANCE`); :func:`step` passes it where given."""
 
     def update(self, measurements: Measurements) -> None:
         """Measurement step with the detections of the current step (possibly none)."""
@@ -191,7 +202,10 @@ class Estimator(Protocol):
 
 
 def step(
-    estimator: Estimator, odometry: np.ndarray | None, measurements: Measurements
+    estimator: Estimator,
+    odometry: np.ndarray | None,
+    measurements: Measurements,
+    extra_variance: np.ndarray | None = None,
 ) -> SlamEstimate:
     """One step of the protocol, the way every driver of an estimator takes it:
     ``predict(odometry)`` (not for the reset pair, whose ``odometry`` is None), then
@@ -202,14 +216,42 @@ def step(
         odometry: (3,) measured (dx, dy, dtheta) [m, m, rad] since the previous step, or None
             for the first observation after ``reset``.
         measurements: the step's detections.
+        extra_variance: the step's :data:`ODOMETRY_EXTRA_VARIANCE` (3,) or None; passed as
+            ``predict(odometry, extra_variance=...)`` to an estimator whose ``predict`` takes
+            that keyword (the built-ins do), left out for one that does not.
 
     Returns:
         The estimate after the step.
     """
     if odometry is not None:
-        estimator.predict(odometry)
+        if extra_variance is not None and _takes_extra_variance(type(estimator)):
+            estimator.predict(odometry, extra_variance=extra_variance)
+        else:
+            estimator.predict(odometry)
     estimator.update(measurements)
     return estimator.estimate()
+
+
+def odometry_extra_variance(observation: Mapping[str, Any]) -> np.ndarray | None:
+    """The :data:`ODOMETRY_EXTRA_VARIANCE` (3,) of one observation, or None where it has none
+    or it is all zero."""
+    value = observation.get(ODOMETRY_EXTRA_VARIANCE)
+    if value is None:
+        return None
+    value = np.asarray(value, dtype=np.float64)
+    return value if value.any() else None
+
+
+@functools.cache
+def _takes_extra_variance(kind: type) -> bool:
+    predict = getattr(kind, "predict", None)
+    try:
+        parameters = inspect.signature(predict).parameters
+    except (TypeError, ValueError):
+        return False
+    return "extra_variance" in parameters or any(
+        p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()
+    )
 
 
 def diagnostics_of(estimator: Estimator) -> Callable[[], object] | None:

@@ -13,6 +13,7 @@ into the compiled forms the kernels use: :class:`MotionConfig`, :class:`Measurem
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,13 +40,29 @@ class MotionConfig:
         model: ``"odometry"`` (compose the measured odometry) or ``"move_forward"`` (thesis
             4.3.1: a constant step ``step_length`` along the heading, odometry ignored).
         step_length: d of the move-forward model [m].
-        coefficients: (6,) odometry noise coefficients (``models.odometry_variances_kernel``)
+        coefficients: (8,) odometry noise coefficients (``models.odometry_variances_kernel``)
             or (3,) variances of R (5.2) for ``move_forward``.
     """
 
     model: str
     step_length: float
     coefficients: np.ndarray
+
+    def for_step(self, extra_variance: np.ndarray | None) -> np.ndarray:
+        """The coefficients of one step whose odometry carries ``extra_variance`` (3,)
+        (dx, dy, dtheta) [m^2, m^2, rad^2] beyond the model (validated, or None: the model's
+        own). The motion noise is isotropic in (dx, dy), so the larger of the two is added to
+        both: M + diag(max(v_x, v_y), max(v_x, v_y), v_theta)."""
+        if extra_variance is None:
+            return self.coefficients
+        translation, heading = max(extra_variance[0], extra_variance[1]), extra_variance[2]
+        coefficients = self.coefficients.copy()
+        if self.model == "odometry":
+            coefficients[6] += translation
+            coefficients[7] += heading
+        else:
+            coefficients += (translation, translation, heading)
+        return coefficients
 
     @classmethod
     def build(cls, parameters: MotionParameters) -> MotionConfig:
@@ -67,19 +84,25 @@ class MotionConfig:
 @dataclass(frozen=True)
 class MeasurementConfig:
     """The measurement noise Q (5.4): ``coefficients`` (4,) of
-    ``models.measurement_variances_kernel``."""
+    ``models.measurement_variances_kernel``, with the range noise and the range bias noise
+    added in quadrature (as variances: ``noise_reading = "std"``: sigma_r^2 = (range_noise^2 +
+    range_bias_noise^2) r^2 + min_range_noise^2)."""
 
     coefficients: np.ndarray
 
     @classmethod
     def build(cls, parameters: MapParameters) -> MeasurementConfig:
         """Validated from an estimator's :class:`MapParameters`."""
+        reading = validation.choice("noise_reading", parameters.noise_reading, NOISE_READINGS)
+        range_noise = validation.non_negative("range_noise", parameters.range_noise)
+        bias = validation.non_negative("range_bias_noise", parameters.range_bias_noise)
+        combined = math.hypot(range_noise, bias) if reading == "std" else range_noise + bias
         return cls(
             measurement_coefficients(
-                validation.non_negative("range_noise", parameters.range_noise),
+                combined,
                 validation.positive("bearing_noise", parameters.bearing_noise),
                 validation.positive("min_range_noise", parameters.min_range_noise),
-                validation.choice("noise_reading", parameters.noise_reading, NOISE_READINGS),
+                reading,
             )
         )
 
@@ -205,6 +228,11 @@ class MapParameters(MotionParameters):
             (``estimators.association``).
         range_noise: sigma_r as a fraction of the range (sigma_r = range_noise * r, r the
             predicted range in updates and gates, the measured one when a landmark starts).
+        range_bias_noise: the spread of the range errors a landmark's measurements share
+            (a bias of its own, slow drifts), as a fraction of the range; added to
+            ``range_noise`` in quadrature, so that repeated measurements of a landmark do not
+            count as independent where they are not (0: they are; ``slam-env calibrate``
+            measures it).
         bearing_noise: sigma_phi [rad].
         min_range_noise: sigma [m] added in quadrature to sigma_r, so that Q stays positive
             definite at range 0.
@@ -221,6 +249,7 @@ class MapParameters(MotionParameters):
 
     association: str = "gated"
     range_noise: float = 0.15
+    range_bias_noise: float = 0.0
     bearing_noise: float = 0.05
     min_range_noise: float = 0.01
     gate_probability: float = 0.99

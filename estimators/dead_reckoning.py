@@ -30,9 +30,10 @@ class DeadReckoning(MotionParameters):
         self._Sigma = np.zeros((3, 3))
         self._diagnostics = UpdateDiagnostics.empty()
 
-    def predict(self, odometry: np.ndarray) -> None:
-        """x <- g(u, x), Sigma <- G Sigma G^T + R. odometry: (3,) (dx, dy, dtheta)."""
-        _ekf_kernels.predict(self._mu, self._Sigma, 3, self.motion_config, odometry)
+    def predict(self, odometry: np.ndarray, extra_variance: np.ndarray | None = None) -> None:
+        """x <- g(u, x), Sigma <- G Sigma G^T + R. odometry: (3,) (dx, dy, dtheta);
+        extra_variance: optional (3,) added to the step's noise, as in ``ekf``."""
+        _ekf_kernels.predict(self._mu, self._Sigma, 3, self.motion_config, odometry, extra_variance)
 
     def update(self, measurements: Measurements) -> None:
         """Validates and ignores the measurements."""

@@ -72,10 +72,13 @@ class EkfSlam(MapParameters):
         tally[: self._n_landmarks] = self._tally[: self._n_landmarks]
         self._mu, self._Sigma, self._tally = mu, Sigma, tally
 
-    def predict(self, odometry: np.ndarray) -> None:
+    def predict(self, odometry: np.ndarray, extra_variance: np.ndarray | None = None) -> None:
         """Prediction (3.15, 3.16). odometry: (3,) (dx, dy, dtheta) in the previous pose frame
-        (ignored by the move-forward model)."""
-        _ekf_kernels.predict(self._mu, self._Sigma, self.dim, self.motion_config, odometry)
+        (ignored by the move-forward model); extra_variance: optional (3,) variance of this
+        step's odometry beyond the motion model, added to R (``estimators.step``)."""
+        _ekf_kernels.predict(
+            self._mu, self._Sigma, self.dim, self.motion_config, odometry, extra_variance
+        )
 
     def update(self, measurements: Measurements) -> None:
         """Sequential updates (3.17-3.19, Joseph form) with each measurement, after data

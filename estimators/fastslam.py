@@ -29,7 +29,7 @@ PARALLEL_PARTICLES = 2048
 N_EFF_ROUNDING = 1e-9
 
 # FastSLAM 2.0's proposal right after reset, where the pose is certain: a point
-_AT_REST = kernels.MotionModel(kernels.ODOMETRY, 0.0, np.zeros(6))
+_AT_REST = kernels.MotionModel(kernels.ODOMETRY, 0.0, np.zeros(8))
 _NO_ODOMETRY = np.zeros(3)
 _NO_MEASUREMENT = UpdateDiagnostics.empty()
 
@@ -151,14 +151,21 @@ class ParticleSlam(ParticleParameters):
             return parallel(*args, kernels.chunks(self.n_particles))
         return kernel(*args)
 
-    def _sample_motion(self, u: np.ndarray) -> None:
+    def _step_motion(self, extra_variance: np.ndarray | None) -> kernels.MotionModel:
+        """The motion model of one step whose odometry carries ``extra_variance`` (3,) beyond
+        the model (``MotionConfig.for_step``), or the model itself."""
+        if extra_variance is None:
+            return self._motion
+        return self._motion._replace(coefficients=self.motion_config.for_step(extra_variance))
+
+    def _sample_motion(self, u: np.ndarray, motion: kernels.MotionModel) -> None:
         """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for every particle; maps unchanged
         (3.26, 3.27)."""
         self._kernel(
             kernels.sample_motion,
             kernels.sample_motion_parallel,
             self.poses,
-            self._motion,
+            motion,
             u,
             self._random_key(),
         )
@@ -280,10 +287,12 @@ class FastSlam1(ParticleSlam):
     its weight is the likelihood of the measurements (3.31, 3.32), its landmarks are updated by
     EKFs (3.28-3.30); parameters those of :class:`ParticleSlam`."""
 
-    def predict(self, odometry: np.ndarray) -> None:
+    def predict(self, odometry: np.ndarray, extra_variance: np.ndarray | None = None) -> None:
         """Draw every particle's pose from the motion model (3.25). odometry: (3,)
-        (dx, dy, dtheta), ignored by ``move_forward``."""
-        self._sample_motion(validation.odometry(odometry))
+        (dx, dy, dtheta), ignored by ``move_forward``; extra_variance: optional (3,) added to
+        the step's motion noise (``estimators.step``)."""
+        u = validation.odometry(odometry)
+        self._sample_motion(u, self._step_motion(validation.extra_variance(extra_variance)))
 
     def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
         return self._kernel(
@@ -311,25 +320,27 @@ class FastSlam2(ParticleSlam):
 
     def reset(self, *, seed: int | None = None) -> None:
         super().reset(seed=seed)
-        self._pending: np.ndarray | None = None
+        self._pending: tuple[np.ndarray, kernels.MotionModel] | None = None
 
-    def predict(self, odometry: np.ndarray) -> None:
-        """Record the motion u_t (3,) (dx, dy, dtheta) for the next update's proposal."""
+    def predict(self, odometry: np.ndarray, extra_variance: np.ndarray | None = None) -> None:
+        """Record the motion u_t (3,) (dx, dy, dtheta), and its noise with the optional
+        ``extra_variance`` (3,) (``estimators.step``), for the next update's proposal."""
         u = validation.odometry(odometry)
+        motion = self._step_motion(validation.extra_variance(extra_variance))
         self._settle()
-        self._pending = u
+        self._pending = (u, motion)
 
     def _settle(self) -> None:
         """Draw a pending motion from the motion model alone (no measurements came)."""
         if self._pending is not None:
-            self._sample_motion(self._pending)
+            self._sample_motion(*self._pending)
             self._pending = None
 
     def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
         if self._pending is None:  # right after reset
             motion, u = _AT_REST, _NO_ODOMETRY
         else:
-            motion, u = self._motion, self._pending
+            u, motion = self._pending
         self._pending = None
         return self._kernel(
             kernels.fastslam2_update,

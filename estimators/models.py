@@ -248,16 +248,22 @@ def measurement_variances_kernel(r, coefficients):
 def odometry_variances_kernel(u_x, u_y, u_theta, coefficients):
     """Diagonal of the odometry noise covariance M (in the previous pose frame) for the motion u.
 
-    ``coefficients`` (6,) from :func:`odometry_coefficients`, with D = |(dx, dy)| and
-    T = |dtheta|: sigma_dx^2 = sigma_dy^2 = c0 D^2 + c1 D and
-    sigma_dtheta^2 = (c2 T + c3 D)^2 + c4 T + c5 D.
+    ``coefficients`` (8,) from :func:`odometry_coefficients`, with D = |(dx, dy)| and
+    T = |dtheta|: sigma_dx^2 = sigma_dy^2 = c0 D^2 + c1 D + c6 and
+    sigma_dtheta^2 = (c2 T + c3 D)^2 + c4 T + c5 D + c7, where c6 and c7 are the step's extra
+    variances (zero, or what the data says beyond the model: ``config.MotionConfig.for_step``).
     """
     distance_sq = u_x * u_x + u_y * u_y
     distance = math.sqrt(distance_sq)
     turn = abs(u_theta)
-    var_xy = coefficients[0] * distance_sq + coefficients[1] * distance
+    var_xy = coefficients[0] * distance_sq + coefficients[1] * distance + coefficients[6]
     std_theta = coefficients[2] * turn + coefficients[3] * distance
-    var_theta = std_theta * std_theta + coefficients[4] * turn + coefficients[5] * distance
+    var_theta = (
+        std_theta * std_theta
+        + coefficients[4] * turn
+        + coefficients[5] * distance
+        + coefficients[7]
+    )
     return var_xy, var_xy, var_theta
 
 
@@ -283,7 +289,8 @@ def measurement_coefficients(
 def odometry_coefficients(
     motion_noise: float, turn_noise: float, drift_noise: float, noise_reading: str
 ) -> np.ndarray:
-    """Coefficients (6,) of the odometry noise M for :func:`odometry_variances_kernel`.
+    """Coefficients (8,) of the odometry noise M for :func:`odometry_variances_kernel` (the last
+    two, a step's extra variances, zero).
 
     With D the distance moved [m] and T the angle turned [rad] in the step, the odometry error
     is zero-mean Gaussian, independent per component, in the frame of the previous pose:
@@ -298,8 +305,8 @@ def odometry_coefficients(
       motion, a random walk per metre and per radian.
     """
     if noise_reading == "std":
-        return np.array([motion_noise**2, 0.0, turn_noise, drift_noise, 0.0, 0.0])
-    return np.array([0.0, motion_noise, 0.0, 0.0, turn_noise, drift_noise])
+        return np.array([motion_noise**2, 0.0, turn_noise, drift_noise, 0.0, 0.0, 0.0, 0.0])
+    return np.array([0.0, motion_noise, 0.0, 0.0, turn_noise, drift_noise, 0.0, 0.0])
 
 
 def move_forward_coefficients(

@@ -86,6 +86,22 @@ def odometry(value) -> np.ndarray:
     return u
 
 
+def extra_variance(value) -> np.ndarray | None:
+    """The optional extra odometry variance (3,) of ``predict`` (dx, dy, dtheta) [m^2, m^2,
+    rad^2], finite and >= 0, as float64; None for None or all zeros (nothing extra)."""
+    if value is None:
+        return None
+    try:
+        v = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise MeasurementError(f"extra_variance: expected 3 variances: {error}") from None
+    if v.shape != (3,):
+        raise MeasurementError(f"extra_variance: expected shape (3,), got {v.shape}")
+    if not all(math.isfinite(x) and x >= 0.0 for x in v.tolist()):
+        raise MeasurementError(f"extra_variance: expected finite values >= 0, got {v}")
+    return v if v.any() else None
+
+
 def measurements(value) -> Measurements:
     """``value`` if it is a :class:`~estimators.base.Measurements` (validated on construction)."""
     if not isinstance(value, Measurements):

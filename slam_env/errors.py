@@ -65,6 +65,11 @@ class UnknownParameterError(ExperimentError):
     """An estimator parameter that the estimator does not take; raised before any work starts."""
 
 
+class CalibrationError(SlamEnvError, ValueError):
+    """Data that noise parameters cannot be fitted from (no ground truth, too few samples), or
+    a bad calibration argument."""
+
+
 class VizError(SlamEnvError, ValueError):
     """Something that cannot be logged to Rerun as asked (a history that does not fit its
     dataset, a bad estimator name, an unknown pole colour)."""

@@ -17,6 +17,7 @@ VERB_MODULES = (
     "slam_env.cli.sim",
     "slam_env.cli.data",
     "slam_env.cli.experiments",
+    "slam_env.cli.calibration",
 )
 
 

@@ -16,6 +16,13 @@ from slam_env.cli.arguments import (
     seed,
 )
 from slam_env.dataset.importers import gutmann, mrclam
+from slam_env.dataset.importers.mrclam_models import (
+    NO_RANGE_BIAS,
+    RAW_COMMANDS,
+    read_importer_model,
+)
+from slam_env.errors import DatasetError
+from slam_env.experiments.parameters import read_parameters_file
 from slam_env.viz.flags import add_rerun_args
 
 
@@ -73,6 +80,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         metavar="K",
         help="cap on detections per step (default: as many as the busiest step has)",
+    )
+    mrclam_parser.add_argument(
+        "--raw",
+        action="store_true",
+        help="the commands as logged (no lag, no gains, held across gaps) and the ranges as "
+        "recorded: what slam-env calibrate fits the importer's model from",
+    )
+    mrclam_parser.add_argument(
+        "--model",
+        metavar="FILE.json",
+        help="the command and range model of a slam-env calibrate --json file "
+        "(importer_model) instead of the importer's calibrated defaults",
+    )
+    mrclam_parser.add_argument(
+        "--params-file",
+        metavar="FILE.toml",
+        help="the dataset's estimator defaults: [estimators.<name>] tables (slam-env "
+        "calibrate --output) instead of the importer's own",
     )
     mrclam_parser.add_argument("--quiet", action="store_true", help="no summary")
     mrclam_parser.set_defaults(func=_import_mrclam)
@@ -136,6 +161,15 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _import_mrclam(args: argparse.Namespace) -> int:
+    if args.raw and args.model:
+        raise DatasetError("--raw and --model: give one of them")
+    if args.raw:
+        models = {"commands": RAW_COMMANDS, "range_bias": NO_RANGE_BIAS}
+    elif args.model:
+        models = read_importer_model(args.model)
+    else:
+        models = {}
+    tables = read_parameters_file(args.params_file) if args.params_file else None
     return _import(
         args,
         lambda: mrclam.import_mrclam(
@@ -144,6 +178,8 @@ def _import_mrclam(args: argparse.Namespace) -> int:
             dt=args.dt,
             max_gap=args.max_gap,
             max_detections=args.max_detections,
+            estimator_defaults=tables,
+            **models,
         ),
         _mrclam_counts,
     )
@@ -185,6 +221,7 @@ def _import(
 def _mrclam_counts(imported: dataset.Dataset) -> str:
     source = imported.source
     counts = source["measurements"]
+    gaps = source["gaps"]
     return (
         f"robot {source['robot']}: {len(imported)} steps, {counts['imported']} landmark "
         f"observations imported of {counts['total']} measurements; excluded robot "
@@ -192,7 +229,9 @@ def _mrclam_counts(imported: dataset.Dataset) -> str:
         f"unknown barcodes {counts['unknown_barcodes_total']} "
         f"{_per_code(counts['unknown_barcodes'])}; dropped before start "
         f"{counts['before_start']}, after end {counts['after_end']}, over the cap "
-        f"{counts['overflow']}"
+        f"{counts['overflow']}; odometry gaps {gaps['count']} ({gaps['seconds']:.1f} s, "
+        f"{100 * gaps['fraction_of_time']:.1f}% of the time, longest {gaps['longest']:.2f} s, "
+        f"in {gaps['steps_with_gap']} steps)"
     )
 
 

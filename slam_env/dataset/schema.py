@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from estimators import ODOMETRY_EXTRA_VARIANCE
 from slam_env._about import __version__
 from slam_env.errors import DatasetError, DatasetFormatError, DatasetVersionError
 
@@ -42,6 +43,11 @@ INFO_FIELDS: dict[str, tuple[np.dtype, tuple[int | str, ...]]] = {
     "marker": (np.dtype(np.int64), ()),
     "true_signature": (np.dtype(np.int64), ("K",)),
     "detection_pose": (np.dtype(np.float64), ("K", 3)),
+}
+# Observation keys that only some datasets have (real logs that know their odometry's
+# uncertainty beyond the estimators' model): checked where present.
+OPTIONAL_OBSERVATION_FIELDS: dict[str, tuple[np.dtype, tuple[int | str, ...]]] = {
+    ODOMETRY_EXTRA_VARIANCE: (np.dtype(np.float64), (3,)),
 }
 # How a per-step info value is handed back by Dataset.steps(): as the env hands it out.
 INFO_TYPES = ("array", "float", "int", "bool", "numpy")
@@ -151,6 +157,10 @@ def validate(arrays: Mapping[str, np.ndarray], md: Mapping[str, Any], origin: st
     for key in md["observation_keys"]:
         if key in OBSERVATION_FIELDS:
             check(f"observations/{key}", *OBSERVATION_FIELDS[key])
+        elif key in OPTIONAL_OBSERVATION_FIELDS:
+            variance = check(f"observations/{key}", *OPTIONAL_OBSERVATION_FIELDS[key])
+            if not (np.isfinite(variance).all() and (variance >= 0).all()):
+                raise fail(f"array 'observations/{key}' holds values that are not finite and >= 0")
         else:
             _check_leading(arrays, f"observations/{key}", steps, fail)
     for key in md["info_keys"]:

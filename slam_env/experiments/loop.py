@@ -23,8 +23,9 @@ from slam_env.evaluation import History, HistoryRecorder
 Pair = tuple[Mapping[str, Any], Mapping[str, Any]]
 """One ``(observation, info)`` pair of the env's contract (or of ``Dataset.steps()``)."""
 
-StepInput = tuple[np.ndarray, Measurements]
-"""What an estimator is given for one pair: the odometry (3,) and the valid detections."""
+StepInput = tuple[np.ndarray, Measurements, np.ndarray | None]
+"""What an estimator is given for one pair: the odometry (3,), the valid detections and the
+odometry's extra variance (3,) where the observation has one (``estimators.step``)."""
 
 WARM_UP_STEPS = 50
 
@@ -75,10 +76,7 @@ class Replay:
     through many estimators then converts each observation only once."""
 
     def __init__(self, steps: Iterable[Pair]) -> None:
-        self.inputs: list[StepInput] = [
-            (np.asarray(observation["odometry"]), Measurements.from_observation(observation))
-            for observation, _info in steps
-        ]
+        self.inputs: list[StepInput] = [_input(observation) for observation, _info in steps]
 
     def __len__(self) -> int:
         return len(self.inputs)
@@ -90,12 +88,20 @@ class Replay:
         return head
 
 
+def _input(observation: Mapping[str, Any]) -> StepInput:
+    return (
+        np.asarray(observation["odometry"]),
+        Measurements.from_observation(observation),
+        estimators.odometry_extra_variance(observation),
+    )
+
+
 def _inputs(steps: Iterable[Pair] | Replay) -> Iterator[StepInput]:
     if isinstance(steps, Replay):
         yield from steps.inputs
         return
     for observation, _info in steps:
-        yield observation["odometry"], Measurements.from_observation(observation)
+        yield _input(observation)
 
 
 def _timed_drive(
@@ -105,9 +111,11 @@ def _timed_drive(
     update and estimate; reset is not counted)."""
     clock = time.perf_counter
     estimator.reset(seed=seed)
-    for index, (odometry, measurements) in enumerate(_inputs(steps)):
+    for index, (odometry, measurements, extra_variance) in enumerate(_inputs(steps)):
         start = clock()
-        estimate = estimators.step(estimator, odometry if index else None, measurements)
+        estimate = estimators.step(
+            estimator, odometry if index else None, measurements, extra_variance
+        )
         yield estimate, clock() - start
 
 

@@ -1,6 +1,7 @@
 """The figures' drawing primitives, on matplotlib's non-interactive Agg backend: the only module
 of slam-env that imports matplotlib. The thesis' figures (``slam_env.experiments.thesis``) and
-``slam-env sweep --plot`` (:func:`plot_sweep`) are drawn through them.
+``slam-env sweep --plot`` (:func:`plot_sweep`) and ``slam-env calibrate --plot``
+(:func:`plot_calibration`) are drawn through them.
 
 matplotlib is the optional extra ``slam-env[plot]``; :func:`require_matplotlib` says so where it
 is missing, before any work that would end in a figure.
@@ -16,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from slam_env import files
+from slam_env.calibration import Calibration
 from slam_env.errors import ExperimentError
 from slam_env.experiments.montecarlo import Sweep
 
@@ -121,4 +123,47 @@ def plot_sweep(result: Sweep, path: str | Path) -> None:
     for axis, title in zip(axes, ("robot position error", "landmark position error"), strict=True):
         finish_axis(axis, xlabel=result.parameter, ylabel=f"{title} [m]")
     figure.suptitle(f"{result.source}: {len(result.seeds)} seed(s)")
+    save(figure, path)
+
+
+CALIBRATION_SIZE = (11, 8)
+"""[inch] the calibration figure: four panels of residuals."""
+
+
+def plot_calibration(calibration: Calibration, path: str | Path) -> None:
+    """The residuals behind ``calibration`` (``slam-env calibrate --plot``), written to
+    ``path`` (PNG): the relative range error against the bearing with the fitted curve, the
+    bearing error against the range, the heading error of the used odometry windows against
+    their turn, and the normalised odometry errors of every window length against N(0, 1)."""
+    residuals = calibration.residuals
+    figure, axes = new_figure(CALIBRATION_SIZE, 2, 2)
+    (ranges, bearings), (headings, normalised) = axes
+    ranges.plot(residuals.bearings, 100 * residuals.relative_range, ".", ms=1, alpha=0.3)
+    phi = np.linspace(residuals.bearings.min(), residuals.bearings.max(), 100)
+    curve = calibration.curve
+    ranges.plot(phi, 100 * (curve.offset + curve.curvature * phi**2), "-", label="fitted curve")
+    ranges.set_ylim(-15, 15)
+    finish_axis(ranges, xlabel="bearing [rad]", ylabel="(r - r_true) / r_true [%]")
+    bearings.plot(residuals.true_ranges, residuals.bearing_errors, ".", ms=1, alpha=0.3)
+    bearings.set_ylim(-0.1, 0.1)
+    bearings.plot([], [], ".", label="detections")
+    finish_axis(bearings, xlabel="true range [m]", ylabel="bearing error [rad]")
+    n = calibration.window
+    headings.plot(
+        residuals.window_turns[n],
+        residuals.window_heading_errors[n],
+        ".",
+        ms=2,
+        alpha=0.4,
+        label=f"{n}-step windows",
+    )
+    finish_axis(headings, xlabel="odometry turn in the window [rad]", ylabel="heading error [rad]")
+    edges = np.linspace(-6, 6, 61)
+    for steps, errors in residuals.odometry.items():
+        values = errors[np.isfinite(errors)]
+        normalised.hist(values, bins=edges, density=True, histtype="step", label=f"{steps} steps")
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    normalised.plot(centres, np.exp(-0.5 * centres**2) / np.sqrt(2 * np.pi), "k--", label="N(0, 1)")
+    finish_axis(normalised, xlabel="odometry error / modelled sigma", ylabel="density", log_y=True)
+    figure.suptitle(f"calibration residuals: {', '.join(calibration.names)}", fontsize="small")
     save(figure, path)

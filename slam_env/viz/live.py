@@ -147,9 +147,10 @@ class RerunLogger(gymnasium.Wrapper):
         if self._estimators:
             measurements = Measurements.from_observation(observation)
             odometry = None if reset else observation["odometry"]  # nothing to predict at reset
+            extra_variance = estimators.odometry_extra_variance(observation)
             true_pose = apply_to_poses(self._map_from_field, pose)[None]
             for name, estimator in self._estimators.items():
-                estimate = estimators.step(estimator, odometry, measurements)
+                estimate = estimators.step(estimator, odometry, measurements, extra_variance)
                 diagnose = self._diagnose[name]
                 diagnostics = diagnose() if diagnose else None
                 self._log_estimate(name, index, estimate, diagnostics, measurements, true_pose)

@@ -17,9 +17,16 @@ import numpy as np
 import numpy.typing as npt
 
 import scenarios
+from estimators import ODOMETRY_EXTRA_VARIANCE
 from slam_env.dataset.format import Dataset
 from slam_env.errors import DatasetError
 from slam_env.se2 import wrap_angles
+
+GAP_EXTRA = "odometry_gap"
+"""``Dataset.extras`` member (T, 3) of an importer that models gaps in a log's odometry records
+(MRCLAM): per step, the forward distance [m] and the turn [rad] that the last command held
+across the gaps would give (before the importer's model of what the robot really did), and the
+seconds of gap in the step; ``slam_env.calibration`` fits the gap model from it."""
 
 
 def check_step_length(dt: object, name: str = "dt") -> float:
@@ -75,6 +82,7 @@ def assemble_dataset(
     detection_poses: np.ndarray,
     detection_pans: np.ndarray,
     odometry: np.ndarray,
+    odometry_extra_variance: np.ndarray | None = None,
     head_pan: np.ndarray,
     poses: np.ndarray,
     times: np.ndarray,
@@ -97,7 +105,10 @@ def assemble_dataset(
             frame (wrapped here), the reported signature (-1 unidentified).
         detection_poses, detection_pans: (N, 3) and (N,) the true pose and head pan at each
             detection, NaN where unknown.
-        odometry: (T, 3) per-step motion; head_pan: (T, 1); poses: (T, 3) true poses, NaN where
+        odometry: (T, 3) per-step motion; odometry_extra_variance: (T, 3) its variance beyond
+            the estimators' motion model where the log knows it (the observation key
+            ``estimators.ODOMETRY_EXTRA_VARIANCE``), or None; head_pan: (T, 1); poses: (T, 3)
+            true poses, NaN where
             unknown; times: (T,) [s]; markers: (T,) marked point index or -1.
         ground_truth: which fields are ground truth (docs/dataset.md), without
             ``true_signature``, which is ``"measured"`` for every log.
@@ -105,11 +116,17 @@ def assemble_dataset(
     The other arguments are those of :meth:`Dataset.from_episode`.
     """
     signature_slots = slots.spread(signatures, -1, np.int64)
+    uncertainty = (
+        {}
+        if odometry_extra_variance is None
+        else {ODOMETRY_EXTRA_VARIANCE: odometry_extra_variance}
+    )
     return Dataset.from_episode(
         kind=kind,
         name=name,
         observations={
             "odometry": odometry,
+            **uncertainty,
             "range": slots.spread(ranges),
             "bearing": slots.spread(wrap_angles(bearings)),
             "signature": signature_slots,

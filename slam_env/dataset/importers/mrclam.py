@@ -33,14 +33,27 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from slam_env.dataset.format import Dataset
-from slam_env.dataset.importers.common import DetectionSlots, assemble_dataset, check_step_length
-from slam_env.dataset.importers.kinematics import integrate_commands, interpolate_poses
+from slam_env.dataset.importers.common import (
+    GAP_EXTRA,
+    DetectionSlots,
+    assemble_dataset,
+    check_step_length,
+)
+from slam_env.dataset.importers.kinematics import interpolate_poses
+from slam_env.dataset.importers.mrclam_models import (
+    CALIBRATED_COMMANDS,
+    CALIBRATED_RANGE_BIAS,
+    CommandIntegrator,
+    CommandModel,
+    RangeBias,
+)
 from slam_env.dataset.importers.tables import LogTable, read_table
 from slam_env.errors import DatasetError, LogParseError
 from slam_env.se2 import relative_motion
@@ -54,15 +67,20 @@ DEFAULT_MAX_GAP = 0.5
 """[s] Longest Vicon gap interpolated across (regular gaps are at most 0.33 s)."""
 ROBOT_SUBJECTS = frozenset(range(1, 6))
 
-MEASUREMENT_NOISE = {"range_noise": 0.05, "min_range_noise": 0.02, "bearing_noise": 0.02}
-"""Measured on MRCLAM 6 against Vicon (all five robots, ``noise_reading="std"``): the range
-error's robust standard deviation is 4-4.5% of the range from 1 to 5 m, the bearing error's
-0.007-0.013 rad (95% of errors below 0.025-0.05 rad)."""
-MOTION_NOISE_AT_DEFAULT_DT = {"motion_noise": 0.6, "turn_noise": 1.5, "drift_noise": 1.5}
-"""Measured the same way for 0.1 s steps: integrated commands against Vicon over 1 s and 5 s
-windows, where the heading error grows like a random walk of about 0.011 rad per step and the
-position error by 10-17% of the distance (``noise_reading="std"``: sigma = coefficient x the
-step's motion, so at another ``dt`` the coefficients scale by sqrt(0.1 s / dt))."""
+MEASUREMENT_NOISE = {
+    "range_noise": 0.0101,
+    "range_bias_noise": 0.107,
+    "min_range_noise": 0.0963,
+    "bearing_noise": 0.0564,
+}
+"""``slam-env calibrate`` on MRCLAM 6 imported with the defaults (docs/calibration.md): the
+white range noise (1.0% of the range around each landmark's bias), and over 100 detections of a
+landmark (the mean number of earlier ones a detection has) the errors they share, 7.4 times
+the white range noise and 4.4 times the white bearing noise (0.0128 rad)."""
+MOTION_NOISE_AT_DEFAULT_DT = {"motion_noise": 0.456, "turn_noise": 0.426, "drift_noise": 0.677}
+"""The same calibration of the odometry over windows of 100 steps of 0.1 s (the mean span since
+the last detection is 84 steps), ``noise_reading="std"``; at another ``dt`` the coefficients
+scale by sqrt(0.1 s / dt)."""
 
 _TIME_TOLERANCE = 1e-9  # [s] a measurement this close to a step end belongs to that step
 
@@ -75,6 +93,9 @@ def import_mrclam(
     max_gap: float = DEFAULT_MAX_GAP,
     max_detections: int | None = None,
     motion_compensation: bool = True,
+    commands: CommandModel = CALIBRATED_COMMANDS,
+    range_bias: RangeBias = CALIBRATED_RANGE_BIAS,
+    estimator_defaults: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> Dataset:
     """Import robot ``robot`` (1-5) of the MRCLAM directory ``directory``.
 
@@ -89,6 +110,12 @@ def import_mrclam(
         motion_compensation: re-express each measurement in the robot frame at the end of
             its step (the commanded motion since the measurement compensated); False: as
             recorded, in the robot frame at the measurement's own time.
+        commands: how the logged commands become motion (the lag, the gaps in the records);
+            ``mrclam_models.RAW_COMMANDS`` integrates them as logged.
+        range_bias: the camera's range error against the bearing, taken out of every range;
+            ``mrclam_models.NO_RANGE_BIAS`` keeps the ranges as recorded.
+        estimator_defaults: the dataset's ``estimator_defaults`` (``[estimators.<name>]``
+            tables, e.g. of ``slam-env calibrate``), instead of :func:`estimator_defaults`.
 
     Raises:
         DatasetError: a missing file or a bad argument; LogParseError (file, line) for a
@@ -113,6 +140,10 @@ def import_mrclam(
         raise DatasetError(
             f"motion_compensation: expected True or False, got {motion_compensation!r}"
         )
+    if not isinstance(commands, CommandModel):
+        raise DatasetError(f"commands: expected a CommandModel, got {commands!r}")
+    if not isinstance(range_bias, RangeBias):
+        raise DatasetError(f"range_bias: expected a RangeBias, got {range_bias!r}")
 
     barcodes = read_table(root / "Barcodes.dat", ("subject", "barcode"), (0, 1))
     subject_of_barcode, landmark_subjects = _read_barcodes(barcodes)
@@ -141,11 +172,11 @@ def import_mrclam(
     command_times = odometry.column(0) - start
     motion_steps = int(np.floor(command_times[-1] / dt + _TIME_TOLERANCE))
     step_times = np.arange(motion_steps + 1) * dt
-    command_poses, travelled = integrate_commands(
-        command_times, odometry.column(1), odometry.column(2), step_times
-    )
+    integrator = CommandIntegrator(command_times, odometry.column(1), odometry.column(2), commands)
+    motion = integrator.motion(step_times)
+    command_poses = motion.poses
     actions = np.full((step_times.shape[0], 3), np.nan)
-    actions[1:, 0] = np.diff(travelled) / dt
+    actions[1:, 0] = np.diff(motion.travelled) / dt
     actions[1:, 1] = 0.0
     actions[1:, 2] = np.diff(command_poses[:, 2]) / dt
 
@@ -165,13 +196,12 @@ def import_mrclam(
         }
         width = max_detections
     slots = DetectionSlots(step_times.shape[0], width, binned["steps"], binned["slots"])
-    ranges, bearings = binned["range"], binned["bearing"]
+    ranges = range_bias.correct(binned["range"], binned["bearing"])
+    bearings = binned["bearing"]
     if motion_compensation:
         # Measurements at their step's end stay as they are (bit for bit).
         early = binned["time"] < step_times[binned["steps"]]
-        measured_from, _ = integrate_commands(
-            command_times, odometry.column(1), odometry.column(2), binned["time"][early]
-        )
+        measured_from = integrator.poses(binned["time"][early])
         ranges, bearings = ranges.copy(), bearings.copy()
         ranges[early], bearings[early] = compensate_motion(
             ranges[early], bearings[early], measured_from, command_poses[binned["steps"][early]]
@@ -190,6 +220,9 @@ def import_mrclam(
         "max_gap": float(max_gap),
         "max_detections": max_detections,
         "motion_compensation": motion_compensation,
+        "commands": commands.describe(),
+        "range_bias": range_bias.describe(),
+        "gaps": gap_statistics(integrator.gap_intervals, motion.gap, float(command_times[-1])),
         "odometry_records": int(odometry.values.shape[0]),
         "ground_truth_records": int(truth.values.shape[0]),
         "ground_truth_time_range": [float(truth_times[0]), float(truth_times[-1])]
@@ -215,6 +248,7 @@ def import_mrclam(
         ),
         detection_pans=np.zeros(binned["time"].shape),
         odometry=relative_motion(command_poses),
+        odometry_extra_variance=motion.extra_variance,
         head_pan=np.zeros((step_times.shape[0], 1)),
         poses=true_poses,
         times=step_times,
@@ -230,10 +264,13 @@ def import_mrclam(
             "detection_pose": True,
             "time": "recorded",
         },
-        estimator_defaults=estimator_defaults(dt),
+        estimator_defaults=defaults_for(dt)
+        if estimator_defaults is None
+        else {name: dict(table) for name, table in estimator_defaults.items()},
         source=source,
         extras={
             "measurement_time": slots.spread(binned["time"], np.nan),
+            GAP_EXTRA: motion.gap,
             "landmark_position_std": position_std,
         },
     )
@@ -264,7 +301,28 @@ def compensate_motion(
     return np.hypot(seen_x, seen_y), np.arctan2(seen_y, seen_x) - (reported_at[:, 2] - theta)
 
 
-def estimator_defaults(dt: float) -> dict[str, dict[str, Any]]:
+def gap_statistics(intervals: np.ndarray, gap: np.ndarray, duration: float) -> dict[str, Any]:
+    """The gaps in the odometry records, for ``source.gaps``.
+
+    Args:
+        intervals: (G,) the durations [s] of the gaps (record intervals longer than the
+            command model's ``gap_interval``).
+        gap: (T, 3) per step the held command's distance [m], turn [rad] and seconds in gaps.
+        duration: [s] from the first odometry record to the last.
+    """
+    return {
+        "count": int(intervals.size),
+        "seconds": float(intervals.sum()),
+        "fraction_of_time": float(intervals.sum() / duration) if duration > 0 else 0.0,
+        "longest": float(intervals.max(initial=0.0)),
+        "median": float(np.median(intervals)) if intervals.size else 0.0,
+        "steps_with_gap": int(np.count_nonzero(gap[:, 2] > 0)),
+        "held_distance": float(np.abs(gap[:, 0]).sum()),
+        "held_turn": float(np.abs(gap[:, 1]).sum()),
+    }
+
+
+def defaults_for(dt: float) -> dict[str, dict[str, Any]]:
     """Parameters of the built-in estimators suited to MRCLAM's own noise (not the AIBO's) at
     step length ``dt`` [s]: MEASUREMENT_NOISE and MOTION_NOISE_AT_DEFAULT_DT rescaled."""
     scale = math.sqrt(DEFAULT_DT / dt)

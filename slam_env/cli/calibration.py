@@ -1,0 +1,64 @@
+"""``slam-env calibrate``: the estimators' noise parameters fitted from datasets with ground
+truth, printed as a report and written as a parameters file (docs/calibration.md)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+from slam_env import calibration, dataset, files
+from slam_env.cli.arguments import check_output_files
+from slam_env.experiments import plots
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    calibrate = subparsers.add_parser(
+        "calibrate",
+        help="fit the estimators' noise parameters to datasets with ground truth",
+        description="Fit the estimators' odometry and measurement noise to datasets with dense "
+        "ground truth (simulated, or real logs such as MRCLAM), robustly, over windows of 1, 10 "
+        "and 30 steps and 1, 10 and 30 detections; report the odometry's scale per motion "
+        "kind, its lag, the motion across gaps in the records, the range's dependence on the "
+        "bearing, its bias per landmark and the outliers; write the estimator table that "
+        "run, compare and the importers read (--params-file).",
+    )
+    calibrate.add_argument(
+        "--dataset",
+        required=True,
+        nargs="+",
+        metavar="FILE",
+        help="dataset files (slam-env generate / import), pooled; one step length",
+    )
+    calibrate.add_argument(
+        "--output", metavar="FILE.toml", help="write the [estimators.<name>] tables here"
+    )
+    calibrate.add_argument("--json", metavar="FILE", help="also write every fit as JSON")
+    calibrate.add_argument("--plot", metavar="FILE.png", help="draw the residuals (matplotlib)")
+    calibrate.set_defaults(func=_calibrate)
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    check_output_files(args, "output", "json", "plot")
+    if args.plot:
+        plots.require_matplotlib()
+    result = calibration.calibrate([dataset.load(path) for path in args.dataset])
+    print(calibration.format_report(result))
+    command = "slam-env " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
+    if args.output:
+        files.write_text(args.output, calibration.format_tables(result, command))
+        print(f"estimator table: {args.output}")
+    if args.json:
+        files.write_json(
+            args.json,
+            {
+                "calibration": calibration.as_plain(result),
+                "noise": result.noise(),
+                "estimators": result.estimator_tables(),
+                "importer_model": result.importer_model(),
+            },
+        )
+    if args.plot:
+        plots.plot_calibration(result, args.plot)
+        print(f"plot: {args.plot}")
+    return 0
