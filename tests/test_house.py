@@ -8,7 +8,7 @@ The layers, from the bottom up (a module may import from its own layer or below;
     estimators -> scenarios -> slam_env._about, errors, se2, files, progress, processes,
     resources
     -> field, physics, sensors, pilot, render, env, episode -> evaluation -> dataset
-    -> viz | experiments -> bench, cli
+    -> calibration -> viz | experiments -> bench, cli
 """
 
 from __future__ import annotations
@@ -34,9 +34,10 @@ LAYERS: tuple[tuple[int, tuple[str, ...]], ...] = (
     (3, ("slam_env.render", "slam_env.env", "slam_env.episode")),
     (4, ("slam_env.evaluation",)),
     (5, ("slam_env.dataset",)),
-    (6, ("slam_env.viz", "slam_env.experiments")),
-    (7, ("slam_env.bench", "slam_env.cli")),
-    (8, ("slam_env",)),  # the package face: imported by users, by nothing inside
+    (6, ("slam_env.calibration",)),
+    (7, ("slam_env.viz", "slam_env.experiments")),
+    (8, ("slam_env.bench", "slam_env.cli")),
+    (9, ("slam_env",)),  # the package face: imported by users, by nothing inside
 )
 SIBLINGS = ("slam_env.viz", "slam_env.experiments")
 

@@ -74,7 +74,8 @@ class Calibration:
     Attributes:
         names: the datasets' names; dt: their step length [s].
         steps: motion steps with a true pose at both ends; detections: with ground truth.
-        motion: one ``odometry.MotionNoise`` per ``odometry.WINDOWS`` length.
+        motion: one ``odometry.MotionNoise`` per ``odometry.WINDOWS`` length with at least
+            ``MIN_WINDOWS`` windows (the shortest always).
         window: the length the table uses; span: the mean span since the last detection
             [steps] it was chosen by.
         scale_errors: ``odometry.ScaleError`` per motion kind (windows of ``SCALE_WINDOW``).
@@ -174,6 +175,7 @@ class Calibration:
         range_bias = {
             "offset": bias.get("offset", 0.0) + self.curve.offset,
             "curvature": bias.get("curvature", 0.0) + self.curve.curvature,
+            "bearing_limit": round(self.curve.bearing_limit, 2),
         }
         return {"commands": commands, "range_bias": range_bias}
 
@@ -197,14 +199,19 @@ def calibrate(datasets: Sequence[Dataset]) -> Calibration:
             f"datasets of different step lengths ({', '.join(f'{s:g} s' for s in sorted(steps))})"
             ": the odometry noise per step would mean different things; import them with one dt"
         )
-    motion, counts = [], {}
+    motion = []
     windows_at: dict[int, odo.Windows] = {}
     for n in odo.WINDOWS:
-        windows_at[n] = odo.windows(datasets, n)
-        motion.append(odo.fit_motion_noise(windows_at[n]))
-        counts[n] = motion[-1].windows
+        data = odo.windows(datasets, n)
+        if (
+            n == min(odo.WINDOWS)
+            or int(((data.distance > 0) | (data.turn > 0)).sum()) >= MIN_WINDOWS
+        ):
+            windows_at[n] = data
+            motion.append(odo.fit_motion_noise(data))
+    counts = {fit.steps: fit.windows for fit in motion}
     span = odo.mean_span_without_detection(datasets)
-    window = nearest([n for n in odo.WINDOWS if counts[n] >= MIN_WINDOWS], span)
+    window = nearest([n for n in counts if counts[n] >= MIN_WINDOWS], span)
     at_scale = windows_at[SCALE_WINDOW] if SCALE_WINDOW in windows_at else windows_at[window]
     scale_noise = next(m for m in motion if m.steps == at_scale.steps)
     found = meas.detections(datasets)
@@ -215,7 +222,7 @@ def calibrate(datasets: Sequence[Dataset]) -> Calibration:
     return Calibration(
         names=[str(d.name) for d in datasets],
         dt=steps.pop(),
-        steps=counts[min(odo.WINDOWS)],
+        steps=counts[min(counts)],
         detections=len(found),
         motion=motion,
         window=window,

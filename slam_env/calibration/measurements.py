@@ -97,9 +97,16 @@ def detections(datasets: Sequence[Dataset]) -> Detections:
                 np.full(int(keep.sum()), index),
             )
         )
-    if not parts:
-        raise CalibrationError("no detection of a landmark with a known position")
-    return Detections(*(np.concatenate(column) for column in zip(*parts, strict=True)))
+    found = (
+        Detections(*(np.concatenate(column) for column in zip(*parts, strict=True)))
+        if parts
+        else None
+    )
+    if found is None or not len(found):
+        raise CalibrationError(
+            "no detection of a landmark with a known position at a step with a true pose"
+        )
+    return found
 
 
 @dataclass(frozen=True)
@@ -149,12 +156,14 @@ class BearingCurve:
         offset, curvature: the fit.
         residual_spread: the relative error's robust standard deviation with the curve
             taken out; raw_spread: without.
+        bearing_limit: [rad] the largest |phi| of the detections (the curve holds up to it).
     """
 
     offset: float
     curvature: float
     residual_spread: float
     raw_spread: float
+    bearing_limit: float
 
 
 def fit_measurement_noise(data: Detections) -> MeasurementNoise:
@@ -339,4 +348,5 @@ def bearing_curve(data: Detections) -> BearingCurve:
         curvature=float(coefficients[1]),
         residual_spread=robust_std(residual),
         raw_spread=robust_std(relative),
+        bearing_limit=float(np.abs(data.bearings).max()),
     )

@@ -38,7 +38,7 @@ from slam_env.calibration.robust import OUTLIER_SIGMAS, Fit, Term, covariances, 
 from slam_env.dataset import Dataset
 from slam_env.dataset.importers.common import GAP_EXTRA
 from slam_env.errors import CalibrationError
-from slam_env.se2 import wrap_angles
+from slam_env.se2 import relative_motion, wrap_angles
 
 WINDOWS = (1, 10, 30, 100, 300)
 """Window lengths [steps] the odometry noise is fitted at."""
@@ -125,6 +125,15 @@ def windows(datasets: Sequence[Dataset], steps: int) -> Windows:
     )
 
 
+def noise_free_truth(dataset: Dataset) -> bool:
+    """Whether the motion the odometry noise scales with is the truth's (True) or the
+    odometry's own (False): the noise-free one of the two. The simulator draws its odometry's
+    noise around the motion the robot made (the truth, up to bumps), so on simulated data the
+    truth is noise-free and the odometry noisy; a real log's odometry is the commanded or
+    counted motion the noise model is written in, its truth the noisy outcome."""
+    return dataset.kind == "simulated"
+
+
 def _windows_of(dataset: Dataset, n: int) -> dict[str, np.ndarray]:
     truth = np.asarray(dataset.infos["pose"], dtype=np.float64)
     odometry = np.asarray(dataset.observations["odometry"], dtype=np.float64)
@@ -156,8 +165,16 @@ def _windows_of(dataset: Dataset, n: int) -> dict[str, np.ndarray]:
     errors = true_motion - composed
     errors[:, 2] = wrap_angles(errors[:, 2])
 
-    distance = np.hypot(u[..., 0], u[..., 1])
-    turn = np.abs(u[..., 2])
+    # D_j and T_j of the noise model: of the noise-free motion (errors in the variables of a
+    # variance model bias it: regressed on a noisy odometry, the drift comes out 10% low)
+    scaled = (
+        relative_motion(np.where(np.isfinite(truth), truth, 0.0))
+        if noise_free_truth(dataset)
+        else odometry
+    )
+    steps_of = scaled[starts[:, None] + 1 + np.arange(n)[None, :]]
+    distance = np.hypot(steps_of[..., 0], steps_of[..., 1])
+    turn = np.abs(steps_of[..., 2])
     # v_j = (J (p_n - p_j), 1): how a heading error after step j moves the window's end
     rest_x, rest_y = x[:, -1:] - x, y[:, -1:] - y
     v = np.stack((-rest_y, rest_x, np.ones_like(rest_x)), axis=-1)

@@ -8,7 +8,7 @@ import math
 
 from scenarios.toml_text import format_document
 from slam_env.calibration.calibrate import Calibration
-from slam_env.calibration.odometry import LAG_WINDOW
+from slam_env.calibration.odometry import LAG_WINDOW, WINDOWS
 
 
 def _number(value: float, digits: int = 4) -> str:
@@ -39,6 +39,10 @@ def format_report(calibration: Calibration) -> str:
             f"{_number(fit.values['turn_noise']):>10}  {_number(fit.values['drift_noise']):>11}  "
             f"{_percent(fit.outlier_rate):>8}  {fit.mean_nees:>5.2f}"
         )
+    fitted = {fit.steps for fit in c.motion}
+    for steps in WINDOWS:
+        if steps not in fitted:
+            lines.append(f"  {steps:>8} steps  too few windows to fit")
     lines += [
         f"  used: {c.window} steps, nearest to the mean span since the last detection "
         f"({c.span:.0f} steps): where errors are correlated in time the coefficients grow with "

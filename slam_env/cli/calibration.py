@@ -8,7 +8,7 @@ import shlex
 import sys
 
 from slam_env import calibration, dataset, files
-from slam_env.cli.arguments import check_output_files
+from slam_env.cli.arguments import declare_paths, written
 from slam_env.experiments import plots
 
 
@@ -36,10 +36,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     calibrate.add_argument("--json", metavar="FILE", help="also write every fit as JSON")
     calibrate.add_argument("--plot", metavar="FILE.png", help="draw the residuals (matplotlib)")
     calibrate.set_defaults(func=_calibrate)
+    declare_paths(calibrate, outputs=("output", "json", "plot"))
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    check_output_files(args, "output", "json", "plot")
     if args.plot:
         plots.require_matplotlib()
     result = calibration.calibrate([dataset.load(path) for path in args.dataset])
@@ -47,7 +47,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     command = "slam-env " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     if args.output:
         files.write_text(args.output, calibration.format_tables(result, command))
-        print(f"estimator table: {args.output}")
+        print(f"estimator table: {written(args, 'output')}")
     if args.json:
         files.write_json(
             args.json,
@@ -60,5 +60,5 @@ def _calibrate(args: argparse.Namespace) -> int:
         )
     if args.plot:
         plots.plot_calibration(result, args.plot)
-        print(f"plot: {args.plot}")
+        print(f"plot: {written(args, 'plot')}")
     return 0

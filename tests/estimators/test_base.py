@@ -46,3 +46,28 @@ def test_diagnostics_of_finds_the_optional_method_or_none():
     assert estimators.diagnostics_of(Recorder()) is None
     ekf = estimators.make("ekf")
     assert estimators.diagnostics_of(ekf)() is ekf.diagnostics()
+
+
+class Honouring(Recorder):
+    """A Recorder whose predict takes the optional odometry uncertainty."""
+
+    def predict(self, odometry, extra_variance=None) -> None:
+        self.calls.append(("predict", None if extra_variance is None else tuple(extra_variance)))
+
+
+def test_step_hands_the_extra_variance_to_an_estimator_that_takes_it_only():
+    extra = np.array([1e-4, 1e-4, 4e-4])
+    honouring, plain = Honouring(), Recorder()
+    for estimator in (honouring, plain):
+        estimators.step(estimator, np.zeros(3), estimators.Measurements.empty(), extra)
+    assert honouring.calls[0] == ("predict", (1e-4, 1e-4, 4e-4))
+    assert plain.calls[0] == ("predict", (0.0, 0.0, 0.0))
+
+
+def test_odometry_extra_variance_of_an_observation():
+    key = estimators.ODOMETRY_EXTRA_VARIANCE
+    assert estimators.odometry_extra_variance({"odometry": np.zeros(3)}) is None
+    assert estimators.odometry_extra_variance({key: np.zeros(3)}) is None
+    np.testing.assert_array_equal(
+        estimators.odometry_extra_variance({key: np.array([0.0, 1e-4, 0.0])}), [0.0, 1e-4, 0.0]
+    )

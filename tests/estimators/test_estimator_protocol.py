@@ -4,6 +4,7 @@ convergence on a simulated stream with errors well below dead reckoning."""
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
@@ -167,6 +168,55 @@ def test_malformed_input_raises_clear_errors(name):
     with pytest.raises(estimators.MeasurementError, match="signatures: expected integers"):
         Measurements([1.0], [0.0], ["pole 3"])
     assert_sane(estimator.estimate())  # nothing of the bad input got in
+
+
+TAKING_EXTRA = [
+    name
+    for name in NAMES
+    if "extra_variance" in inspect.signature(estimators.registry.factory(name).predict).parameters
+]
+
+
+def test_the_built_ins_honour_the_odometry_uncertainty():
+    assert set(TAKING_EXTRA) >= {"ekf", "fastslam1", "fastslam2", "dead_reckoning"}
+
+
+@pytest.mark.parametrize("name", TAKING_EXTRA)
+def test_an_extra_odometry_variance_widens_the_step_by_itself(name):
+    """From the known origin, a step with a noise-free model and an extra variance E ends with
+    the pose covariance E (the translation's larger variance on both axes: the model is
+    isotropic there); particle filters spread their particles by it."""
+    quiet = {"motion_noise": 0.0, "turn_noise": 0.0, "drift_noise": 0.0}
+    particles = {"n_particles": 4000} if "n_particles" in estimators.parameters(name) else {}
+    estimator = estimators.make(name, **quiet, **particles)
+    estimator.reset(seed=1)
+    extra = np.array([1e-4, 0.5e-4, 4e-4])
+    estimate = estimators.step(estimator, np.array([0.1, 0.0, 0.0]), Measurements.empty(), extra)
+    expected = np.diag([1e-4, 1e-4, 4e-4])
+    tolerance = 0.1 * 4e-4 if particles else 1e-15
+    np.testing.assert_allclose(estimate.pose_cov, expected, atol=tolerance)
+    plain = estimators.make(name, **quiet, **particles)
+    plain.reset(seed=1)
+    still = estimators.step(plain, np.array([0.1, 0.0, 0.0]), Measurements.empty())
+    np.testing.assert_allclose(still.pose_cov, 0.0, atol=1e-15)
+    with pytest.raises(estimators.MeasurementError, match="extra_variance"):
+        estimator.predict(np.zeros(3), extra_variance=np.array([-1.0, 0.0, 0.0]))
+    with pytest.raises(estimators.MeasurementError, match="extra_variance"):
+        estimator.predict(np.zeros(3), extra_variance=np.zeros(2))
+
+
+def test_range_bias_noise_adds_to_the_range_noise_in_quadrature():
+    combined = estimators.make("ekf", range_noise=0.03, range_bias_noise=0.04)
+    single = estimators.make("ekf", range_noise=0.05)
+    np.testing.assert_allclose(
+        combined.measurement_config.coefficients, single.measurement_config.coefficients
+    )
+    variance = estimators.make(
+        "ekf", noise_reading="variance", range_noise=0.01, range_bias_noise=0.02
+    )
+    assert variance.measurement_config.coefficients[1] == pytest.approx(0.03)
+    with pytest.raises(estimators.ParameterError, match="range_bias_noise"):
+        estimators.make("ekf", range_bias_noise=-0.1)
 
 
 def test_measurements_from_observation():

@@ -323,7 +323,7 @@ def gap_statistics(intervals: np.ndarray, gap: np.ndarray, duration: float) -> d
         "fraction_of_time": float(intervals.sum() / duration) if duration > 0 else 0.0,
         "longest": float(intervals.max(initial=0.0)),
         "median": float(np.median(intervals)) if intervals.size else 0.0,
-        "steps_with_gap": int(np.count_nonzero(gap[:, 2] > 0)),
+        "steps_with_gap": int(np.count_nonzero(gap[:, 2] > _TIME_TOLERANCE)),
         "held_distance": float(np.abs(gap[:, 0]).sum()),
         "held_turn": float(np.abs(gap[:, 1]).sum()),
     }

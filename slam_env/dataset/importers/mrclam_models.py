@@ -171,10 +171,13 @@ class RangeBias:
     Attributes:
         offset: the relative error straight ahead.
         curvature: its change per rad^2 of bearing.
+        bearing_limit: [rad] the largest |phi| the curve was fitted at (the camera's half
+            field of view); beyond it, the curve's value there.
     """
 
     offset: float = 0.0
     curvature: float = 0.0
+    bearing_limit: float = 0.6
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -182,10 +185,18 @@ class RangeBias:
                 raise DatasetError(f"{name}: expected a number, got {value!r}")
             if not math.isfinite(value):
                 raise DatasetError(f"{name}: expected a finite number, got {value!r}")
+        if not self.bearing_limit > 0:
+            raise DatasetError(f"bearing_limit: expected radians > 0, got {self.bearing_limit!r}")
+        if not 1.0 + self.offset + self.curvature * self.bearing_limit**2 > 0 < 1.0 + self.offset:
+            raise DatasetError(
+                f"range bias {self.offset:+g} {self.curvature:+g} phi^2 up to |phi| = "
+                f"{self.bearing_limit:g} rad: a relative error of -100% or less"
+            )
 
     def relative_error(self, bearings: np.ndarray) -> np.ndarray:
         """(N,) the modelled (r_measured - r) / r at ``bearings`` (N,) [rad]."""
-        return self.offset + self.curvature * np.asarray(bearings) ** 2
+        phi = np.minimum(np.abs(np.asarray(bearings)), self.bearing_limit)
+        return self.offset + self.curvature * phi**2
 
     def correct(self, ranges: np.ndarray, bearings: np.ndarray) -> np.ndarray:
         """(N,) ``ranges`` (N,) [m] with the modelled error taken out."""
@@ -196,7 +207,7 @@ class RangeBias:
 
 
 NO_RANGE_BIAS = RangeBias()
-CALIBRATED_RANGE_BIAS = RangeBias(offset=0.0339, curvature=-0.461)
+CALIBRATED_RANGE_BIAS = RangeBias(offset=0.0339, curvature=-0.461, bearing_limit=0.61)
 """The importer's default: round 2 of ``slam-env calibrate`` on dataset 6 (docs/calibration.md)."""
 
 

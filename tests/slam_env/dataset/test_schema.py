@@ -160,3 +160,22 @@ def test_dropped_detections_in_the_metadata_agree_with_the_info(saved, tmp_path)
     rewrite_archive(tmp_path / "counted.npz", damaged, metadata=miscount)
     with pytest.raises(DatasetFormatError, match=r"counts 4 dropped detections, .* sums to 3"):
         load(damaged)
+
+
+@pytest.mark.parametrize(
+    ("variance", "message"),
+    [
+        (np.full((5, 3), 1e-4), None),
+        (np.full((5, 3), -1e-4), "not finite and >= 0"),
+        (np.full((5, 2), 1e-4), r"\(T, 3\)"),
+    ],
+)
+def test_the_optional_odometry_uncertainty_is_checked_where_present(variance, message):
+    base = small_episode(steps=5, slots=2)
+    observations = {**base.observations, "odometry_extra_variance": variance}
+    if message is None:
+        ds = small_episode(steps=5, slots=2, observations=observations)
+        assert ds[1][0]["odometry_extra_variance"].shape == (3,)
+        return
+    with pytest.raises(DatasetFormatError, match=message):
+        small_episode(steps=5, slots=2, observations=observations)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from slam_env.dataset import import_mrclam, load
+from slam_env.dataset.importers.mrclam_models import NO_RANGE_BIAS, RAW_COMMANDS
 from slam_env.errors import DatasetError, LogParseError, ResourceLimitError
 from slam_env.se2 import wrap_angles
 from tests.slam_env.dataset.dataset_helpers import (
@@ -57,9 +58,14 @@ def expected_odometry(start, end):
     return pose
 
 
+AS_LOGGED = {"commands": RAW_COMMANDS, "range_bias": NO_RANGE_BIAS}
+"""The commands integrated as logged and the ranges as recorded: what these tests check by hand
+(the calibrated models are tested in test_mrclam_models)."""
+
+
 @pytest.fixture(scope="module")
 def imported():
-    return import_mrclam(MRCLAM_FIXTURE, 1)
+    return import_mrclam(MRCLAM_FIXTURE, 1, **AS_LOGGED)
 
 
 def test_counts(imported):
@@ -85,7 +91,7 @@ def test_counts(imported):
 
 @pytest.fixture(scope="module")
 def as_recorded():
-    return import_mrclam(MRCLAM_FIXTURE, 1, motion_compensation=False)
+    return import_mrclam(MRCLAM_FIXTURE, 1, motion_compensation=False, **AS_LOGGED)
 
 
 def test_measurements_binned_into_their_steps(imported, as_recorded):
@@ -189,7 +195,7 @@ def test_landmark_truth(imported):
 def test_round_trip_and_deterministic(imported, tmp_path):
     path = imported.save(tmp_path / "robot1.npz")
     assert_same_dataset(imported, load(path))
-    again = import_mrclam(MRCLAM_FIXTURE, 1).save(tmp_path / "again.npz")
+    again = import_mrclam(MRCLAM_FIXTURE, 1, **AS_LOGGED).save(tmp_path / "again.npz")
     assert path.read_bytes() == again.read_bytes()
 
 
