@@ -111,9 +111,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     mrclam_parser.add_argument("--quiet", action="store_true", help="no summary")
     mrclam_parser.set_defaults(func=_import_mrclam)
-    declare_paths(
-        mrclam_parser, outputs=("output",), inputs=("directory", "model", "params_file")
-    )
+    declare_paths(mrclam_parser, outputs=("output",), inputs=("directory", "model", "params_file"))
 
     gutmann_parser = formats.add_parser(
         "gutmann",
