@@ -17,8 +17,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "calibrate",
         help="fit the estimators' noise parameters to datasets with ground truth",
         description="Fit the estimators' odometry and measurement noise to datasets with dense "
-        "ground truth (simulated, or real logs such as MRCLAM), robustly, over windows of 1, 10 "
-        "and 30 steps and 1, 10 and 30 detections; report the odometry's scale per motion "
+        "ground truth (simulated, or real logs such as MRCLAM), robustly, over windows of 1 to "
+        "300 steps and 1 to 100 detections; report the odometry's scale per motion "
         "kind, its lag, the motion across gaps in the records, the range's dependence on the "
         "bearing, its bias per landmark and the outliers; write the estimator table that "
         "run, compare and the importers read (--params-file).",

@@ -138,15 +138,18 @@ def plot_calibration(calibration: Calibration, path: str | Path) -> None:
     residuals = calibration.residuals
     figure, axes = new_figure(CALIBRATION_SIZE, 2, 2)
     (ranges, bearings), (headings, normalised) = axes
-    ranges.plot(residuals.bearings, 100 * residuals.relative_range, ".", ms=1, alpha=0.3)
+    ranges.plot(
+        residuals.bearings, 100 * residuals.relative_range, ".", ms=1, alpha=0.3, label="detections"
+    )
     phi = np.linspace(residuals.bearings.min(), residuals.bearings.max(), 100)
     curve = calibration.curve
     ranges.plot(phi, 100 * (curve.offset + curve.curvature * phi**2), "-", label="fitted curve")
     ranges.set_ylim(-15, 15)
     finish_axis(ranges, xlabel="bearing [rad]", ylabel="(r - r_true) / r_true [%]")
-    bearings.plot(residuals.true_ranges, residuals.bearing_errors, ".", ms=1, alpha=0.3)
+    bearings.plot(
+        residuals.true_ranges, residuals.bearing_errors, ".", ms=1, alpha=0.3, label="detections"
+    )
     bearings.set_ylim(-0.1, 0.1)
-    bearings.plot([], [], ".", label="detections")
     finish_axis(bearings, xlabel="true range [m]", ylabel="bearing error [rad]")
     n = calibration.window
     headings.plot(

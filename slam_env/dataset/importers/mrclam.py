@@ -6,17 +6,21 @@ What the importer does (docs/dataset.md has the full account):
 
 - **Timeline.** Steps of ``dt`` seconds (default 0.1 s) from the robot's first odometry record
   ``t0`` to its last; the reset pair is at ``t0``, step k ends at ``t0 + k dt``.
-- **Odometry.** The commanded velocities (v, omega, about 67 Hz) are held constant until the
+- **Odometry.** The commanded velocities (v, omega, about 67 Hz) become motion through a
+  command model measured against Vicon (``mrclam_models``: the robot's lag behind its commands,
+  its speed per kind of motion, what it does across gaps in the records), are held until the
   next record and integrated exactly (unicycle arcs) to the step times; the observation's
-  ``odometry`` is the motion between consecutive step times in the frame of the earlier one.
-  ``actions`` holds the mean commanded (v, 0, omega) over each step.
+  ``odometry`` is the motion between consecutive step times in the frame of the earlier one,
+  its ``odometry_extra_variance`` the gaps' extra uncertainty. ``actions`` holds the mean
+  modelled (v, 0, omega) over each step.
 - **Measurements.** Barcodes are mapped to subjects through ``Barcodes.dat``; subjects 1-5
   are robots (their barcodes are excluded and counted), subjects 6-20 landmarks; barcodes that
   match no subject are dropped and reported per barcode in the metadata. A measurement at time
   t belongs to the step k with ``t0 + (k-1) dt < t <= t0 + k dt`` (t = t0: the reset pair);
   K is the largest number of measurements in a step (or ``max_detections``, the overflow
-  counted). Signatures are the landmark subject ids (6-20). Motion compensation (default):
-  each measurement's range and bearing, made in the robot frame at its own time t, are
+  counted). Signatures are the landmark subject ids (6-20). The camera's range error against
+  the bearing (``mrclam_models.RangeBias``) is divided out of every range. Motion compensation
+  (default): each measurement's range and bearing, made in the robot frame at its own time t, are
   re-expressed in the robot frame at its step's end, with the motion the integrated commands
   give between t and the step end (as the simulator does between a camera frame and the step
   end); ``motion_compensation=False`` keeps them as recorded. The camera is fixed, so

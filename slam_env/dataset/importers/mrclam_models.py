@@ -24,6 +24,16 @@ from slam_env.errors import DatasetError
 from slam_env.files import read_input
 
 
+def _check_numbers(values: dict[str, object], *, low: float) -> None:
+    """Every value a finite number >= ``low``, or a DatasetError naming it."""
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise DatasetError(f"{name}: expected a number, got {value!r}")
+        if not (math.isfinite(value) and value >= low):
+            bound = "" if math.isinf(low) else f" >= {low:g}"
+            raise DatasetError(f"{name}: expected a finite number{bound}, got {value!r}")
+
+
 @dataclass(frozen=True)
 class CommandModel:
     """How the robot moves under its logged commands (v [m/s], omega [rad/s], held until the
@@ -56,11 +66,7 @@ class CommandModel:
     gap_turn_noise: float = 0.0
 
     def __post_init__(self) -> None:
-        for name, value in asdict(self).items():
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise DatasetError(f"{name}: expected a number, got {value!r}")
-            if not (math.isfinite(value) and value >= 0):
-                raise DatasetError(f"{name}: expected a finite number >= 0, got {value!r}")
+        _check_numbers(asdict(self), low=0.0)
         for name in ("gap_interval", "turning_rate"):
             if not getattr(self, name) > 0:
                 raise DatasetError(f"{name}: expected a number > 0, got {getattr(self, name)!r}")
@@ -180,11 +186,7 @@ class RangeBias:
     bearing_limit: float = 0.6
 
     def __post_init__(self) -> None:
-        for name, value in asdict(self).items():
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise DatasetError(f"{name}: expected a number, got {value!r}")
-            if not math.isfinite(value):
-                raise DatasetError(f"{name}: expected a finite number, got {value!r}")
+        _check_numbers(asdict(self), low=-math.inf)
         if not self.bearing_limit > 0:
             raise DatasetError(f"bearing_limit: expected radians > 0, got {self.bearing_limit!r}")
         if not 1.0 + self.offset + self.curvature * self.bearing_limit**2 > 0 < 1.0 + self.offset:
