@@ -31,6 +31,7 @@ VERB_MODULES = (
     "slam_env.cli.data",
     "slam_env.cli.experiments",
     "slam_env.cli.active",
+    "slam_env.cli.calibration",
 )
 INTERRUPTED = 128 + signal.SIGINT
 TERMINATED = 128 + signal.SIGTERM

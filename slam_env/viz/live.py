@@ -166,8 +166,9 @@ class RerunLogger(gymnasium.Wrapper):
         if self._estimators:
             measurements = Measurements.from_observation(observation)
             odometry = None if reset else observation["odometry"]  # nothing to predict at reset
+            extra_variance = estimators.odometry_extra_variance(observation)
             for name, estimator in self._estimators.items():
-                estimate = estimators.step(estimator, odometry, measurements)
+                estimate = estimators.step(estimator, odometry, measurements, extra_variance)
                 diagnose = self._diagnose[name]
                 estimates[name] = (estimate, diagnose() if diagnose else None)
             signatures = measurements.signatures
