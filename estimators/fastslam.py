@@ -10,6 +10,7 @@ the current measurements (3.33-3.39). The per-particle work runs in compiled loo
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from typing import Any
 
@@ -33,6 +34,14 @@ from estimators.resampling import SCHEMES
 # from this many particles on, the kernels run on all of numba's threads
 PARALLEL_PARTICLES = 2048
 
+# numba's OpenMP threading layer lets a thread that finished its part of a parallel loop spin
+# (busy-wait) for the next one; on cores busy with other work the spinning threads take the
+# time of the ones still working, and an update on 2 threads ran 4 to 40 times slower than on
+# one. Waiting passively (asleep until the next loop) keeps the parallel path at about the
+# one-thread time or better on busy cores. OpenMP reads the setting when numba starts its
+# threads (the first parallel kernel), so it is made on import, unless the user chose one.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 # N_eff of equal weights, computed in floating point, falls short of M by a few ulps for many
 # M; resample_threshold = 1 must still leave equal weights alone
 N_EFF_ROUNDING = 1e-9
@@ -45,7 +54,7 @@ _PARTICLE_BYTES = (3 + 1 + 2 + 3 + 6) * 8
 _PEAK_FACTOR = 2
 
 # FastSLAM 2.0's proposal right after reset, where the pose is certain: a point
-_AT_REST = kernels.MotionModel(kernels.ODOMETRY, 0.0, np.zeros(6))
+_AT_REST = kernels.MotionModel(kernels.ODOMETRY, 0.0, np.zeros(8))
 _NO_ODOMETRY = np.zeros(3)
 _NO_MEASUREMENT = UpdateDiagnostics.empty()
 
@@ -184,7 +193,14 @@ class ParticleSlam(ParticleParameters):
             return parallel(*args, kernels.chunks(self.n_particles))
         return kernel(*args)
 
-    def _sample_motion(self, u: np.ndarray) -> None:
+    def _step_motion(self, extra_variance: np.ndarray | None) -> kernels.MotionModel:
+        """The motion model of one step whose odometry carries ``extra_variance`` (3,) beyond
+        the model (``MotionConfig.for_step``), or the model itself."""
+        if extra_variance is None:
+            return self._motion
+        return self._motion._replace(coefficients=self.motion_config.for_step(extra_variance))
+
+    def _sample_motion(self, u: np.ndarray, motion: kernels.MotionModel) -> None:
         """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for every particle; maps unchanged
         (3.26, 3.27)."""
         self._pose = None
@@ -194,7 +210,7 @@ class ParticleSlam(ParticleParameters):
             self.poses,
             self._particles.proposal_mu,
             self._particles.proposal_Sigma,
-            self._motion,
+            motion,
             u,
             self._random_key(),
         )
@@ -333,10 +349,12 @@ class FastSlam1(ParticleSlam):
     its weight is the likelihood of the measurements (3.31, 3.32), its landmarks are updated by
     EKFs (3.28-3.30); parameters those of :class:`ParticleSlam`."""
 
-    def predict(self, odometry: np.ndarray) -> None:
+    def predict(self, odometry: np.ndarray, extra_variance: np.ndarray | None = None) -> None:
         """Draw every particle's pose from the motion model (3.25). odometry: (3,)
-        (dx, dy, dtheta), ignored by ``move_forward``."""
-        self._sample_motion(validation.odometry(odometry))
+        (dx, dy, dtheta), ignored by ``move_forward``; extra_variance: optional (3,) added to
+        the step's motion noise (``estimators.step``)."""
+        u = validation.odometry(odometry)
+        self._sample_motion(u, self._step_motion(validation.extra_variance(extra_variance)))
 
     def _pose_estimate(self) -> tuple[np.ndarray, np.ndarray]:
         """The weighted mean and covariance of the particles' drawn poses x^[k]: FastSLAM 1.0
@@ -374,19 +392,21 @@ class FastSlam2(ParticleSlam):
 
     def reset(self, *, seed: int | None = None) -> None:
         super().reset(seed=seed)
-        self._pending: np.ndarray | None = None
+        self._pending: tuple[np.ndarray, kernels.MotionModel] | None = None
         self._step_key = np.uint64(0)  # the random key of the last update's draws
 
-    def predict(self, odometry: np.ndarray) -> None:
-        """Record the motion u_t (3,) (dx, dy, dtheta) for the next update's proposal."""
+    def predict(self, odometry: np.ndarray, extra_variance: np.ndarray | None = None) -> None:
+        """Record the motion u_t (3,) (dx, dy, dtheta), and its noise with the optional
+        ``extra_variance`` (3,) (``estimators.step``), for the next update's proposal."""
         u = validation.odometry(odometry)
+        motion = self._step_motion(validation.extra_variance(extra_variance))
         self._settle()
-        self._pending = u
+        self._pending = (u, motion)
 
     def _settle(self) -> None:
         """Draw a pending motion from the motion model alone (no measurements came)."""
         if self._pending is not None:
-            self._sample_motion(self._pending)
+            self._sample_motion(*self._pending)
             self._pending = None
 
     def _pose_estimate(self) -> tuple[np.ndarray, np.ndarray]:
@@ -410,7 +430,7 @@ class FastSlam2(ParticleSlam):
         if self._pending is None:  # right after reset
             motion, u = _AT_REST, _NO_ODOMETRY
         else:
-            motion, u = self._motion, self._pending
+            u, motion = self._pending
         self._pending = None
         self._step_key = self._random_key()
         return self._kernel(

@@ -30,6 +30,8 @@ VERB_MODULES = (
     "slam_env.cli.sim",
     "slam_env.cli.data",
     "slam_env.cli.experiments",
+    "slam_env.cli.active",
+    "slam_env.cli.calibration",
 )
 INTERRUPTED = 128 + signal.SIGINT
 TERMINATED = 128 + signal.SIGTERM

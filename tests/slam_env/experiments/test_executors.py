@@ -1,6 +1,7 @@
 """Local workers do not outlive the command: SIGTERM and Ctrl-C stop ``compare --workers 2``
 and its workers at once, with one line and the conventional status, and a parent killed
-outright takes its workers with it. Real processes, real signals (Linux)."""
+outright takes its workers with it. Real processes, real signals (Linux). The workers share
+the CPUs among their numba threads."""
 
 from __future__ import annotations
 
@@ -10,9 +11,10 @@ import subprocess
 import sys
 import time
 
+import numba
 import pytest
 
-from slam_env.experiments.executors import process_pool, stop_pool
+from slam_env.experiments.executors import default_workers, process_pool, stop_pool, thread_share
 from tests.slam_env.process_helpers import REPO, alive, children, kill_all, wait_for
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
@@ -102,3 +104,24 @@ def test_stop_pool_terminates_busy_workers_without_waiting_for_their_tasks():
     stop_pool(pool)
     assert not any(worker.is_alive() for worker in workers)
     assert futures[-1].cancelled()
+
+
+def numba_threads() -> int:
+    """Run in a worker: the number of threads numba's parallel kernels use there."""
+    return numba.get_num_threads()
+
+
+def test_a_worker_share_is_the_cpus_divided_among_the_workers_at_least_one():
+    cpus = default_workers()
+    assert thread_share(1) == cpus
+    assert thread_share(2) == max(1, cpus // 2)
+    assert thread_share(10 * cpus) == 1
+
+
+def test_each_local_worker_runs_numba_on_its_share_of_the_cpus():
+    pool = process_pool(2)
+    try:
+        counts = {pool.submit(numba_threads).result() for _ in range(4)}
+    finally:
+        pool.shutdown()
+    assert counts == {min(thread_share(2), numba.config.NUMBA_NUM_THREADS)}
