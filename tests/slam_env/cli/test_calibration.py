@@ -42,6 +42,13 @@ def test_calibrate_writes_the_table_the_record_and_the_figure(simulated, tmp_pat
     assert written["importer_model"] is None  # a simulated dataset has no importer model
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
+    # the experiments read the same file: run --params-file takes every value the table holds
+    row = tmp_path / "row.json"
+    run = ["run", "--estimator", "fastslam2", "--dataset", str(simulated), "--max-steps", "30"]
+    assert main([*run, "--params-file", str(table), "--json", str(row)]) == 0
+    ran = json.loads(row.read_text())
+    assert ran["params"] == {**ran["params"], **tables["fastslam2"]}
+
     imported = tmp_path / "robot1.npz"
     import_arguments = ["import", "mrclam", str(MRCLAM_FIXTURE), "--robot", "1"]
     assert main([*import_arguments, "--output", str(imported), "--params-file", str(table)]) == 0
