@@ -1,9 +1,12 @@
-"""Landmark SLAM estimators (EKF-SLAM, FastSLAM 1.0 and 2.0, dead reckoning) behind one
-small protocol. Depends on numpy, scipy and numba (for the hot kernels), never on ``slam_env``.
+"""Landmark SLAM estimators (EKF-SLAM, FastSLAM 1.0 and 2.0, dead reckoning, and the
+factor-graph estimators iSAM2 and a batch smoother) behind one small protocol. Depends on
+numpy, scipy and numba (for the hot kernels), never on ``slam_env``; the factor-graph
+estimators also on GTSAM (the optional extra ``slam-env[gtsam]``).
 
 ``estimators.make(name, **params)`` builds a registered estimator; importing the package
-registers the built-ins ``ekf``, ``fastslam1``, ``fastslam2`` and ``dead_reckoning``, and
-third-party packages add theirs under the entry-point group ``slam_env.estimators``.
+registers the built-ins ``ekf``, ``fastslam1``, ``fastslam2`` and ``dead_reckoning``, and lists
+``isam2`` and ``smoother``, whose modules (and GTSAM) are imported when first used; third-party
+packages add theirs under the entry-point group ``slam_env.estimators``.
 """
 
 # the built-ins register themselves on import
@@ -12,27 +15,38 @@ from estimators.base import (
     Estimator,
     Measurements,
     SlamEstimate,
+    SmoothedEstimate,
     UpdateDiagnostics,
     diagnostics_of,
+    smoothed_of,
     step,
 )
 from estimators.errors import (
     EstimatorError,
     MeasurementError,
+    MissingDependencyError,
     ParameterError,
     PluginError,
     UnknownEstimatorError,
 )
-from estimators.registry import make, names, parameters, register
+from estimators.registry import make, names, parameters, register, register_lazy
+
+GTSAM_ESTIMATORS = {"isam2": "estimators.isam2", "smoother": "estimators.smoother"}
+"""The factor-graph estimators and the modules that register them (they need GTSAM)."""
+for _name, _module in GTSAM_ESTIMATORS.items():
+    register_lazy(_name, _module, extra="gtsam")
 
 __all__ = [
+    "GTSAM_ESTIMATORS",
     "Estimator",
     "EstimatorError",
     "MeasurementError",
     "Measurements",
+    "MissingDependencyError",
     "ParameterError",
     "PluginError",
     "SlamEstimate",
+    "SmoothedEstimate",
     "UnknownEstimatorError",
     "UpdateDiagnostics",
     "dead_reckoning",
@@ -43,5 +57,7 @@ __all__ = [
     "names",
     "parameters",
     "register",
+    "register_lazy",
+    "smoothed_of",
     "step",
 ]

@@ -4,8 +4,10 @@
 A user's estimator needs no base class: any object with ``reset``, ``predict``, ``update`` and
 ``estimate`` as below is an estimator. An estimator may also offer ``diagnostics()`` returning
 :class:`UpdateDiagnostics` about its last update (the built-ins do); evaluation (NIS) and the
-viewer (events) use it where present. This module depends on numpy only, so that estimators can
-be used without the simulator.
+viewer (events) use it where present. A smoother may also offer ``smoothed()`` returning a
+:class:`SmoothedEstimate`, its belief about the whole trajectory given all the data so far
+(the factor-graph estimators do); evaluation scores it beside the per-step estimates. This
+module depends on numpy only, so that estimators can be used without the simulator.
 """
 
 from __future__ import annotations
@@ -138,6 +140,28 @@ class SlamEstimate:
 
 
 @dataclass(frozen=True, slots=True)
+class SmoothedEstimate:
+    """A smoother's belief about the whole run so far, every pose given all the data (optional
+    protocol part, ``smoothed()``), in the estimator's map frame.
+
+    Attributes:
+        poses: (T, 3) the robot pose (x [m], y [m], theta [rad]) after each of the T steps since
+            ``reset`` (one per ``update``, the reset step first).
+        pose_covs: (T, 3, 3) their marginal covariances, or None where the estimator does not
+            compute them.
+        landmark_ids: (n,) int64 identities, as in :class:`SlamEstimate`.
+        landmarks: (n, 2) landmark positions [m].
+        landmark_covs: (n, 2, 2) their marginal covariances.
+    """
+
+    poses: np.ndarray
+    pose_covs: np.ndarray | None
+    landmark_ids: np.ndarray
+    landmarks: np.ndarray
+    landmark_covs: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
 class UpdateDiagnostics:
     """What the last ``update`` did with each of its ``k`` measurements (optional protocol part).
 
@@ -171,9 +195,11 @@ class UpdateDiagnostics:
 class Estimator(Protocol):
     """What every estimator provides; see the module docstring.
 
-    Optional: ``diagnostics() -> UpdateDiagnostics`` describing the last ``update``. It is not
-    part of this protocol, so that ``isinstance(obj, Estimator)`` does not demand it; callers
-    use ``getattr(estimator, "diagnostics", None)``. All built-in estimators provide it.
+    Optional: ``diagnostics() -> UpdateDiagnostics`` describing the last ``update``, and
+    ``smoothed() -> SmoothedEstimate``, the whole trajectory given all the data so far. They are
+    not part of this protocol, so that ``isinstance(obj, Estimator)`` does not demand them;
+    callers use :func:`diagnostics_of` and :func:`smoothed_of`. All built-in estimators provide
+    ``diagnostics``, the factor-graph ones (``isam2``, ``smoother``) ``smoothed``.
     """
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -217,3 +243,10 @@ def diagnostics_of(estimator: Estimator) -> Callable[[], object] | None:
     None where it has none."""
     diagnose = getattr(estimator, "diagnostics", None)
     return diagnose if callable(diagnose) else None
+
+
+def smoothed_of(estimator: Estimator) -> Callable[[], SmoothedEstimate] | None:
+    """The estimator's optional ``smoothed`` method (see :class:`SmoothedEstimate`), or None
+    where it has none."""
+    smooth = getattr(estimator, "smoothed", None)
+    return smooth if callable(smooth) else None

@@ -1,10 +1,12 @@
 """Validated, typed configuration shared by the built-in estimators.
 
 The estimators take plain keyword parameters, named after the thesis' tables (see
-``docs/estimators.md``), declared once here in three groups that the estimators inherit:
+``docs/estimators.md``), declared once here in groups that the estimators inherit:
 :class:`MotionParameters` (every estimator), :class:`MapParameters` (adds the measurement noise
-and data association: ``ekf``, ``fastslam1``, ``fastslam2``) and :class:`ParticleParameters`
-(adds the particle set: ``fastslam1``, ``fastslam2``). They are keyword-only dataclasses, so an
+and data association: ``ekf``, ``fastslam1``, ``fastslam2``), :class:`ParticleParameters`
+(adds the particle set: ``fastslam1``, ``fastslam2``), :class:`GraphParameters` (the map
+parameters of the factor-graph estimators, ``smoother``) and :class:`Isam2Parameters` (adds
+the update schedule: ``isam2``). They are keyword-only dataclasses, so an
 estimator's constructor signature (which ``estimators.parameters`` reports) is the union of its
 groups' fields with their defaults, and each group validates its fields once, on construction,
 into the compiled forms the kernels use: :class:`MotionConfig`, :class:`MeasurementConfig`,
@@ -254,3 +256,36 @@ class ParticleParameters(MapParameters):
         self.n_particles = validation.positive_int("n_particles", self.n_particles)
         self.resample_threshold = validation.fraction("resample_threshold", self.resample_threshold)
         self.resampling = validation.choice("resampling", self.resampling, tuple(SCHEMES))
+
+
+@dataclass(kw_only=True, eq=False)
+class GraphParameters(MapParameters):
+    """:class:`MapParameters` of the factor-graph estimators (``isam2``, ``smoother``): the same
+    motion and measurement noise as the filters; ``association`` ``known`` or ``gated`` (a
+    factor graph has no per-particle or per-step hypothesis to associate ``unknown`` landmarks
+    with, so ``unknown`` is refused). ``new_landmark_probability`` has no effect."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.association_config.mode == "unknown":
+            raise ParameterError(
+                "association: expected 'known' or 'gated' for a factor-graph estimator "
+                "('unknown' needs a per-hypothesis data association, which the graph does not "
+                "have), got 'unknown'"
+            )
+
+
+@dataclass(kw_only=True, eq=False)
+class Isam2Parameters(GraphParameters):
+    """:class:`GraphParameters` plus ``isam2``'s schedule.
+
+    Attributes:
+        update_every: B, the steps gathered into one incremental solve; between solves the
+            estimate is the last solve composed with the odometry since (1: a solve per step).
+    """
+
+    update_every: int = 10
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.update_every = validation.positive_int("update_every", self.update_every)

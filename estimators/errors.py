@@ -24,3 +24,8 @@ class ParameterError(EstimatorError, ValueError):
 class PluginError(EstimatorError):
     """A third-party estimator registered through the ``slam_env.estimators`` entry-point group
     that could not be loaded."""
+
+
+class MissingDependencyError(EstimatorError, ImportError):
+    """A built-in estimator whose optional dependency (a pip extra of ``slam-env``, such as
+    ``gtsam`` for ``isam2`` and ``smoother``) is not installed."""

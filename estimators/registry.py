@@ -1,18 +1,29 @@
 """The estimator registry: built-in estimators register themselves by name, third-party
 packages through the entry-point group ``slam_env.estimators`` (the entry point names a
 factory, usually the estimator class, called with the estimator's keyword parameters).
+
+A built-in that needs an optional dependency (``isam2`` and ``smoother`` need GTSAM, the
+``gtsam`` extra) is registered lazily (:func:`register_lazy`): its name is listed at once, its
+module is imported the first time the name is used, and where the dependency is missing that
+use raises a one-line :class:`~estimators.errors.MissingDependencyError` naming the extra.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import inspect
 import warnings
 from collections.abc import Callable, Mapping
 from importlib.metadata import entry_points
 from typing import Any
 
-from estimators.errors import ParameterError, PluginError, UnknownEstimatorError
+from estimators.errors import (
+    MissingDependencyError,
+    ParameterError,
+    PluginError,
+    UnknownEstimatorError,
+)
 
 ENTRY_POINT_GROUP = "slam_env.estimators"
 
@@ -21,6 +32,7 @@ Factory = Callable[..., Any]
 _factories: dict[str, Factory] = {}
 _plugins_loaded = False
 _broken: dict[str, str] = {}  # plug-in name -> why it failed to load
+_lazy: dict[str, tuple[str, str]] = {}  # name -> (module that registers it, its pip extra)
 
 
 def register(name: str, factory: Factory | None = None):
@@ -40,13 +52,30 @@ def register(name: str, factory: Factory | None = None):
     return add if factory is None else add(factory)
 
 
+def register_lazy(name: str, module: str, extra: str) -> None:
+    """List ``name`` now and import ``module`` (which registers it) the first time the name is
+    used; ``extra`` is the pip extra of ``slam-env`` that provides the module's dependencies."""
+    _lazy[name] = (module, extra)
+
+
+def _load_lazy(name: str) -> None:
+    module, extra = _lazy[name]
+    try:
+        importlib.import_module(module)
+    except ImportError as error:
+        raise MissingDependencyError(
+            f"estimator {name!r} needs the optional extra {extra!r}: "
+            f"pip install 'slam-env[{extra}]' ({error})"
+        ) from None
+
+
 def _load_plugins() -> None:
     global _plugins_loaded
     if _plugins_loaded:
         return
     _plugins_loaded = True
     for entry_point in entry_points(group=ENTRY_POINT_GROUP):
-        if entry_point.name in _factories:
+        if entry_point.name in _factories or entry_point.name in _lazy:
             continue
         try:
             _factories[entry_point.name] = entry_point.load()
@@ -60,9 +89,10 @@ def _load_plugins() -> None:
 
 
 def names() -> list[str]:
-    """The registered estimator names, built-in and plug-ins, sorted."""
+    """The registered estimator names, built-in (those needing an optional extra included) and
+    plug-ins, sorted."""
     _load_plugins()
-    return sorted(_factories)
+    return sorted(set(_factories) | set(_lazy))
 
 
 def factory(name: str) -> Factory:
@@ -70,11 +100,13 @@ def factory(name: str) -> Factory:
     _load_plugins()
     if name in _broken:
         raise PluginError(_broken[name])
+    if name in _lazy and name not in _factories:
+        _load_lazy(name)
     try:
         return _factories[name]
     except KeyError:
         raise UnknownEstimatorError(
-            f"unknown estimator {name!r}; registered: {', '.join(sorted(_factories))}"
+            f"unknown estimator {name!r}; registered: {', '.join(names())}"
         ) from None
 
 

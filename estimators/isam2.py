@@ -1,0 +1,446 @@
+"""``isam2``: landmark SLAM by incremental smoothing and mapping (iSAM2, Kaess et al. 2012) on
+GTSAM: at every update the exact MAP of the data so far up to its relinearisation, the causal
+optimum the filters are held against.
+
+The graph is ``smoother``'s (``estimators.factor_graph``): x_0 fixed, odometry factors with
+the filters' motion noise, one bearing-range factor per landmark and step with Q (5.4) at the
+predicted range. iSAM2 adds factors to a Bayes tree and re-eliminates only the part they touch.
+Here every landmark is linked to almost every pose, so each landmark update changes the whole
+trajectory's back-substitution (O(T) per solve); the steps are therefore gathered into solves of
+``update_every`` = B steps (default 10). Between solves ``estimate()`` is the last solve's pose
+composed with the odometry since (3.15, 3.16); at a solve it is iSAM2's estimate of the current
+pose and map with their marginal covariances.
+
+A measurement's sigma_r is evaluated once, when its factor is added, at the range predicted by
+the current estimate (for a landmark's first sighting, at the measured range); ``smoother``
+re-evaluates it at its solution until it settles, which is where the two differ most.
+
+Data association: ``known`` trusts the signatures; ``gated`` tests each measurement against the
+current estimate before it enters the graph, d^2 = nu^T S^-1 nu with
+S = H_x Sigma_x H_x^T + H_m Sigma_m H_m^T + Q from the marginals (the pose-landmark correlation
+left out), and rejects it beyond the chi-square gate; a landmark started from a misidentified
+detection (its last ``replace_after`` measurements all failed the gate, and it failed more
+often than it passed) loses its factors and starts again from the current measurement, as in
+the filters. Unidentified detections (signature -1) are not used.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gtsam  # the optional extra slam-env[gtsam]: only the factor-graph estimators import it
+import numpy as np
+
+from estimators import validation
+from estimators.association import count_acceptance, count_rejection, start_tally
+from estimators.base import Measurements, SlamEstimate, SmoothedEstimate, UpdateDiagnostics
+from estimators.config import Isam2Parameters, LandmarkLabels
+from estimators.errors import EstimatorError
+from estimators.factor_graph import (
+    MIN_RANGE,
+    PoseBelief,
+    bearing_sigma,
+    landmark_key,
+    measurement_factor,
+    motion_factor,
+    new_landmark,
+    origin_factor,
+    pose_array,
+    pose_key,
+    predicted,
+    range_sigmas,
+    squared_distances,
+    symmetric,
+)
+from estimators.registry import register
+
+RELINEARIZE_THRESHOLD = 0.01
+"""[m, rad] iSAM2 relinearises a variable whose estimate has moved this far from its
+linearisation point (checked every :data:`RELINEARIZE_SKIP` solves)."""
+RELINEARIZE_SKIP = 1
+PARTIAL_CHECK = False
+REWEIGHT_WINDOW = 100
+REWEIGHT_TOLERANCE = 3e-3
+CORRECTION_TOLERANCE = 1e-2
+MAX_CORRECTIONS = 2
+
+
+class _Landmark:
+    """A landmark's variable: its key, current mean (2,) and marginal covariance (2, 2), its
+    association tally (``estimators.association``) and its factors in the graph."""
+
+    def __init__(self, key: int, mean: np.ndarray, cov: np.ndarray) -> None:
+        self.key = key
+        self.mean = mean
+        self.cov = cov
+        self.tally = np.zeros(3, dtype=np.int64)
+        start_tally(self.tally)
+        self.factors: list[_Factor] = []
+
+
+class _Factor:
+    """The measurements of landmark ``slot`` at one step and their factor: the detections
+    (``ranges``, ``bearings`` (k,)), which of them the factor holds (``accepted`` (k,) bool),
+    its sigma_r, and its ``index`` in iSAM2's graph (-1 while it holds none or is pending)."""
+
+    def __init__(
+        self, step: int, slot: int, ranges: np.ndarray, bearings: np.ndarray, accepted: np.ndarray
+    ) -> None:
+        self.step, self.slot = step, slot
+        self.ranges, self.bearings, self.accepted = ranges, bearings, accepted
+        self.sigma_r = math.nan
+        self.index = -1
+        self.alive = True  # False once its landmark restarted
+
+    def mean(self) -> tuple[int, float, float]:
+        """(n, mean range [m], mean bearing [rad]) of the accepted measurements (bearings
+        averaged as deviations from the first, so that a group straddling +-pi averages
+        right)."""
+        ranges = self.ranges[self.accepted].tolist()
+        bearings = self.bearings[self.accepted].tolist()
+        reference = bearings[0]
+        deviation = sum((phi - reference + math.pi) % (2.0 * math.pi) - math.pi for phi in bearings)
+        return len(ranges), sum(ranges) / len(ranges), reference + deviation / len(ranges)
+
+
+@register("isam2")
+class Isam2(Isam2Parameters):
+    """iSAM2 landmark SLAM (GTSAM's ``ISAM2``), solved every ``update_every`` steps.
+
+    Keyword parameters: those of :class:`~estimators.config.Isam2Parameters`: the filters'
+    motion and measurement noise, ``association`` ``known`` or ``gated`` (see the module
+    docstring), ``replace_after``, and ``update_every`` = B, the steps per incremental solve.
+    ``smoothed()`` returns iSAM2's estimate of the whole trajectory given all the data so far,
+    with the landmarks' marginals (pose marginals are left out: ``smoother`` computes them).
+    Deterministic: the seed is accepted for the protocol's sake.
+    """
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._coefficients = self.measurement_config.coefficients
+        self._gated = self.association_config.mode == "gated"
+        self.reset()
+
+    def reset(self, *, seed: int | None = None) -> None:
+        """Back to x_0 at the origin with an empty graph."""
+        parameters = gtsam.ISAM2Params()
+        parameters.setRelinearizeThreshold(RELINEARIZE_THRESHOLD)
+        parameters.relinearizeSkip = RELINEARIZE_SKIP
+        parameters.enablePartialRelinearizationCheck = PARTIAL_CHECK
+        self._isam = gtsam.ISAM2(parameters)
+        self._labels = LandmarkLabels(self.association_config.mode)
+        self._landmarks: dict[int, _Landmark] = {}  # by slot
+        self._next_landmark = 0
+        self._step = 0
+        self._belief = PoseBelief(self)
+        # what the next solve adds: factors with the landmark slot they belong to (-1: none),
+        # new variables' initial values, indices of factors to remove
+        self._pending: list[tuple[gtsam.NonlinearFactor, _Factor | None]] = [
+            (origin_factor(), None)
+        ]
+        self._values: dict[int, gtsam.Pose2 | np.ndarray] = {pose_key(0): gtsam.Pose2()}
+        self._removed: list[int] = []
+        self._recent: list[_Factor] = []  # the measurement factors of the re-weighting window
+        self._solved_step = -1
+        self._pending_steps = 0
+        self._diagnostics = UpdateDiagnostics.empty()
+
+    def predict(self, odometry: np.ndarray) -> None:
+        """Adds the odometry factor; the pose estimate composes it (3.15, 3.16)."""
+        u = validation.odometry(odometry)
+        self._step += 1
+        self._pending.append((motion_factor(self.motion_config, self._step, u), None))
+        self._belief.predict(u)
+        self._values[pose_key(self._step)] = gtsam.Pose2(*self._belief.pose)
+
+    def update(self, measurements: Measurements) -> None:
+        """Associates the step's detections (gated against the current estimate), adds one
+        factor per landmark seen, and solves when B steps have gathered."""
+        measurements = validation.measurements(measurements)
+        k = len(measurements)
+        slots = self._labels.targets(measurements.signatures)
+        nis = np.full(k, np.nan)
+        rejected = np.zeros(k, dtype=bool)
+        new = np.zeros(k, dtype=bool)
+        used = (slots >= 0) & (measurements.ranges >= MIN_RANGE)
+        for slot in np.unique(slots[used]).tolist():
+            members = np.flatnonzero(used & (slots == slot))
+            members, accepted = self._associate(slot, members, measurements, nis, rejected, new)
+            record = _Factor(
+                self._step,
+                slot,
+                measurements.ranges[members],
+                measurements.bearings[members],
+                accepted,
+            )
+            self._landmarks[slot].factors.append(record)
+            if accepted.any():
+                record.sigma_r = self._range_sigma(record, self._belief.pose[:2])
+                self._pending.append((self._factor(record), record))
+            else:  # the gate at the solution may take it later
+                self._recent.append(record)
+        self._diagnostics = UpdateDiagnostics(nis, rejected, new)
+        self._pending_steps += 1
+        if self._pending_steps >= self.update_every:
+            self._solve()
+
+    def estimate(self) -> SlamEstimate:
+        """pose (3,) and pose_cov (3, 3): iSAM2's at the last solve composed with the odometry
+        since; each landmark's mean (2,) and marginal (2, 2) of the last solve (or, started
+        since, where its first measurement put it)."""
+        slots = sorted(self._landmarks)
+        return SlamEstimate(
+            pose=self._belief.pose.copy(),
+            pose_cov=self._belief.cov.copy(),
+            landmark_ids=np.array([self._labels.ids[slot] for slot in slots], dtype=np.int64),
+            landmarks=np.array([self._landmarks[s].mean for s in slots]).reshape(-1, 2),
+            landmark_covs=np.array([self._landmarks[s].cov for s in slots]).reshape(-1, 2, 2),
+        )
+
+    def diagnostics(self) -> UpdateDiagnostics:
+        """The last update's gate: NIS d^2 of each measurement tested against a landmark,
+        rejections, landmarks started (or restarted)."""
+        return self._diagnostics
+
+    def smoothed(self) -> SmoothedEstimate:
+        """iSAM2's estimate of every pose (T, 3) given all the data so far (what is pending is
+        solved first), pose covariances None, the map with its marginals."""
+        if self._pending or self._removed or self._values:
+            self._solve()
+        values = self._isam.calculateBestEstimate()
+        slots = sorted(self._landmarks)
+        return SmoothedEstimate(
+            poses=gtsam.utilities.extractPose2(values),
+            pose_covs=None,
+            landmark_ids=np.array([self._labels.ids[slot] for slot in slots], dtype=np.int64),
+            landmarks=np.array(
+                [values.atPoint2(self._landmarks[s].key) for s in slots], dtype=np.float64
+            ).reshape(-1, 2),
+            landmark_covs=np.array([self._landmarks[s].cov for s in slots]).reshape(-1, 2, 2),
+        )
+
+    # ------------------------------------------------------------------------- internals
+
+    def _associate(
+        self,
+        slot: int,
+        members: np.ndarray,
+        measurements: Measurements,
+        nis: np.ndarray,
+        rejected: np.ndarray,
+        new: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The step's measurements ``members`` of landmark ``slot`` and which of them pass the
+        gate against the current estimate (bool), filling in their diagnostics; starts (or,
+        after misidentification, restarts) the landmark."""
+        ranges, bearings = measurements.ranges, measurements.bearings
+        everything = np.ones(members.size, dtype=bool)
+        landmark = self._landmarks.get(slot)
+        if landmark is None:
+            self._start(slot, ranges[members[0]], bearings[members[0]])
+            new[members[0]] = True
+            return members, everything
+        if not self._gated:
+            return members, everything
+        d2 = np.array(self._squared_distances(landmark, ranges[members], bearings[members]))
+        nis[members] = d2
+        passed = d2 <= self.association_config.gate
+        for index, ok in zip(members.tolist(), passed.tolist(), strict=True):
+            if ok:
+                count_acceptance(landmark.tally)
+            elif count_rejection(landmark.tally, self.replace_after):
+                self._restart(slot, ranges[index], bearings[index])
+                new[index] = True
+                nis[members] = np.nan
+                return np.array([index]), np.ones(1, dtype=bool)
+        rejected[members[~passed]] = True
+        return members, passed
+
+    def _squared_distances(
+        self, landmark: _Landmark, ranges: np.ndarray, bearings: np.ndarray
+    ) -> list[float]:
+        """d^2 = nu^T S^-1 nu of each measurement of ``landmark`` from the current pose, with
+        S = H_x Sigma_x H_x^T + H_m Sigma_m H_m^T + Q (4.7, 4.8; in scalars, as this runs for
+        every landmark seen at every step)."""
+        x, y, theta = self._belief.pose.tolist()
+        m_x, m_y = landmark.mean.tolist()
+        delta_x, delta_y = m_x - x, m_y - y
+        q = max(delta_x * delta_x + delta_y * delta_y, MIN_RANGE * MIN_RANGE)
+        r_hat = math.sqrt(q)
+        # H_m = [[h11, h12], [h21, h22]] (4.7), H_x = -[[h11, h12, 0], [h21, h22, 1]] (4.8)
+        h11, h12, h21, h22 = delta_x / r_hat, delta_y / r_hat, -delta_y / q, delta_x / q
+        (p00, p01, p02), (_, p11, p12), (_, _, p22) = self._belief.cov.tolist()
+        (c00, c01), (_, c11) = landmark.cov.tolist()
+        p00c, p01c, p11c = p00 + c00, p01 + c01, p11 + c11  # the shared position blocks
+        S = [
+            [h11 * h11 * p00c + 2.0 * h11 * h12 * p01c + h12 * h12 * p11c, 0.0],
+            [0.0, h21 * h21 * p00c + 2.0 * h21 * h22 * p01c + h22 * h22 * p11c],
+        ]
+        S[0][1] = S[1][0] = (
+            h11 * h21 * p00c
+            + (h11 * h22 + h12 * h21) * p01c
+            + h12 * h22 * p11c
+            + h11 * p02
+            + h12 * p12
+        )
+        S[1][1] += 2.0 * h21 * p02 + 2.0 * h22 * p12 + p22
+        S[0][0] += range_sigmas(r_hat, self._coefficients) ** 2
+        S[1][1] += self._coefficients[3]
+        determinant = S[0][0] * S[1][1] - S[0][1] * S[1][0]
+        phi_hat = math.atan2(delta_y, delta_x) - theta
+        d2 = []
+        for r, phi in zip(ranges.tolist(), bearings.tolist(), strict=True):
+            nu_r = r - r_hat
+            nu_phi = (phi - phi_hat + math.pi) % (2.0 * math.pi) - math.pi
+            d2.append(
+                (S[1][1] * nu_r * nu_r - 2.0 * S[0][1] * nu_r * nu_phi + S[0][0] * nu_phi * nu_phi)
+                / determinant
+            )
+        return d2
+
+    def _start(self, slot: int, distance: float, bearing: float) -> None:
+        mean, cov = new_landmark(
+            self._belief.pose, self._belief.cov, distance, bearing, self._coefficients
+        )
+        key = landmark_key(self._next_landmark)
+        self._next_landmark += 1
+        self._landmarks[slot] = _Landmark(key, mean, cov)
+        self._values[key] = mean
+
+    def _restart(self, slot: int, distance: float, bearing: float) -> None:
+        """Drop the landmark's factors (iSAM2 removes a variable left without factors) and
+        start it anew from this measurement, under a new key."""
+        old = self._landmarks[slot]
+        for factor in old.factors:
+            factor.alive = False
+            if factor.index >= 0:
+                self._removed.append(factor.index)
+        self._pending = [
+            entry for entry in self._pending if entry[1] is None or entry[1].slot != slot
+        ]
+        self._values.pop(old.key, None)
+        self._start(slot, distance, bearing)
+
+    def _range_sigma(self, record: _Factor, position: np.ndarray) -> float:
+        """sigma_r / sqrt(n) of ``record``'s factor at the range predicted from ``position``."""
+        r_hat = math.hypot(*(self._landmarks[record.slot].mean - position).tolist())
+        return float(range_sigmas(r_hat, self._coefficients)) / math.sqrt(record.accepted.sum())
+
+    def _factor(self, record: _Factor) -> gtsam.NonlinearFactor:
+        """The factor of ``record``'s accepted measurements: their mean, sigma / sqrt(n)."""
+        count, distance, bearing = record.mean()
+        return measurement_factor(
+            record.step,
+            self._landmarks[record.slot].key,
+            bearing,
+            distance,
+            bearing_sigma(self._coefficients) / math.sqrt(count),
+            record.sigma_r,
+        )
+
+    def _solve(self) -> None:
+        """One incremental solve: what is pending, with the recent factors re-weighted at the
+        current estimate; then the estimate and its marginals from the result."""
+        entries, removed = self._reweighted(REWEIGHT_TOLERANCE)
+        self._update(self._pending + entries, self._values, self._removed + removed)
+        self._pending, self._values, self._removed = [], {}, []
+        self._pending_steps = 0
+        self._refresh()
+        for _round in range(MAX_CORRECTIONS):
+            entries, removed = self._reweighted(CORRECTION_TOLERANCE, regate=False)
+            if not entries:
+                break
+            self._update(entries, {}, removed)
+            self._refresh()
+
+    def _update(
+        self,
+        entries: list[tuple[gtsam.NonlinearFactor, _Factor | None]],
+        values: dict[int, gtsam.Pose2 | np.ndarray],
+        removed: list[int],
+    ) -> None:
+        graph = gtsam.NonlinearFactorGraph()
+        for factor, _record in entries:
+            graph.add(factor)
+        initial = gtsam.Values()
+        for key, value in values.items():
+            initial.insert(key, value)
+        try:
+            result = self._isam.update(graph, initial, removed)
+        except RuntimeError as error:
+            raise EstimatorError(f"isam2: the incremental solve failed: {error}") from None
+        self._solved_step = self._step
+        for (_factor, record), index in zip(entries, result.getNewFactorsIndices(), strict=True):
+            if record is not None:
+                record.index = index
+                self._recent.append(record)
+
+    def _reweighted(
+        self, tolerance: float, *, regate: bool = True
+    ) -> tuple[list[tuple[gtsam.NonlinearFactor, _Factor]], list[int]]:
+        """The factors of the last :data:`REWEIGHT_WINDOW` steps re-evaluated at the current
+        estimate: under ``gated`` association each measurement kept if its residual passes the
+        gate, d^2 = nu^T Q^-1 nu, and sigma_r at the predicted range. Returns the factors to
+        add for those whose measurements changed or whose sigma_r moved by more than
+        ``tolerance`` (relative), and the indices of the factors they replace. Without
+        ``regate`` the measurements stay as they are."""
+        first = self._step - REWEIGHT_WINDOW
+        live = [f for f in self._recent if f.step > first and f.alive]
+        recent = [f for f in live if f.step <= self._solved_step]
+        waiting = [f for f in live if f.step > self._solved_step]  # its pose is not solved yet
+        if not recent:
+            self._recent = live
+            return [], []
+        positions = {}
+        for record in recent:
+            if record.step not in positions:
+                pose = self._isam.calculateEstimatePose2(pose_key(record.step))
+                positions[record.step] = (pose.x(), pose.y(), pose.theta())
+        sizes = np.array([f.ranges.size for f in recent])
+        owner = np.repeat(np.arange(len(recent)), sizes)
+        poses = np.array([positions[f.step] for f in recent])[owner]
+        landmarks = np.array([self._landmarks[f.slot].mean for f in recent])[owner]
+        ranges = np.concatenate([f.ranges for f in recent])
+        bearings = np.concatenate([f.bearings for f in recent])
+        r_hat, nu_r, nu_phi = predicted(poses, landmarks, ranges, bearings)
+        before = np.concatenate([f.accepted for f in recent])
+        accepted = before
+        if self._gated and regate:
+            d2 = squared_distances(nu_r, nu_phi, r_hat, self._coefficients)
+            accepted = d2 <= self.association_config.gate
+        count = np.bincount(owner, accepted, minlength=len(recent))
+        changed = np.bincount(owner, accepted != before, minlength=len(recent)) > 0
+        first_member = np.cumsum(sizes) - sizes
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sigma = range_sigmas(r_hat[first_member], self._coefficients) / np.sqrt(count)
+            moved = np.abs(sigma / np.array([f.sigma_r for f in recent]) - 1.0) > tolerance
+        redo = changed | ((count > 0) & moved)
+        entries, removed, kept = [], [], []
+        for i, record in enumerate(recent):
+            if not redo[i]:
+                kept.append(record)
+                continue
+            if record.index >= 0:
+                removed.append(record.index)
+                record.index = -1
+            record.accepted = accepted[owner == i]
+            if count[i]:
+                record.sigma_r = float(sigma[i])
+                entries.append((self._factor(record), record))
+            else:
+                kept.append(record)  # no factor now; the gate may take it back
+        self._recent = kept + waiting
+        return entries, removed
+
+    def _refresh(self) -> None:
+        """The current pose and the landmarks, with their marginals, from iSAM2."""
+        key = pose_key(self._step)
+        self._belief.set(
+            pose_array(self._isam.calculateEstimatePose2(key)),
+            self._isam.marginalCovariance(key),
+        )
+        for landmark in self._landmarks.values():
+            landmark.mean = np.asarray(
+                self._isam.calculateEstimatePoint2(landmark.key), dtype=np.float64
+            )
+            landmark.cov = symmetric(self._isam.marginalCovariance(landmark.key))
