@@ -281,10 +281,12 @@ class Isam2Parameters(GraphParameters):
 
     Attributes:
         update_every: B, the steps gathered into one incremental solve; between solves the
-            estimate is the last solve composed with the odometry since (1: a solve per step).
+            estimate is the last solve composed with the odometry since (1: a solve per step;
+            the default 20 keeps a whole gutmann run within 30 times EKF-SLAM's time, see
+            ``docs/estimators.md``).
     """
 
-    update_every: int = 10
+    update_every: int = 20
 
     def __post_init__(self) -> None:
         super().__post_init__()

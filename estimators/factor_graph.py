@@ -51,6 +51,8 @@ HUBER_THRESHOLD = 1.345
 """The Huber loss of robust measurement factors turns linear beyond this whitened error (95%
 efficiency on Gaussian errors)."""
 ORIGIN = gtsam.Pose2(0.0, 0.0, 0.0)
+ORIGIN_SIGMA = 1e-6
+"""[m, rad] the prior on x_0 where it cannot be a hard constraint (:func:`origin_factor`)."""
 
 
 def pose_key(step: int) -> int:
@@ -63,9 +65,15 @@ def landmark_key(index: int) -> int:
     return gtsam.symbol("l", index)
 
 
-def origin_factor() -> gtsam.NonlinearFactor:
-    """x_0 fixed at the origin of the map frame (a hard constraint)."""
-    return gtsam.NonlinearEqualityPose2(pose_key(0), ORIGIN)
+def origin_factor(exact: bool = True) -> gtsam.NonlinearFactor:
+    """x_0 at the origin of the map frame: a hard constraint (``exact``), or a prior with
+    standard deviations :data:`ORIGIN_SIGMA` (iSAM2 computes marginals in information form,
+    which a zero-variance x_0 makes singular wherever re-elimination moves it up the tree)."""
+    if exact:
+        return gtsam.NonlinearEqualityPose2(pose_key(0), ORIGIN)
+    return gtsam.PriorFactorPose2(
+        pose_key(0), ORIGIN, gtsam.noiseModel.Isotropic.Sigma(3, ORIGIN_SIGMA)
+    )
 
 
 def motion_factor(

@@ -7,7 +7,7 @@ the filters' motion noise, one bearing-range factor per landmark and step with Q
 predicted range. iSAM2 adds factors to a Bayes tree and re-eliminates only the part they touch.
 Here every landmark is linked to almost every pose, so each landmark update changes the whole
 trajectory's back-substitution (O(T) per solve); the steps are therefore gathered into solves of
-``update_every`` = B steps (default 10). Between solves ``estimate()`` is the last solve's pose
+``update_every`` = B steps (default 20). Between solves ``estimate()`` is the last solve's pose
 composed with the odometry since (3.15, 3.16); at a solve it is iSAM2's estimate of the current
 pose and map with their marginal covariances.
 
@@ -76,6 +76,7 @@ class _Landmark:
         self.tally = np.zeros(3, dtype=np.int64)
         start_tally(self.tally)
         self.factors: list[_Factor] = []
+        self.in_graph = 0  # of its factors, those in iSAM2's graph
 
 
 class _Factor:
@@ -136,7 +137,7 @@ class Isam2(Isam2Parameters):
         # what the next solve adds: factors with the landmark slot they belong to (-1: none),
         # new variables' initial values, indices of factors to remove
         self._pending: list[tuple[gtsam.NonlinearFactor, _Factor | None]] = [
-            (origin_factor(), None)
+            (origin_factor(exact=False), None)
         ]
         self._values: dict[int, gtsam.Pose2 | np.ndarray] = {pose_key(0): gtsam.Pose2()}
         self._removed: list[int] = []
@@ -373,6 +374,7 @@ class Isam2(Isam2Parameters):
         for (_factor, record), index in zip(entries, result.getNewFactorsIndices(), strict=True):
             if record is not None:
                 record.index = index
+                self._landmarks[record.slot].in_graph += 1
                 self._recent.append(record)
 
     def _reweighted(
@@ -417,12 +419,15 @@ class Isam2(Isam2Parameters):
         redo = changed | ((count > 0) & moved)
         entries, removed, kept = [], [], []
         for i, record in enumerate(recent):
-            if not redo[i]:
+            landmark = self._landmarks[record.slot]
+            last = record.index >= 0 and landmark.in_graph == 1 and not count[i]
+            if not redo[i] or last:  # a landmark keeps its last factor: it stays in the graph
                 kept.append(record)
                 continue
             if record.index >= 0:
                 removed.append(record.index)
                 record.index = -1
+                landmark.in_graph -= 1
             record.accepted = accepted[owner == i]
             if count[i]:
                 record.sigma_r = float(sigma[i])

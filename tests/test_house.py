@@ -39,14 +39,17 @@ LAYERS: tuple[tuple[int, tuple[str, ...]], ...] = (
 )
 SIBLINGS = ("slam_env.viz", "slam_env.experiments")
 
-# third-party packages the bottom layer may use (anything else there is a dependency leak)
+# third-party packages the bottom layer may use (anything else there is a dependency leak);
+# GTSAM only in the modules of the factor-graph estimators (the optional extra slam-env[gtsam])
 ESTIMATOR_DEPENDENCIES = {"numpy", "scipy", "numba"}
+GTSAM_MODULES = ("estimators.factor_graph", "estimators.isam2", "estimators.smoother")
 
 # heavy dependencies and the only modules (prefixes) that may import them
 SOLE_IMPORTERS = {
     "pymunk": ("slam_env.physics",),
     "rerun": ("slam_env.viz",),
     "matplotlib": ("slam_env.experiments.plots",),
+    "gtsam": GTSAM_MODULES,
 }
 
 
@@ -218,7 +221,9 @@ def test_estimators_depend_on_numpy_scipy_numba_only():
         for module, (_edges, external, _face) in PARSED.items()
         if _within(module, "estimators")
         for name in external
-        if name not in stdlib and name not in ESTIMATOR_DEPENDENCIES
+        if name not in stdlib
+        and name not in ESTIMATOR_DEPENDENCIES
+        and not (name == "gtsam" and module in GTSAM_MODULES)
     )
     assert not leaks, leaks
 

@@ -15,6 +15,9 @@ from tests.estimators.estimator_stream import run, simulate
 
 NAMES = estimators.names()
 SLAM = [name for name in NAMES if name in ("ekf", "fastslam1", "fastslam2")]
+GRAPH = [name for name in NAMES if name in estimators.GTSAM_ESTIMATORS]
+MAPPING = SLAM + GRAPH
+CAUSAL = [*SLAM, "isam2"]  # a useful estimate at every step (the smoother's is offline)
 SMALL = {"fastslam1": {"n_particles": 25}, "fastslam2": {"n_particles": 25}}
 
 
@@ -59,7 +62,7 @@ def test_update_right_after_reset_and_diagnostics(name):
     estimator.update(measurements)
     estimate = estimator.estimate()
     assert_sane(estimate)
-    if name in SLAM:
+    if name in MAPPING:
         assert sorted(estimate.landmark_ids.tolist()) == [0, 3, 5]
         index = {i: k for k, i in enumerate(estimate.landmark_ids.tolist())}
         # from the origin pose a landmark is where the measurement puts it
@@ -68,7 +71,7 @@ def test_update_right_after_reset_and_diagnostics(name):
         )
     diagnostics = estimator.diagnostics()
     assert diagnostics.nis.shape == diagnostics.rejected.shape == (3,)
-    assert diagnostics.new_landmark.tolist() == ([True] * 3 if name in SLAM else [False] * 3)
+    assert diagnostics.new_landmark.tolist() == ([True] * 3 if name in MAPPING else [False] * 3)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -98,6 +101,10 @@ def test_empty_measurement_sets(name):
 def test_degenerate_measurements_stay_finite_and_psd(name, association):
     """A landmark at range 0 and ~0, huge outliers, repeated and unidentified detections."""
     params = {} if name == "dead_reckoning" else {"association": association}
+    if name in GRAPH and association == "unknown":
+        with pytest.raises(estimators.ParameterError, match="association"):
+            make(name, **params)
+        return
     estimator = make(name, **params)
     estimator.reset(seed=2)
     estimator.update(Measurements([0.0, 1.0], [0.0, 0.5], [0, 1]))
@@ -117,7 +124,12 @@ def test_degenerate_measurements_stay_finite_and_psd(name, association):
         assert_sane(estimate)
         diagnostics = estimator.diagnostics()
         assert not np.any(np.isinf(diagnostics.nis))
-    if name in SLAM and association == "gated":
+    smooth = estimators.smoothed_of(estimator)
+    if smooth is not None:
+        result = smooth()
+        assert result.poses.shape == (13, 3) and np.all(np.isfinite(result.poses))
+        assert np.all(np.isfinite(result.landmarks))
+    if name in MAPPING and association == "gated":
         # the 1e9 m outlier of landmark 1 was rejected, not merged
         estimate = estimator.estimate()
         landmark = estimate.landmarks[estimate.landmark_ids.tolist().index(1)]
@@ -188,14 +200,14 @@ def test_measurements_from_observation():
     assert booleans.ranges.tolist() == [1.0, 2.0]
 
 
-@pytest.mark.parametrize("name", SLAM)
+@pytest.mark.parametrize("name", CAUSAL)
 @pytest.mark.parametrize("motion_model", ["odometry", "move_forward"])
 def test_converges_well_below_dead_reckoning(name, motion_model):
     """On a 40 m walk: with the odometry model errors far below dead reckoning's; with the
     thesis' move-forward model (no odometry at all) still below it."""
     stream = simulate(800, seed=21)
     params = {"range_noise": 0.1, "bearing_noise": 0.035}
-    if name != "ekf":
+    if name in ("fastslam1", "fastslam2"):
         params["n_particles"] = 50
     ratio, landmark_error = 0.6, 0.1
     if motion_model == "move_forward":
@@ -206,6 +218,10 @@ def test_converges_well_below_dead_reckoning(name, motion_model):
             "heading_noise": 0.06,
         }
         ratio, landmark_error = 0.8, 0.2
+        if name == "isam2":
+            # without odometry the prediction over 20 steps between solves is too poor for
+            # the gate (docs/estimators.md): a solve every few steps
+            params["update_every"] = 5
     dead = run(estimators.make("dead_reckoning"), stream)
     slam = run(estimators.make(name, **params), stream, seed=1)
     assert slam.robot_error < ratio * dead.robot_error, (slam.robot_error, dead.robot_error)
@@ -213,7 +229,7 @@ def test_converges_well_below_dead_reckoning(name, motion_model):
     assert sorted(slam.final.landmark_ids.tolist()) == list(range(6))
 
 
-@pytest.mark.parametrize("name", SLAM)
+@pytest.mark.parametrize("name", CAUSAL)
 def test_gated_association_resists_mirror_twin_misidentification(name):
     """With 15% of detections reporting the mirror twin, ``known`` merges them into the map,
     ``gated`` rejects them and stays near the clean result."""

@@ -156,6 +156,6 @@ def test_parameters_are_validated():
         estimators.make("isam2", association="unknown")
     with pytest.raises(estimators.ParameterError, match=r"update_every: expected an integer >= 1"):
         estimators.make("isam2", update_every=0)
-    assert estimators.parameters("isam2")["update_every"] == 10
+    assert estimators.parameters("isam2")["update_every"] == 20
     assert "update_every" not in estimators.parameters("smoother")
     assert set(MOTION) < set(estimators.parameters("isam2"))

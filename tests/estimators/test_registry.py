@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import importlib.metadata
 import inspect
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -13,11 +15,39 @@ import estimators
 from estimators import registry
 
 BUILT_INS = ["dead_reckoning", "ekf", "fastslam1", "fastslam2"]
+GTSAM_MODULES = ["estimators.factor_graph", "estimators.isam2", "estimators.smoother"]
 
 
 def test_built_ins_are_registered_on_import():
     assert set(BUILT_INS) <= set(estimators.names())
+    assert {"isam2", "smoother"} <= set(estimators.names())
     assert estimators.names() == sorted(estimators.names())
+
+
+def test_importing_the_package_does_not_import_gtsam():
+    code = "import sys, estimators; estimators.names(); print('gtsam' in sys.modules)"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.stdout.strip() == "False", result.stderr
+
+
+@pytest.mark.parametrize("name", ["isam2", "smoother"])
+def test_without_gtsam_the_factor_graph_estimators_name_the_extra(name, monkeypatch):
+    """A gtsam-less install, simulated: the import of gtsam fails."""
+    monkeypatch.setitem(sys.modules, "gtsam", None)  # `import gtsam` raises ImportError
+    for module in GTSAM_MODULES:
+        monkeypatch.delitem(sys.modules, module, raising=False)
+    for registered in ("isam2", "smoother"):
+        monkeypatch.delitem(registry._factories, registered, raising=False)
+    assert name in estimators.names()
+    for attempt in (lambda: estimators.make(name), lambda: estimators.parameters(name)):
+        with pytest.raises(estimators.MissingDependencyError) as error:
+            attempt()
+        message = str(error.value)
+        assert isinstance(error.value, estimators.EstimatorError)
+        assert "\n" not in message
+        assert f"estimator {name!r} needs the optional extra 'gtsam'" in message
+        assert "pip install 'slam-env[gtsam]'" in message
+    assert isinstance(estimators.make("ekf"), estimators.Estimator)  # the others still work
 
 
 @pytest.mark.parametrize("name", BUILT_INS)
