@@ -63,6 +63,7 @@ REWEIGHT_WINDOW = 100
 REWEIGHT_TOLERANCE = 3e-3
 CORRECTION_TOLERANCE = 1e-2
 MAX_CORRECTIONS = 2
+YOUNG_LANDMARK = 10
 
 
 class _Landmark:
@@ -343,12 +344,13 @@ class Isam2(Isam2Parameters):
         """One incremental solve: what is pending, with the recent factors re-weighted at the
         current estimate; then the estimate and its marginals from the result."""
         entries, removed = self._reweighted(REWEIGHT_TOLERANCE)
+        batch = self._solved_step + 1  # the first step this solve adds
         self._update(self._pending + entries, self._values, self._removed + removed)
         self._pending, self._values, self._removed = [], {}, []
         self._pending_steps = 0
         self._refresh()
         for _round in range(MAX_CORRECTIONS):
-            entries, removed = self._reweighted(CORRECTION_TOLERANCE, regate=False)
+            entries, removed = self._reweighted(CORRECTION_TOLERANCE, regate=False, since=batch)
             if not entries:
                 break
             self._update(entries, {}, removed)
@@ -378,18 +380,26 @@ class Isam2(Isam2Parameters):
                 self._recent.append(record)
 
     def _reweighted(
-        self, tolerance: float, *, regate: bool = True
+        self, tolerance: float, *, regate: bool = True, since: int = 0
     ) -> tuple[list[tuple[gtsam.NonlinearFactor, _Factor]], list[int]]:
         """The factors of the last :data:`REWEIGHT_WINDOW` steps re-evaluated at the current
         estimate: under ``gated`` association each measurement kept if its residual passes the
         gate, d^2 = nu^T Q^-1 nu, and sigma_r at the predicted range. Returns the factors to
         add for those whose measurements changed or whose sigma_r moved by more than
         ``tolerance`` (relative), and the indices of the factors they replace. Without
-        ``regate`` the measurements stay as they are."""
-        first = self._step - REWEIGHT_WINDOW
-        live = [f for f in self._recent if f.step > first and f.alive]
-        recent = [f for f in live if f.step <= self._solved_step]
-        waiting = [f for f in live if f.step > self._solved_step]  # its pose is not solved yet
+        ``regate`` the measurements stay as they are; only the factors from step ``since`` on,
+        and those of young landmarks (at most :data:`YOUNG_LANDMARK` factors), are looked
+        at."""
+        live = [f for f in self._recent if f.alive and f.step > self._step - REWEIGHT_WINDOW]
+
+        def looked_at(record: _Factor) -> bool:
+            if record.step > self._solved_step:  # waits for its pose to be solved
+                return False
+            young = self._landmarks[record.slot].in_graph <= YOUNG_LANDMARK
+            return record.step >= since or young
+
+        recent = [f for f in live if looked_at(f)]
+        others = [f for f in live if not looked_at(f)]
         if not recent:
             self._recent = live
             return [], []
@@ -434,7 +444,7 @@ class Isam2(Isam2Parameters):
                 entries.append((self._factor(record), record))
             else:
                 kept.append(record)  # no factor now; the gate may take it back
-        self._recent = kept + waiting
+        self._recent = others + kept
         return entries, removed
 
     def _refresh(self) -> None:

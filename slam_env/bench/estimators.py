@@ -13,6 +13,12 @@ Then FastSLAM 2.0 at M = 10,000 (on all of numba's threads, and on one), EKF-SLA
 milliseconds per step with the dataset's 6 landmarks, and its growth with the map size on
 synthetic landmark rings up to 200 landmarks (two observations per step: O(N^2) per update),
 and the exponent of its growth from 100 to 200 landmarks.
+
+Last, the factor-graph estimators (with GTSAM installed) on a whole ``gutmann`` recording
+(8,333 motion steps, about 48,500 observations) with the generating noise and ``gated``
+association, as ratios to EKF-SLAM's time on the same recording in the same run: ``isam2``
+(the whole run, and its cost per step around 1,000, 4,000 and 8,333 steps, which grows with
+the trajectory) and ``smoother`` (recording the run, then one ``smoothed()``).
 Every figure is the best of several repetitions (one with ``--quick``, which also shortens
 the runs).
 """
@@ -31,6 +37,7 @@ import numpy as np
 import estimators
 import scenarios
 from estimators import Measurements
+from scenarios.noise import matched_noise
 from slam_env.bench import Figure
 from slam_env.dataset import record
 
@@ -39,6 +46,11 @@ SEED = 0
 NAMES = ("dead_reckoning", "ekf", "fastslam1", "fastslam2")
 LARGE_M = 10_000
 MAP_SIZES = (6, 12, 25, 50, 100, 200)  # the exponent below uses the last two
+GRAPH_SCENARIO = "gutmann"
+GRAPH_MARKS = (1000, 4000, 8333)  # isam2's cost per step is printed around these steps
+GRAPH_WINDOW = 500  # ... as the mean over this many steps up to the mark
+ISAM2_TARGET = 30.0  # times EKF-SLAM's time on the same run
+SMOOTHER_TARGET = 20.0
 
 
 def run(quick: bool) -> Iterator[Figure]:
@@ -81,11 +93,14 @@ def run(quick: bool) -> Iterator[Figure]:
         target = " (target <= 0.2)" if threads > 1 else ""
         yield Figure(f"{prefix}/update_us_per_particle_observation{target}", per * 1e6, "us")
     yield from _ekf_growth(quick, repeats)
+    yield from _factor_graphs(quick, repeats)
 
 
-def _stream(quick: bool) -> tuple[np.ndarray, list[Measurements]]:
+def _stream(
+    quick: bool, scenario: str | scenarios.Scenario = SCENARIO
+) -> tuple[np.ndarray, list[Measurements]]:
     """The recorded dataset as odometry (T, 3) and T Measurements."""
-    recording = record(SCENARIO, SEED)
+    recording = record(scenario, SEED)
     observations = recording.observations
     count = len(recording)
     measurements = [
@@ -169,6 +184,73 @@ def _drive_only(ekf, odometry, sets) -> float:
             ekf.update(sets[t])
             ekf.estimate()
         return time.perf_counter() - start
+
+
+def _factor_graphs(quick: bool, repeats: int) -> Iterator[Figure]:
+    """isam2 and smoother on a gutmann recording against EKF-SLAM on the same one."""
+    scenario = scenarios.load(GRAPH_SCENARIO)
+    params = {**matched_noise(scenario), "association": "gated"}
+    try:
+        estimators.make("isam2", **params)
+    except estimators.MissingDependencyError as error:
+        print(f"note: factor-graph figures left out: {error}")
+        return
+    if quick:
+        scenario = scenario.with_overrides({"max_episode_steps": 1000})
+    odometry, measurements = _stream(quick, scenario)
+    steps = len(measurements) - 1
+    prefix = f"estimators/{{}}/{GRAPH_SCENARIO}/{steps}_steps"
+    ekf, _ = _best(estimators.make("ekf", **params), odometry, measurements, repeats)
+    yield Figure(f"{prefix.format('ekf')}/s_per_run", ekf, "s")
+    graph_repeats = 1 if quick else 2
+    isam2 = math.inf
+    for _ in range(graph_repeats):
+        per_step = _per_step_seconds(estimators.make("isam2", **params), odometry, measurements)
+        if per_step.sum() < isam2:
+            isam2, best_steps = float(per_step.sum()), per_step
+    yield Figure(f"{prefix.format('isam2')}/s_per_run", isam2, "s")
+    yield Figure(
+        f"{prefix.format('isam2')}/times_ekf (target <= {ISAM2_TARGET:g})", isam2 / ekf, "x"
+    )
+    cumulative = np.concatenate(([0.0], np.cumsum(best_steps)))
+    for mark in GRAPH_MARKS:
+        if mark <= steps:
+            window = cumulative[mark] - cumulative[mark - GRAPH_WINDOW]
+            yield Figure(
+                f"{prefix.format('isam2')}/ms_per_step_at_{mark}", window / GRAPH_WINDOW * 1e3, "ms"
+            )
+    smoother = solve = math.inf
+    for _ in range(graph_repeats):
+        estimator = estimators.make("smoother", **params)
+        per_step = _per_step_seconds(estimator, odometry, measurements)
+        start = time.perf_counter()
+        estimator.smoothed()
+        seconds = time.perf_counter() - start
+        if per_step.sum() + seconds < smoother:
+            smoother, solve = float(per_step.sum()) + seconds, seconds
+    yield Figure(f"{prefix.format('smoother')}/s_per_run_with_smoothed", smoother, "s")
+    yield Figure(f"{prefix.format('smoother')}/smoothed_solve_s", solve, "s")
+    yield Figure(
+        f"{prefix.format('smoother')}/times_ekf (target <= {SMOOTHER_TARGET:g})",
+        smoother / ekf,
+        "x",
+    )
+
+
+def _per_step_seconds(estimator, odometry: np.ndarray, measurements: list[Measurements]):
+    """(T,) seconds of each step of the driving loop (predict, update, estimate)."""
+    clock = time.perf_counter
+    estimator.reset(seed=SEED)
+    seconds = np.empty(len(measurements))
+    with _no_gc():
+        for t, step in enumerate(measurements):
+            start = clock()
+            if t:
+                estimator.predict(odometry[t])
+            estimator.update(step)
+            estimator.estimate()
+            seconds[t] = clock() - start
+    return seconds
 
 
 @contextmanager

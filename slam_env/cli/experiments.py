@@ -18,8 +18,9 @@ from slam_env.cli.arguments import (
 )
 from slam_env.errors import ExperimentError
 from slam_env.evaluation import ALIGNMENTS, MATCHINGS
-from slam_env.experiments import montecarlo, plots
+from slam_env.experiments import montecarlo, optimum, plots
 from slam_env.experiments.montecarlo import Comparison, Sweep
+from slam_env.experiments.optimum import Optimum
 from slam_env.experiments.runs import EstimatorSpec, RunOptions, RunResult
 from slam_env.experiments.sources import DatasetSource, ScenarioSource
 from slam_env.experiments.thesis import report
@@ -60,6 +61,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_seeds_argument(compare)
     _add_execution_arguments(compare)
     _add_evaluation_arguments(compare)
+    compare.add_argument(
+        "--optimum",
+        action="store_true",
+        help="also run isam2 and smoother (the factor-graph optima, with the data's generating "
+        "noise) on the same recordings and print every estimator's errors as ratios to the "
+        "causal optimum (isam2) and the smoothed optimum (smoother); needs slam-env[gtsam]",
+    )
     compare.add_argument("--json", metavar="FILE", help="also write the table as JSON")
     add_rerun_args(compare)
     compare.set_defaults(func=_compare)
@@ -244,9 +252,12 @@ def _run(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     check_output_files(args, "json", "save")
+    source = _source(args)
     specs = [EstimatorSpec(name, dict(args.params)) for name in _names(args.estimators)]
+    if args.optimum:
+        specs = optimum.with_optima(specs, source)
     comparison = montecarlo.monte_carlo(
-        _source(args),
+        source,
         specs,
         args.seeds,
         options=_options(args),
@@ -254,9 +265,16 @@ def _compare(args: argparse.Namespace) -> int:
         workers=args.workers,
         histories=rerun_requested(args),
     )
-    _show(args, comparison, format_comparison(comparison))
+    text = format_comparison(comparison)
+    against = optimum.against_optimum(comparison) if args.optimum else None
+    if against is not None:
+        text += "\n\n" + format_optimum(against, len(comparison.seeds))
+    _show(args, comparison, text)
     if args.json:
-        files.write_json(args.json, comparison.to_dict())
+        document = comparison.to_dict()
+        if against is not None:
+            document["optimum"] = against.to_dict()
+        files.write_json(args.json, document)
     return 0
 
 
@@ -349,6 +367,13 @@ def format_run(result: RunResult) -> str:
         "(2 for a consistent filter)",
         f"  runtime               {result.runtime_s:.3f} s ({per_step:.3f} ms per step)",
     ]
+    if "smoothed_robot_error_mean" in metrics:
+        lines[-1:-1] = [
+            f"  smoothed (all data)   robot mean {_number(metrics['smoothed_robot_error_mean'])} m"
+            f"   rmse {_number(metrics['smoothed_robot_error_rmse'])} m   landmarks mean "
+            f"{_number(metrics['smoothed_landmark_error_mean'])} m   pose NEES mean "
+            f"{_number(metrics['smoothed_nees_mean'], 2)}"
+        ]
     return "\n".join(lines)
 
 
@@ -372,9 +397,53 @@ def format_comparison(comparison: Comparison) -> str:
             f"{_number(row.landmark_error_mean):>9} {_number(row.landmark_error_std):>8}  "
             f"{_number(row.runtime_s, 2):>9}"
         )
+    smoothed = [row for row in rows if row.smoothed]
+    if smoothed:
+        lines.append("smoothed trajectories (every pose given all the data):")
+        for row in smoothed:
+            lines.append(
+                f"{row.estimator:{width}}  "
+                f"{_number(row.smoothed['smoothed_robot_error_mean']):>8} "
+                f"{_number(row.smoothed['smoothed_robot_error_std']):>8}  "
+                f"{_number(row.smoothed['smoothed_landmark_error_mean']):>9} "
+                f"{_number(row.smoothed['smoothed_landmark_error_std']):>8}"
+            )
     notes = sorted({row.alignment for row in rows if row.alignment != "none"})
     if notes:
         lines.append(f"(ground truth aligned to the estimates: {', '.join(notes)})")
+    return "\n".join(lines)
+
+
+def _ratio(ratio: optimum.Ratio) -> str:
+    """``mean (min-max)`` of a ratio over seeds."""
+    if not math.isfinite(ratio.mean):
+        return f"{'-':>17}"
+    return f"{ratio.mean:5.2f} ({ratio.low:4.2f}-{ratio.high:4.2f})"
+
+
+def format_optimum(against: Optimum, seeds: int) -> str:
+    """Every estimator's robot and landmark error over the causal optimum (isam2's per-step
+    estimates) and the smoothed optimum (smoother's smoothed trajectory): the mean of the
+    per-seed ratios and their range."""
+    width = max(21, *(len(row.estimator) + 11 for row in against.rows))
+    lines = [
+        f"against the optimum, {seeds} seed(s): error / optimum's error on the same recording, "
+        "mean (min-max) over seeds",
+        f"  causal optimum (isam2): robot {_number(against.causal['robot'])} m, landmarks "
+        f"{_number(against.causal['landmark'])} m; smoothed optimum (smoother): robot "
+        f"{_number(against.smoothed['robot'])} m, landmarks "
+        f"{_number(against.smoothed['landmark'])} m",
+        f"{'':{width}}  {'to the causal optimum':^37}  {'to the smoothed optimum':^37}",
+        f"{'estimator':{width}}  {'robot':^17}   {'landmarks':^17}  {'robot':^17}   "
+        f"{'landmarks':^17}",
+    ]
+    for row in against.rows:
+        label = row.estimator + (" (smoothed)" if row.smoothed else "")
+        lines.append(
+            f"{label:{width}}  {_ratio(row.causal['robot'])}   "
+            f"{_ratio(row.causal['landmark'])}  {_ratio(row.smoothed_optimum['robot'])}   "
+            f"{_ratio(row.smoothed_optimum['landmark'])}"
+        )
     return "\n".join(lines)
 
 

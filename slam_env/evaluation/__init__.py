@@ -1,5 +1,7 @@
 """Evaluation of SLAM runs against ground truth: errors in the estimator's map frame, SE(2)
-alignment (an explicit option), consistency (NEES, NIS) with chi-square bands."""
+alignment (an explicit option), consistency (NEES, NIS) with chi-square bands. The metrics are
+always those of the per-step (causal) estimates; a smoother's trajectory given all the data is
+scored the same way, beside them, as ``smoothed_*`` numbers."""
 
 from slam_env.evaluation.alignment import umeyama_se2
 from slam_env.evaluation.consistency import average_nees, chi2_band, nees, pose_nees
@@ -7,6 +9,7 @@ from slam_env.evaluation.history import History, HistoryRecorder, StepDiagnostic
 from slam_env.evaluation.metrics import (
     ALIGNMENTS,
     MATCHINGS,
+    SMOOTHED_METRICS,
     Evaluation,
     GroundTruth,
     PoseErrors,
@@ -14,11 +17,13 @@ from slam_env.evaluation.metrics import (
     finite_mean,
     nis_from_diagnostics,
     pose_errors,
+    smoothed_summary,
 )
 
 __all__ = [
     "ALIGNMENTS",
     "MATCHINGS",
+    "SMOOTHED_METRICS",
     "Evaluation",
     "GroundTruth",
     "History",
@@ -33,6 +38,7 @@ __all__ = [
     "nis_from_diagnostics",
     "pose_errors",
     "pose_nees",
+    "smoothed_summary",
     "strided_particles",
     "umeyama_se2",
 ]

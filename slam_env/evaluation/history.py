@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimators import SlamEstimate, UpdateDiagnostics
+from estimators import SlamEstimate, SmoothedEstimate, UpdateDiagnostics
 from slam_env.errors import EvaluationError
 
 StepDiagnostics = UpdateDiagnostics | Mapping[str, object]
@@ -37,6 +37,9 @@ class History:
             subset), or None.
         diagnostics: (T,) the estimator's ``diagnostics()`` after each pair, or None for an
             estimator without that method.
+        smoothed: what the estimator's optional ``smoothed()`` returned at the end of the run
+            (its belief about the whole trajectory given all the data), or None.
+        smoothed_seconds: the seconds that ``smoothed()`` call took (0 without one).
     """
 
     poses: np.ndarray
@@ -48,9 +51,46 @@ class History:
     particles: np.ndarray | None = None
     weights: np.ndarray | None = None
     diagnostics: tuple[StepDiagnostics | None, ...] | None = None
+    smoothed: SmoothedEstimate | None = None
+    smoothed_seconds: float = 0.0
 
     def __len__(self) -> int:
         return int(self.poses.shape[0])
+
+    @property
+    def total_seconds(self) -> float:
+        """The estimator's whole time: every pair plus the final ``smoothed()``."""
+        return float(self.runtime.sum()) + self.smoothed_seconds
+
+    def smoothed_history(self) -> History | None:
+        """The smoothed trajectory as a history that evaluation scores like any other:
+        poses (T, 3), their covariances (NaN where the estimator gave none), the final map at
+        every step; None without a smoothed estimate."""
+        smoothed = self.smoothed
+        if smoothed is None:
+            return None
+        steps = len(self)
+        poses = np.asarray(smoothed.poses, dtype=np.float64)
+        if poses.shape != (steps, 3):
+            raise EvaluationError(
+                f"smoothed(): expected poses of shape ({steps}, 3), one per step, got {poses.shape}"
+            )
+        if smoothed.pose_covs is None:
+            pose_covs = np.full((steps, 3, 3), np.nan)
+        else:
+            pose_covs = np.asarray(smoothed.pose_covs, dtype=np.float64)
+        ids = np.asarray(smoothed.landmark_ids, dtype=np.int64)
+        order = np.argsort(ids, kind="stable")
+        landmarks = np.asarray(smoothed.landmarks, dtype=np.float64)[order]
+        covs = np.asarray(smoothed.landmark_covs, dtype=np.float64)[order]
+        return History(
+            poses=poses,
+            pose_covs=pose_covs,
+            landmark_ids=ids[order],
+            landmarks=np.broadcast_to(landmarks, (steps, *landmarks.shape)),
+            landmark_covs=np.broadcast_to(covs, (steps, *covs.shape)),
+            runtime=np.zeros(steps),
+        )
 
     def diagnostic_series(self) -> dict[str, np.ndarray]:
         """Per-step arrays from ``diagnostics`` (``estimators.UpdateDiagnostics`` fields; empty
@@ -139,8 +179,11 @@ class HistoryRecorder:
         self._particles.append(particles)
         self._weights.append(weights)
 
-    def finish(self) -> History:
-        """The :class:`History` of the steps appended so far."""
+    def finish(
+        self, smoothed: SmoothedEstimate | None = None, smoothed_seconds: float = 0.0
+    ) -> History:
+        """The :class:`History` of the steps appended so far, with the estimator's final
+        ``smoothed`` estimate (and the seconds it took) where it has one."""
         steps = len(self._poses)
         ids = (
             np.unique(np.concatenate(self._ids)) if steps else np.empty(0, dtype=np.int64)
@@ -168,6 +211,8 @@ class HistoryRecorder:
             particles=particles,
             weights=weights,
             diagnostics=diagnostics,
+            smoothed=smoothed,
+            smoothed_seconds=float(smoothed_seconds),
         )
 
     def _stack_particles(self, steps: int) -> tuple[np.ndarray | None, np.ndarray | None]:

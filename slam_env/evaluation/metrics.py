@@ -31,6 +31,25 @@ ALIGNMENTS = ("none", "trajectory", "landmarks")
 """``none``: truth in the frame of the initial true pose; ``trajectory``: Umeyama on the robot
 positions of the evaluated steps; ``landmarks``: Umeyama on the final landmark map."""
 
+SMOOTHED_METRICS = (
+    "robot_error_mean",
+    "robot_error_rmse",
+    "robot_error_final",
+    "heading_error_mean",
+    "heading_error_rmse",
+    "landmark_error_mean",
+    "landmark_error_rmse",
+    "landmarks_matched",
+    "landmarks_missing",
+    "landmarks_spurious",
+    "nees_mean",
+    "nees_lower",
+    "nees_upper",
+)
+"""The numbers of :meth:`Evaluation.summary` a smoothed trajectory is reported with, each as
+``smoothed_<name>`` (:func:`smoothed_summary`); its map is the same at every step, so the
+landmark error over time adds nothing, and a smoother reports no per-step NIS."""
+
 MATCHINGS = ("identity", "assignment")
 """``identity``: estimated landmark ``id`` is pole ``id`` (``known``/``gated`` association);
 ``assignment``: labels mean nothing (``unknown`` association), so each step's estimated
@@ -264,6 +283,13 @@ def evaluate(
         true_poses=true_poses,
         true_landmarks=true_landmarks,
     )
+
+
+def smoothed_summary(evaluation: Evaluation) -> dict[str, float | int]:
+    """The evaluation of a smoothed trajectory (``History.smoothed_history``) as the
+    ``smoothed_*`` numbers of :data:`SMOOTHED_METRICS`."""
+    summary = evaluation.summary()
+    return {f"smoothed_{key}": summary[key] for key in SMOOTHED_METRICS}
 
 
 def nis_from_diagnostics(diagnostics: Any) -> np.ndarray:

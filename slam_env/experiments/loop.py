@@ -56,7 +56,9 @@ def collect(
     max_particles: int = 0,
 ) -> History:
     """Drive ``estimator`` over ``steps`` (see :func:`drive`) and record every estimate, the
-    seconds each pair took and the estimator's ``diagnostics()`` where it has them.
+    seconds each pair took and the estimator's ``diagnostics()`` where it has them; an
+    estimator with the optional ``smoothed()`` is asked for it once, at the end, and the
+    history keeps it (with the seconds it took).
 
     Args:
         max_particles: keep at most this many particles per step (evenly strided over the
@@ -66,7 +68,12 @@ def collect(
     diagnose = estimators.diagnostics_of(estimator)
     for estimate, seconds in _timed_drive(estimator, steps, seed=seed):
         recorder.append(estimate, seconds, diagnose() if diagnose else None)
-    return recorder.finish()
+    smooth = estimators.smoothed_of(estimator)
+    if smooth is None:
+        return recorder.finish()
+    start = time.perf_counter()
+    smoothed = smooth()
+    return recorder.finish(smoothed, time.perf_counter() - start)
 
 
 class Replay:

@@ -49,7 +49,11 @@ from slam_env.progress import progress_bar
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Row:
-    """One configuration's statistics over its runs (a row of the thesis' tables)."""
+    """One configuration's statistics over its runs (a row of the thesis' tables): of the
+    per-step estimates, and in ``smoothed`` (empty for an estimator without ``smoothed()``)
+    the same statistics of the smoothed trajectories, keyed ``smoothed_robot_error_mean``,
+    ``smoothed_robot_error_std``, ``smoothed_landmark_error_mean``,
+    ``smoothed_landmark_error_std``, ``smoothed_heading_error_mean``, ``smoothed_nees_mean``."""
 
     estimator: str
     name: str
@@ -67,6 +71,7 @@ class Row:
     landmarks_missing: float
     landmarks_spurious: float
     alignment: str
+    smoothed: dict[str, float] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def from_runs(cls, runs: Sequence[RunResult]) -> Row:
@@ -78,6 +83,14 @@ class Row:
             return np.array([run.metrics[key] for run in runs], dtype=np.float64)
 
         alignments = sorted({str(run.metrics["alignment"]) for run in runs})
+        smoothed = {}
+        if all("smoothed_robot_error_mean" in run.metrics for run in runs):
+            for key in ("robot_error", "landmark_error"):
+                values = stat(f"smoothed_{key}_mean")
+                smoothed[f"smoothed_{key}_mean"] = finite_mean(values)
+                smoothed[f"smoothed_{key}_std"] = _std(values)
+            for key in ("heading_error_mean", "nees_mean"):
+                smoothed[f"smoothed_{key}"] = finite_mean(stat(f"smoothed_{key}"))
         return cls(
             estimator=first.estimator,
             name=first.name,
@@ -95,10 +108,19 @@ class Row:
             landmarks_missing=finite_mean(stat("landmarks_missing")),
             landmarks_spurious=finite_mean(stat("landmarks_spurious")),
             alignment=",".join(alignments),
+            smoothed=smoothed,
         )
 
     def to_dict(self) -> dict[str, Any]:
-        return {key: json_number(value) for key, value in dataclasses.asdict(self).items()}
+        """JSON-ready: every statistic, the smoothed ones (where there are any) beside the
+        others."""
+        data = {
+            field.name: json_number(getattr(self, field.name))
+            for field in dataclasses.fields(self)
+            if field.name != "smoothed"
+        }
+        data["params"] = dict(self.params)
+        return data | {key: json_number(value) for key, value in self.smoothed.items()}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -19,13 +19,16 @@ import numpy as np
 
 import estimators
 from slam_env.errors import ExperimentError, UnknownParameterError
-from slam_env.evaluation import Evaluation, GroundTruth, History, evaluate
+from slam_env.evaluation import Evaluation, GroundTruth, History, evaluate, smoothed_summary
 from slam_env.experiments.loop import Replay, collect, warm_up
 from slam_env.experiments.sources import Source, as_source
 
 SERIES = ("robot_error", "heading_error", "landmark_error", "nees")
 """Per-step series a result keeps: robot position error [m], signed heading error [rad], mean
 landmark position error over the matched landmarks [m], pose NEES; NaN where undefined."""
+SMOOTHED_SERIES = "smoothed_robot_error"
+"""The series a result of an estimator with ``smoothed()`` also keeps: the robot position error
+[m] of its smoothed trajectory at each step."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,9 +109,13 @@ class RunResult:
         source: the data source's label (scenario or dataset name).
         seed: the run's seed (dataset recording and ``estimator.reset``).
         steps: number of ``(observation, info)`` pairs.
-        runtime_s: seconds the estimator spent in predict, update and estimate.
-        metrics: :meth:`slam_env.evaluation.Evaluation.summary` of the run.
-        series: per-step arrays named in :data:`SERIES`, (steps,) each; may be empty.
+        runtime_s: seconds the estimator spent in predict, update and estimate (and in its
+            final ``smoothed()``, where it has one).
+        metrics: :meth:`slam_env.evaluation.Evaluation.summary` of the run's per-step
+            estimates, plus for an estimator with ``smoothed()`` the ``smoothed_*`` numbers of
+            its smoothed trajectory (:func:`slam_env.evaluation.smoothed_summary`).
+        series: per-step arrays named in :data:`SERIES` (and :data:`SMOOTHED_SERIES`),
+            (steps,) each; may be empty.
     """
 
     estimator: str
@@ -233,13 +240,12 @@ def run_on_dataset(
     steps = len(replay)
     warm_up(spec.factory or spec.name, lambda: spec.build(params), replay)
     history = collect(spec.build(params), replay, seed=seed, max_particles=max_particles)
+    truth = GroundTruth.from_dataset(dataset, steps)
+    matching = matching_for(params, options.matching)
     evaluation = evaluate(
-        history,
-        GroundTruth.from_dataset(dataset, steps),
-        alignment=options.alignment,
-        matching=matching_for(params, options.matching),
-        gate=options.gate,
+        history, truth, alignment=options.alignment, matching=matching, gate=options.gate
     )
+    metrics = evaluation.summary()
     series = {}
     if options.series:
         values = (
@@ -249,6 +255,14 @@ def run_on_dataset(
             evaluation.nees,
         )
         series = dict(zip(SERIES, values, strict=True))
+    smoothed = history.smoothed_history()
+    if smoothed is not None:  # scored as the per-step estimates are, beside them
+        smoothed_evaluation = evaluate(
+            smoothed, truth, alignment=options.alignment, matching=matching, gate=options.gate
+        )
+        metrics.update(smoothed_summary(smoothed_evaluation))
+        if options.series:
+            series[SMOOTHED_SERIES] = smoothed_evaluation.position_error
     result = RunResult(
         estimator=spec.title,
         name=spec.name,
@@ -256,8 +270,8 @@ def run_on_dataset(
         source=source_label or str(getattr(dataset, "name", "dataset")),
         seed=seed,
         steps=steps,
-        runtime_s=float(history.runtime.sum()),
-        metrics=evaluation.summary(),
+        runtime_s=history.total_seconds,
+        metrics=metrics,
         series=series,
     )
     return result, history, evaluation

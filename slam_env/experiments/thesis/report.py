@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+import estimators
 from slam_env import files
 from slam_env._about import __version__
-from slam_env.experiments import plots
+from slam_env.experiments import optimum, plots
 from slam_env.experiments.montecarlo import Comparison, monte_carlo, seed_count
 from slam_env.experiments.runs import RunOptions
 from slam_env.experiments.sources import ScenarioSource
@@ -79,6 +80,7 @@ def reproduce(
     plots.require_matplotlib()
     start = time.perf_counter()
     comparisons: dict[str, Comparison] = {}
+    optima: dict[str, optimum.Optimum] = {}
     layouts: dict[str, Layout] = {}
     step_lengths: dict[str, float] = {}
     options = RunOptions(max_steps=QUICK_STEPS if quick else None)
@@ -86,9 +88,9 @@ def reproduce(
         source = ScenarioSource.load(dataset.scenario, max_steps=options.max_steps)
         step_length = step_lengths[dataset.key] = mean_odometry_step(source.dataset(0))
         specs, layout = experiment_specs(dataset, source.estimator_defaults(), quick, step_length)
-        comparisons[dataset.key] = monte_carlo(
+        comparison = comparisons[dataset.key] = monte_carlo(
             source,
-            specs,
+            optimum.with_optima(specs, source),
             seeds,
             options=options,
             scheduler=scheduler,
@@ -96,13 +98,20 @@ def reproduce(
             progress=progress,
             description=dataset.scenario,
         )
+        optima[dataset.key] = optimum.against_optimum(comparison, final_labels())
         layouts[dataset.key] = layout
     wall_s = time.perf_counter() - start
-    report = Report(output, wall_s, seeds, comparisons, layouts, step_lengths, quick)
+    report = Report(output, wall_s, seeds, comparisons, layouts, step_lengths, optima, quick)
     figures = draw_figures(report)
     files.write_json(output / "results.json", report.to_dict())
     files.write_text(output / "report.md", markdown(report, figures))
     return report
+
+
+def final_labels() -> list[str]:
+    """The configurations of the final tables: ours and the thesis' setup of each method, and
+    the baseline."""
+    return [*SLAM_ESTIMATORS, BASELINE, *(name + THESIS_SETUP for name in SLAM_ESTIMATORS)]
 
 
 def output_names() -> list[str]:
@@ -179,6 +188,7 @@ def markdown(report: Report, figures: Mapping[str, str]) -> str:
         lines += [f"### Position error on the {dataset.title} dataset [mm]", ""]
         lines += _final_table(report, dataset)
         lines.append("")
+    lines += _optimum_section(report)
     lines += _differences(report)
     for dataset in DATASETS:
         for figure_number in dataset.figures:
@@ -250,7 +260,82 @@ def _final_table(report: Report, dataset: ThesisDataset) -> list[str]:
             f"{millimetres(row.landmark_error_mean)} | {millimetres(row.landmark_error_std)} | "
             f"{cells[2]} | {cells[3]} | {ratio} |"
         )
+    rows_by_label = {row.estimator: row for row in report.comparisons[dataset.key].rows}
+    causal, smoothed = rows_by_label[optimum.CAUSAL], rows_by_label[optimum.SMOOTHED]
+    lines += [
+        f"| optimum, causal (iSAM2) | generating noise | {millimetres(causal.robot_error_mean)} | "
+        f"{millimetres(causal.robot_error_std)} |  |  | "
+        f"{millimetres(causal.landmark_error_mean)} | {millimetres(causal.landmark_error_std)} "
+        "|  |  |  |",
+        "| optimum, smoothed (batch MAP) | generating noise | "
+        f"{millimetres(smoothed.smoothed['smoothed_robot_error_mean'])} | "
+        f"{millimetres(smoothed.smoothed['smoothed_robot_error_std'])} |  |  | "
+        f"{millimetres(smoothed.smoothed['smoothed_landmark_error_mean'])} | "
+        f"{millimetres(smoothed.smoothed['smoothed_landmark_error_std'])} |  |  |  |",
+    ]
     return lines
+
+
+def _optimum_section(report: Report) -> list[str]:
+    """Each final-table configuration's errors over the two optima, and what they mean."""
+    lines = [
+        "### Against the optimum",
+        "",
+        "The *optimum* rows above are the factor-graph estimators on the same recordings, "
+        "given the noise that generated the data (the scenario's own sensor and odometry "
+        "model): iSAM2's estimate at each step is the maximum a posteriori (MAP) estimate of "
+        "the data up to that step (solved every "
+        f"{estimators_parameter('isam2', 'update_every')} steps, composed with the odometry "
+        "in between), the *causal optimum* a filter tries to reach; the batch smoother's is "
+        "the MAP of the whole run given all the data, the *smoothed optimum*, below which no "
+        "estimator of the same model can go. Below, each method's robot error (the mean over "
+        "the run) and landmark error (at the end) divided, seed by seed, by the optimum's on "
+        "the same recording: the mean of those ratios and, in brackets, the smallest and the "
+        "largest. A ratio of 1.2 to the causal optimum means the method leaves 20% on the "
+        "table that the same data and model allowed a causal estimator; the gap between the "
+        "two optima is what smoothing adds; a ratio below 1 says the method's own noise "
+        "settings suit the data better than the generating model does (a sign that the "
+        "simulated data departs from the model, for instance through bumps and the motion "
+        "compensation of detections).",
+        "",
+    ]
+    for dataset in DATASETS:
+        against = report.optima[dataset.key]
+        lines += [
+            f"**{dataset.title}** ({report.seeds} seeds):",
+            "",
+            "| method | setup | robot / causal optimum | landmarks / causal optimum "
+            "| robot / smoothed optimum | landmarks / smoothed optimum |",
+            "|---|---|---:|---:|---:|---:|",
+        ]
+        for row in against.rows:
+            if row.smoothed or row.estimator in optimum.OPTIMA:
+                continue
+            name = row.estimator.removesuffix(THESIS_SETUP)
+            setup = "thesis' (move-forward)" if row.estimator.endswith(THESIS_SETUP) else "ours"
+            cells = [
+                _ratio_cell(ratio)
+                for ratio in (
+                    row.causal["robot"],
+                    row.causal["landmark"],
+                    row.smoothed_optimum["robot"],
+                    row.smoothed_optimum["landmark"],
+                )
+            ]
+            lines.append(f"| {TITLES[name]} | {setup} | {' | '.join(cells)} |")
+        lines.append("")
+    return lines
+
+
+def _ratio_cell(ratio: optimum.Ratio) -> str:
+    if not math.isfinite(ratio.mean):
+        return "n.a."
+    return f"{ratio.mean:.2f} ({ratio.low:.2f}-{ratio.high:.2f})"
+
+
+def estimators_parameter(name: str, parameter: str) -> object:
+    """The default of an estimator's parameter, for the report's text."""
+    return estimators.parameters(name)[parameter]
 
 
 def _experiment_table(

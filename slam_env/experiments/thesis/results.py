@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from slam_env.experiments.montecarlo import Comparison, Row
+from slam_env.experiments.optimum import Optimum
 from slam_env.experiments.thesis.chapter5 import (
     DATASETS,
     SLAM_ESTIMATORS,
@@ -32,6 +33,8 @@ class Report:
             runs and rows.
         layouts: per dataset key, each parameter experiment's points.
         step_lengths: per dataset key, [m] the thesis' setup's step d.
+        optima: per dataset key, the final tables' configurations against the causal and the
+            smoothed optimum (``slam_env.experiments.optimum``).
         quick: whether this was the quick smoke version.
     """
 
@@ -41,6 +44,7 @@ class Report:
     comparisons: Mapping[str, Comparison]
     layouts: Mapping[str, Layout]
     step_lengths: Mapping[str, float]
+    optima: Mapping[str, Optimum]
     quick: bool = False
 
     def rows(self, dataset: ThesisDataset) -> dict[str, Row]:
@@ -71,6 +75,13 @@ class Report:
                     f"{thesis[0]:>4}   landmarks {millimetres(row.landmark_error_mean):>5} vs "
                     f"{thesis[2]:>4}"
                 )
+            optimum = self.optima[dataset.key]
+            lines.append(
+                f"  {'optimum':<13} robot {millimetres(optimum.causal['robot']):>5} causal, "
+                f"{millimetres(optimum.smoothed['robot']):>5} smoothed; landmarks "
+                f"{millimetres(optimum.causal['landmark'])} causal, "
+                f"{millimetres(optimum.smoothed['landmark'])} smoothed"
+            )
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
@@ -83,6 +94,7 @@ class Report:
                 d.key: {name: list(values) for name, values in d.table.items()} for d in DATASETS
             },
             "datasets": {key: comparison.to_dict() for key, comparison in self.comparisons.items()},
+            "optimum": {key: optimum.to_dict() for key, optimum in self.optima.items()},
             "experiments": {
                 key: {
                     slug: [

@@ -81,6 +81,56 @@ def test_compare_prints_the_table_and_writes_the_documented_json(tmp_path, capsy
     assert all(ROW_KEYS <= set(row) for row in document["results"])
 
 
+def test_compare_against_the_optimum_prints_and_writes_the_ratios(tmp_path, capsys):
+    path = tmp_path / "optimum.json"
+    code = main(
+        [
+            "compare",
+            *SHORT,
+            "--estimators",
+            "ekf,dead_reckoning",
+            "--seeds",
+            "2",
+            "--workers",
+            "1",
+            "--optimum",
+            "--json",
+            str(path),
+        ]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "smoothed trajectories (every pose given all the data):" in out
+    assert "against the optimum, 2 seed(s)" in out and "isam2 (smoothed)" in out
+    document = json.loads(path.read_text())
+    names = [row["estimator"] for row in document["results"]]
+    assert names == ["ekf", "dead_reckoning", "isam2", "smoother"]
+    smoother = document["results"][3]
+    assert (
+        smoother["smoothed_robot_error_mean"] > 0
+        and "smoothed_robot_error_mean" not in (document["results"][0])
+    )
+    optimum = document["optimum"]
+    assert optimum["causal_optimum"]["estimator"] == "isam2"
+    rows = {(row["estimator"], row["smoothed"]): row for row in optimum["rows"]}
+    assert rows["isam2", False]["to_causal_optimum"]["robot"] == {
+        "mean": 1.0,
+        "min": 1.0,
+        "max": 1.0,
+        "seeds": 2,
+    }
+    assert rows["ekf", False]["to_smoothed_optimum"]["landmark"]["mean"] > 0
+    assert rows["dead_reckoning", False]["to_causal_optimum"]["landmark"]["mean"] is None
+
+
+def test_run_of_a_smoother_reports_its_smoothed_errors(tmp_path, capsys):
+    path = tmp_path / "run.json"
+    assert main(["run", "--estimator", "smoother", *SHORT, "--json", str(path)]) == 0
+    assert "smoothed (all data)   robot mean" in capsys.readouterr().out
+    row = json.loads(path.read_text())
+    assert row["smoothed_robot_error_mean"] > 0 and row["smoothed_robot_error_std"] == 0
+
+
 def test_compare_on_a_dataset_file_varies_only_the_estimators_randomness(tmp_path, capsys):
     path = tmp_path / "short.npz"
     record(ScenarioSource.load("thesis_synthetic", max_steps=80).scenario, 5).save(path)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators import SlamEstimate
+from estimators import SlamEstimate, SmoothedEstimate
 from slam_env.se2 import wrap_angles
 
 ROW_KEYS = {
@@ -135,4 +135,31 @@ class NoisyOracle:
             landmark_ids=ids,
             landmarks=np.array([self.map[i] for i in ids]).reshape(-1, 2),
             landmark_covs=np.broadcast_to(np.eye(2) * 1e-2, (ids.size, 2, 2)),
+        )
+
+
+class HindsightOracle(NoisyOracle):
+    """A ``NoisyOracle`` that also offers ``smoothed()``: its trajectory as it went (the poses
+    it reported), moved halfway to the origin, with its map; counts the calls."""
+
+    def reset(self, *, seed=None):
+        super().reset(seed=seed)
+        self.trajectory: list[np.ndarray] = []
+        self.smoothed_calls = 0
+
+    def estimate(self):
+        estimate = super().estimate()
+        self.trajectory.append(estimate.pose)
+        return estimate
+
+    def smoothed(self):
+        self.smoothed_calls += 1
+        final = super().estimate()
+        poses = 0.5 * np.array(self.trajectory)
+        return SmoothedEstimate(
+            poses=poses,
+            pose_covs=np.broadcast_to(np.eye(3) * 1e-3, (poses.shape[0], 3, 3)),
+            landmark_ids=final.landmark_ids,
+            landmarks=final.landmarks,
+            landmark_covs=final.landmark_covs,
         )

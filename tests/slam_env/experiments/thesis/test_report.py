@@ -38,6 +38,12 @@ def test_reproduce_quick_writes_the_report_with_figures_and_the_thesis_numbers(t
         assert (tmp_path / f"figure_{figure}.png").read_bytes()[:4] == b"\x89PNG"
         assert f"figure_{figure}.png" in report
     assert "| EKF-SLAM |" in report and "| 116 |" in report and "| 810 | 94 |" in report
+    assert report.count("| optimum, causal (iSAM2) |") == 2
+    assert report.count("| optimum, smoothed (batch MAP) |") == 2
+    assert "### Against the optimum" in report and "| EKF-SLAM | ours | " in report
     results = json.loads((tmp_path / "results.json").read_text())
     assert set(results["datasets"]) == {"synthetic", "gutmann"} and results["quick"] is True
+    assert set(results["optimum"]) == {"synthetic", "gutmann"}
+    rows = results["optimum"]["gutmann"]["rows"]
+    assert {row["estimator"] for row in rows} >= {"ekf", "ekf[thesis]", "isam2", "smoother"}
     assert "report:" in capsys.readouterr().out
