@@ -44,8 +44,10 @@ LAYERS: tuple[tuple[int, tuple[str, ...]], ...] = (
 )
 SIBLINGS = ("slam_env.viz", "slam_env.experiments")
 
-# third-party packages the bottom layer may use (anything else there is a dependency leak)
+# third-party packages the bottom layer may use (anything else there is a dependency leak);
+# GTSAM only in the modules of the factor-graph estimators (the optional extra slam-env[gtsam])
 ESTIMATOR_DEPENDENCIES = {"numpy", "scipy", "numba"}
+GTSAM_MODULES = ("estimators.factor_graph", "estimators.isam2", "estimators.smoother")
 
 # heavy dependencies and the only modules (prefixes) that may import them
 SOLE_IMPORTERS = {
@@ -54,6 +56,7 @@ SOLE_IMPORTERS = {
     "matplotlib": ("slam_env.experiments.plots",),
     "stable_baselines3": ("slam_env.active.learned",),
     "minari": ("slam_env.active.minari_export",),
+    "gtsam": GTSAM_MODULES,
 }
 
 
@@ -225,7 +228,9 @@ def test_estimators_depend_on_numpy_scipy_numba_only():
         for module, (_edges, external, _face) in PARSED.items()
         if _within(module, "estimators")
         for name in external
-        if name not in stdlib and name not in ESTIMATOR_DEPENDENCIES
+        if name not in stdlib
+        and name not in ESTIMATOR_DEPENDENCIES
+        and not (name == "gtsam" and module in GTSAM_MODULES)
     )
     assert not leaks, leaks
 
