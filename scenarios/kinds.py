@@ -227,6 +227,23 @@ class OptionalTable(Table):
 
 
 @dataclasses.dataclass(frozen=True)
+class OptionalValue:
+    """A value of ``kind`` that may be left out (its value is then ``None``, and a scenario
+    written back leaves the key out)."""
+
+    kind: Any
+
+    def describe(self) -> str:
+        return self.kind.describe()
+
+    def parse(self, value: Any, key: str, context: Context) -> Any:
+        return self.kind.parse(value, key, context)
+
+    def dump(self, value: Any) -> Any:
+        return None if value is None else self.kind.dump(value)
+
+
+@dataclasses.dataclass(frozen=True)
 class Tables:
     """An array of tables (``[[key]]``) parsed into a tuple of ``cls`` instances."""
 

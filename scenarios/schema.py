@@ -14,6 +14,15 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from scenarios.error_models import (
+    Clutter,
+    CorrelatedOdometryNoise,
+    DetectionFalloff,
+    OdometryGaps,
+    OdometryScale,
+    Outliers,
+    RangeBias,
+)
 from scenarios.kinds import (
     Array,
     Context,
@@ -31,10 +40,15 @@ from scenarios.kinds import (
     join,
     option,
 )
+from scenarios.landmarks import COLORS as COLORS  # re-exported: the schema's face
+from scenarios.landmarks import Field
+from scenarios.landmarks import LandmarkTable as LandmarkTable
+from scenarios.landmarks import Pole as Pole
 from scenarios.overrides import apply_overrides
 
-#: Colour bands a pole can carry, in the order of the Gutmann log's colour codes 0..3.
-COLORS = ("green", "magenta", "yellow", "blue")
+#: How the robot moves: the AIBO's legged gait (forward, sideways, turn) or a differential-drive
+#: base (unicycle: forward and turn, no sideways).
+ROBOT_KINDS = ("legged", "differential")
 
 #: Sony ERS-210 head pan limits (Tekkotsu ERS210Info.h): software limit and top speed.
 PAN_LIMIT_DEG = 89.6
@@ -56,71 +70,15 @@ _frozen = dataclasses.dataclass(frozen=True, kw_only=True)
 
 
 @_frozen
-class Pole:
-    """A landmark pole with two colour bands."""
-
-    id: int = option(Integer(0), doc="signature the vision system reports for this pole")
-    position: tuple[float, float] = option(_XY, doc="(x, y) of the pole's centre [m]")
-    colors: tuple[str, str] = option(
-        Array(Text(COLORS), length=2), doc="(top, bottom) colour bands"
-    )
-    radius: float = option(_POSITIVE, 0.05, doc="pole radius [m]")
-    twin: int = option(
-        Integer(-1), -1, doc="id of the mirror-twin pole it can be mistaken for, -1 for none"
-    )
-
-
-@_frozen
-class Field:
-    """The field: a rectangle centred on the origin, x along the long side."""
-
-    length: float = option(_POSITIVE, doc="extent along x [m]")
-    width: float = option(_POSITIVE, doc="extent along y [m]")
-    poles: tuple[Pole, ...] = option(Tables(Pole, min_items=1), doc="the landmark poles")
-    marked_points: tuple[tuple[float, float], ...] = option(
-        Array(_XY), (), doc="(x, y) points whose visits are the sparse ground truth [m]"
-    )
-    marker_tolerance: float = option(
-        _POSITIVE, 0.05, doc="distance within which a marked point counts as reached [m]"
-    )
-
-    def check(self, key: str, context: Context) -> None:
-        ids = [pole.id for pole in self.poles]
-        for index, pole_id in enumerate(ids):
-            if pole_id in ids[:index]:
-                raise context.fail(
-                    join(join(join(key, "poles"), index), "id"), "an id no other pole has", pole_id
-                )
-        for index, pole in enumerate(self.poles):
-            pole_key = join(join(key, "poles"), index)
-            x, y = pole.position
-            if abs(x) > self.length / 2 or abs(y) > self.width / 2:
-                raise context.fail(
-                    join(pole_key, "position"),
-                    f"a point on or inside the {self.length:g} m x {self.width:g} m field",
-                    list(pole.position),
-                )
-            if pole.twin != -1:
-                twin = next((other for other in self.poles if other.id == pole.twin), None)
-                if twin is None or twin is pole or twin.twin != pole.id:
-                    raise context.fail(
-                        join(pole_key, "twin"),
-                        f"-1 or the id of another pole whose twin is {pole.id}",
-                        pole.twin,
-                    )
-        for index, (x, y) in enumerate(self.marked_points):
-            if abs(x) >= self.length / 2 or abs(y) >= self.width / 2:
-                raise context.fail(
-                    join(join(key, "marked_points"), index),
-                    "a point inside the field",
-                    [x, y],
-                )
-
-
-@_frozen
 class Robot:
-    """The AIBO body (a box) and where it starts."""
+    """The robot's body (a box), how it moves and where it starts."""
 
+    kind: str = option(
+        Text(ROBOT_KINDS),
+        "legged",
+        doc='"legged" (the AIBO gait: forward, sideways, turn) or "differential" (a '
+        "differential-drive base: forward and turn, no sideways)",
+    )
     start_position: tuple[float, float] = option(_XY, doc="(x, y) at reset [m]")
     start_heading_deg: float = option(_HEADING_DEG, doc="heading at reset [deg], from +x")
     length: float = option(_POSITIVE, 0.30, doc="body length [m] (ERS-210 about 0.3 m)")
@@ -140,7 +98,9 @@ class Gait:
     """Gait limits = the action bounds (symmetric)."""
 
     max_forward: float = option(_POSITIVE, 0.2, doc="largest forward/backward speed [m/s]")
-    max_sideways: float = option(_POSITIVE, 0.1, doc="largest sideways speed [m/s]")
+    max_sideways: float = option(
+        _POSITIVE, 0.1, doc="largest sideways speed [m/s] (legged robots; differential: 0)"
+    )
     max_turn: float = option(_POSITIVE, 1.0, doc="largest turn rate [rad/s]")
 
 
@@ -212,6 +172,18 @@ class Sensor:
         doc="report detections in the robot frame at the end of the step (the commanded "
         "motion since the camera frame compensated), not at the frame",
     )
+    range_bias: RangeBias | None = option(
+        OptionalTable(RangeBias), None, doc="a fixed range bias per landmark"
+    )
+    outliers: Outliers | None = option(
+        OptionalTable(Outliers), None, doc="heavy-tailed range and bearing errors"
+    )
+    clutter: Clutter | None = option(
+        OptionalTable(Clutter), None, doc="false detections at a rate per frame"
+    )
+    detection_falloff: DetectionFalloff | None = option(
+        OptionalTable(DetectionFalloff), None, doc="detection probability falling with range"
+    )
 
     @property
     def fov(self) -> float:
@@ -242,6 +214,15 @@ class Odometry:
     )
     rotation_std_per_meter: float = option(
         _NON_NEGATIVE, doc="extra std of dtheta per metre of translation [rad/m]"
+    )
+    scale: OdometryScale | None = option(
+        OptionalTable(OdometryScale), None, doc="systematic scale errors per motion kind"
+    )
+    correlated: CorrelatedOdometryNoise | None = option(
+        OptionalTable(CorrelatedOdometryNoise), None, doc="Gauss-Markov velocity error"
+    )
+    gaps: OdometryGaps | None = option(
+        OptionalTable(OdometryGaps), None, doc="steps whose odometry record is missing"
     )
 
 
@@ -280,6 +261,12 @@ class LoopRoute:
     steps_per_round: int = option(Integer(2), doc="motion steps per round")
     center: tuple[float, float] = option(_XY, (0.0, 0.0), doc="centre of the loop [m]")
     clockwise: bool = option(Flag(), False, doc="walk the loop clockwise")
+
+    @property
+    def length(self) -> float:
+        """The length of one round [m]."""
+        straight = 4 * (self.half_length + self.half_width) - 8 * self.corner_radius
+        return straight + 2 * math.pi * self.corner_radius
 
     def check(self, key: str, context: Context) -> None:
         if self.corner_radius > min(self.half_length, self.half_width):
@@ -364,7 +351,16 @@ class Scenario:
 
     @property
     def pole_ids(self) -> tuple[int, ...]:
-        return tuple(pole.id for pole in self.field.poles)
+        """The ids of every landmark (``field.all_landmarks``), in the simulator's order."""
+        return tuple(pole.id for pole in self.field.all_landmarks)
+
+    @property
+    def action_limits(self) -> tuple[float, float, float]:
+        """The symmetric action bounds (forward [m/s], sideways [m/s], turn [rad/s]): the
+        gait limits, with no sideways motion for a differential-drive robot."""
+        gait = self.gait
+        sideways = 0.0 if self.robot.kind == "differential" else gait.max_sideways
+        return gait.max_forward, sideways, gait.max_turn
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """A new validated scenario with the dotted ``overrides`` applied, e.g.
@@ -388,6 +384,7 @@ class Scenario:
             )
         self._check_robot_start(context)
         self._check_pilot(context)
+        self._check_error_models(context)
         for index, occluder in enumerate(self.occluders):
             if not _inside(self.field, occluder.position, occluder.half_extent):
                 raise context.fail(
@@ -405,8 +402,8 @@ class Scenario:
                 f"a point at least {reach:.3g} m (half the robot's diagonal) inside the field",
                 list(position),
             )
-        for pole in self.field.poles:
-            if math.dist(position, pole.position) < reach + pole.radius:
+        for pole in self.field.all_landmarks:
+            if pole.solid and math.dist(position, pole.position) < reach + pole.radius:
                 raise context.fail(
                     "robot.start_position",
                     f"a point at least {reach + pole.radius:.3g} m from pole {pole.id}",
@@ -446,6 +443,22 @@ class Scenario:
                     "pilot.loop",
                     "expected a loop (center +- half_length, half_width) inside the field",
                 )
+
+    def _check_error_models(self, context: Context) -> None:
+        sensor = self.sensor
+        if sensor.range_bias is not None:
+            known = set(self.pole_ids)
+            for index, landmark in enumerate(sensor.range_bias.ids):
+                if landmark not in known:
+                    raise context.fail(
+                        f"sensor.range_bias.ids.{index}", "the id of a landmark", landmark
+                    )
+        if sensor.clutter is not None and sensor.clutter.min_range >= sensor.max_range:
+            raise context.fail(
+                "sensor.clutter.min_range",
+                f"a range < sensor.max_range = {sensor.max_range:g}",
+                sensor.clutter.min_range,
+            )
 
 
 def _inside(field: Field, position: tuple[float, float], margin: float) -> bool:
