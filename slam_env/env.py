@@ -19,16 +19,11 @@ from scenarios.schema import PAN_LIMIT_DEG
 from slam_env import render
 from slam_env.errors import EnvArgumentError, InvalidActionError
 from slam_env.field import FieldGeometry, MarkerTracker
+from slam_env.landmark_camera import make_camera
+from slam_env.odometry_errors import make_odometer
 from slam_env.physics import World
 from slam_env.se2 import wrap_angle
-from slam_env.sensors import (
-    Camera,
-    Detections,
-    HeadSchedule,
-    NoiseSource,
-    Odometer,
-    twist_motion,
-)
+from slam_env.sensors import Detections, HeadSchedule, NoiseSource, twist_motion
 
 #: Relative slack on the action bounds, so that float32 actions at a bound are accepted (and
 #: clipped) rather than rejected for the rounding of the bound to float32.
@@ -162,24 +157,26 @@ class AiboFieldEnv(gym.Env):
         self.geometry = FieldGeometry(scenario)
         self._world = World(scenario)
         self._head = HeadSchedule(scenario)
-        self._camera = Camera(scenario, self.geometry, self._world)
-        self._odometer = Odometer(scenario)
+        self._camera = make_camera(scenario, self.geometry, self._world)
+        self._odometer = make_odometer(scenario)
         self._markers = MarkerTracker(self.geometry)
         self._dt = scenario.dt
         self._substeps = scenario.physics.substeps
         self._substep = scenario.substep
         self._substeps_per_frame = scenario.substeps_per_frame
         self._compensate = scenario.sensor.motion_compensation
-        gait = scenario.gait
-        self._limits = (gait.max_forward, gait.max_sideways, gait.max_turn)
+        self._has_extra_info = bool(self._camera.extra_info() or self._odometer.extra_info())
+        self._limits = scenario.action_limits
         self._slack_limits = tuple(limit * (1.0 + _ACTION_SLACK) for limit in self._limits)
 
         capacity = self._camera.capacity
         odometry_limits = np.array(self._odometer.limits)
         pan_limit = math.radians(PAN_LIMIT_DEG)
-        self.action_space = spaces.Box(
-            low=-np.array(self._limits), high=np.array(self._limits), dtype=np.float64
-        )
+        # A differential-drive base has no sideways motion, so its action has none either
+        # (a Box bound to [0, 0] would be a degenerate dimension).
+        self._unicycle = scenario.robot.kind == "differential"
+        action_limits = np.array(self._limits)[[0, 2] if self._unicycle else [0, 1, 2]]
+        self.action_space = spaces.Box(low=-action_limits, high=action_limits, dtype=np.float64)
         self.observation_space = spaces.Dict(
             {
                 "odometry": spaces.Box(-odometry_limits, odometry_limits, dtype=np.float64),
@@ -215,6 +212,8 @@ class AiboFieldEnv(gym.Env):
         self._step_index = 0
         self._substep_index = 0
         self._previous_command = (0.0, 0.0, 0.0)
+        self._camera.start_episode(self._noise)
+        self._odometer.start_episode(self._noise)
         self._camera.begin_step()
         x, y, theta = self._world.pose()
         self._pan = self._head.pan(0.0)
@@ -259,9 +258,11 @@ class AiboFieldEnv(gym.Env):
         return observation, 0.0, False, False, info
 
     def _gait_command(self, action: Any) -> tuple[float, float, float]:
-        """The action as (forward, sideways, turn) floats, clipped to the gait limits when it
-        exceeds them by no more than float32 rounding; anything else invalid raises."""
-        if type(action) is np.ndarray and action.shape == (3,) and action.dtype.kind in "fiu":
+        """The action as (forward, sideways, turn) floats (a differential base's (forward,
+        turn) with no sideways), clipped to the gait limits when it exceeds them by no more
+        than float32 rounding; anything else invalid raises."""
+        shape = self.action_space.shape
+        if type(action) is np.ndarray and action.shape == shape and action.dtype.kind in "fiu":
             values = action.tolist()
         else:
             try:
@@ -270,13 +271,22 @@ class AiboFieldEnv(gym.Env):
                 array = None
             # real numbers only: a complex action would lose its imaginary part silently, an
             # object or text one fail in the comparisons below
-            if array is None or array.shape != (3,) or array.dtype.kind not in "biuf":
+            if array is None or array.shape != shape or array.dtype.kind not in "biuf":
+                parts = (
+                    "forward m/s, turn rad/s"
+                    if self._unicycle
+                    else ("forward m/s, sideways m/s, turn rad/s")
+                )
                 raise InvalidActionError(
-                    f"action: expected an array of 3 real numbers (forward m/s, sideways m/s, "
-                    f"turn rad/s), got {action!r}"
+                    f"action: expected an array of {shape[0]} real numbers ({parts}), "
+                    f"got {action!r}"
                 )
             values = array.astype(np.float64).tolist()
-        forward, sideways, turn = values
+        if self._unicycle:
+            forward, turn = values
+            sideways = 0.0
+        else:
+            forward, sideways, turn = values
         limit_forward, limit_sideways, limit_turn = self._limits
         if (
             -limit_forward <= forward <= limit_forward
@@ -325,6 +335,9 @@ class AiboFieldEnv(gym.Env):
             "detection_time": detections.time,
             "dropped_detections": self._camera.dropped,
         }
+        if self._has_extra_info:
+            info.update(self._camera.extra_info())
+            info.update(self._odometer.extra_info())
         return observation, info
 
     def close(self) -> None:

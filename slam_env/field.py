@@ -48,7 +48,9 @@ COLOR_RGB = {
 
 
 class FieldGeometry:
-    """The static field of a scenario as arrays, in the scenarios' pole order.
+    """The static field of a scenario as arrays, in the simulator's landmark order
+    (``scenario.field.all_landmarks``: the poles, then the ``[field.landmarks]`` points).
+    "Pole" names any landmark here.
 
     Attributes:
         half_length, half_width: half extents of the field [m].
@@ -56,19 +58,24 @@ class FieldGeometry:
         pole_positions: (n, 2) centres [m].
         pole_radii: (n,) radii [m].
         pole_twins: (n,) int64 signature of each pole's mirror twin, -1 for none.
-        pole_colors: n (top, bottom) colour names.
+        pole_colors: n (top, bottom) colour names, None for an uncoloured landmark.
+        pole_solid: (n,) bool whether each is a body (collides, occludes).
         marked_points: (m, 2) marked points [m].
     """
 
     def __init__(self, scenario: Scenario) -> None:
         field = scenario.field
+        landmarks = field.all_landmarks
         self.half_length = field.length / 2.0
         self.half_width = field.width / 2.0
-        self.pole_ids = np.array([pole.id for pole in field.poles], dtype=np.int64)
-        self.pole_positions = np.array([pole.position for pole in field.poles], dtype=np.float64)
-        self.pole_radii = np.array([pole.radius for pole in field.poles], dtype=np.float64)
-        self.pole_twins = np.array([pole.twin for pole in field.poles], dtype=np.int64)
-        self.pole_colors = tuple(pole.colors for pole in field.poles)
+        self.pole_ids = np.array([pole.id for pole in landmarks], dtype=np.int64)
+        self.pole_positions = np.array(
+            [pole.position for pole in landmarks], dtype=np.float64
+        ).reshape(-1, 2)
+        self.pole_radii = np.array([pole.radius for pole in landmarks], dtype=np.float64)
+        self.pole_twins = np.array([pole.twin for pole in landmarks], dtype=np.int64)
+        self.pole_colors = tuple(pole.colors for pole in landmarks)
+        self.pole_solid = np.array([pole.solid for pole in landmarks], dtype=bool)
         self.marked_points = np.array(field.marked_points, dtype=np.float64).reshape(-1, 2)
         self.marker_tolerance = field.marker_tolerance
 

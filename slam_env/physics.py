@@ -1,8 +1,12 @@
 """The physical world in pymunk (the only module that imports it): the field boundary as static
-segments, the poles as static circles, the AIBO as a box driven through a kinematic control
-body (pymunk's top-down pattern: a PivotJoint and a GearJoint with ``max_bias = 0`` match the
-body's velocity to the gait command with bounded force and torque, so walls and poles really
-stop it) and optional occluders that bounce around and block the camera's line of sight.
+segments, the solid landmarks (poles) as static circles, the robot as a box driven through a
+kinematic control body (pymunk's top-down pattern: a PivotJoint and a GearJoint with
+``max_bias = 0`` match the body's velocity to the gait command with bounded force and torque,
+so walls and poles really stop it) and optional occluders that bounce around and block the
+camera's line of sight. A legged robot (the AIBO) walks forward, sideways and turns; a
+differential-drive base rolls forward and turns (unicycle kinematics: its wheels do not roll
+sideways, so the control body never moves it sideways). Landmarks that are not solid are no
+bodies: nothing bumps into them and they hide nothing.
 """
 
 from __future__ import annotations
@@ -43,7 +47,12 @@ class World:
         self._query_filter = pymunk.ShapeFilter(
             mask=pymunk.ShapeFilter.ALL_MASKS() ^ _ROBOT_CATEGORY
         )
-        self._pole_positions = [pole.position for pole in scenario.field.poles]
+        landmarks = scenario.field.all_landmarks
+        self._pole_positions = [pole.position for pole in landmarks]
+        # The point a line-of-sight query to a landmark that is no body runs to: its near side
+        # is seen, so that a landmark on the boundary is not hidden by the wall it stands on.
+        self._pole_radii = [pole.radius for pole in landmarks]
+        self._walks_sideways = scenario.robot.kind == "legged"
         self.reset()
 
     def reset(self) -> None:
@@ -62,8 +71,11 @@ class World:
         ]
         for start, end in zip(corners, corners[1:] + corners[:1], strict=True):
             space.add(self._obstacle(pymunk.Segment(space.static_body, start, end, 0.0)))
-        self._pole_shapes = []
-        for pole in scenario.field.poles:
+        self._pole_shapes: list[pymunk.Shape | None] = []
+        for pole in scenario.field.all_landmarks:
+            if not pole.solid:
+                self._pole_shapes.append(None)
+                continue
             shape = self._obstacle(pymunk.Circle(space.static_body, pole.radius, pole.position))
             space.add(shape)
             self._pole_shapes.append(shape)
@@ -113,7 +125,7 @@ class World:
         self._cp_space = space._space
         self._cp_robot = self._robot._body
         self._cp_control = self._control._body
-        self._cp_poles = [shape._shape for shape in self._pole_shapes]
+        self._cp_poles = [None if shape is None else shape._shape for shape in self._pole_shapes]
         self._query_info = ffi.new("cpSegmentQueryInfo *")
         self.command(0.0, 0.0, 0.0)
 
@@ -141,8 +153,10 @@ class World:
 
     def command(self, forward: float, sideways: float, turn: float) -> None:
         """Set the gait command (body-frame velocities [m/s] and turn rate [rad/s]) that the
-        following :meth:`advance` calls walk."""
-        self._forward, self._sideways, self._turn = forward, sideways, turn
+        following :meth:`advance` calls walk; a differential-drive base has no sideways
+        motion and ignores ``sideways``."""
+        self._forward, self._turn = forward, turn
+        self._sideways = sideways if self._walks_sideways else 0.0
         lib.cpBodySetAngularVelocity(self._cp_control, turn)
 
     def advance(self, duration: float) -> None:
@@ -175,17 +189,23 @@ class World:
         return position.x, position.y, lib.cpBodyGetAngle(self._cp_robot)
 
     def line_of_sight(self, x: float, y: float, pole_index: int) -> bool:
-        """Whether the straight line from (x, y) to the centre of pole ``pole_index`` (in the
-        scenario's pole order) meets that pole before any other pole, wall or occluder."""
+        """Whether the straight line from (x, y) to the centre of landmark ``pole_index`` (in
+        ``field.all_landmarks`` order) meets that landmark before any other solid landmark,
+        wall or occluder; for a landmark that is no body, whether the line to its near side
+        meets nothing."""
+        shape = self._cp_poles[pole_index]
+        end = self._pole_positions[pole_index]
+        if shape is None:
+            dx, dy = end[0] - x, end[1] - y
+            distance = math.sqrt(dx * dx + dy * dy)
+            if distance <= self._pole_radii[pole_index]:
+                return True
+            short = 1.0 - self._pole_radii[pole_index] / distance
+            end = (x + short * dx, y + short * dy)
         hit = lib.cpSpaceSegmentQueryFirst(
-            self._cp_space,
-            (x, y),
-            self._pole_positions[pole_index],
-            0.0,
-            self._query_filter,
-            self._query_info,
+            self._cp_space, (x, y), end, 0.0, self._query_filter, self._query_info
         )
-        return hit == self._cp_poles[pole_index]
+        return hit == (ffi.NULL if shape is None else shape)
 
     def robot_corners(self) -> list[tuple[float, float]]:
         """The four corners of the robot's box in the field frame [m]."""

@@ -28,17 +28,22 @@ from scenarios.schema import LoopRoute
 from slam_env.episode import EpisodeStatistics, Policy, statistics
 from slam_env.se2 import clip_symmetric, wrap_angle
 
+#: The components of a pilot's (forward, sideways, turn) command a differential base takes.
+UNICYCLE_ACTION = [0, 2]
 #: The slowest the waypoint pilot approaches a point, as a fraction of its cruise speed (so that
 #: it arrives instead of creeping).
 SLOWEST_APPROACH = 0.2
 
 
 def autopilot(env: gym.Env) -> Policy:
-    """The scripted pilot of ``env``'s scenario (``env`` may be wrapped)."""
+    """The scripted pilot of ``env``'s scenario (``env`` may be wrapped): actions (forward,
+    sideways, turn), or (forward, turn) for a differential-drive robot, which has no
+    sideways motion (the pilots command none to it)."""
     scenario: Scenario = env.unwrapped.scenario
-    if scenario.pilot.waypoints is not None:
-        return WaypointPilot(scenario)
-    return LoopPilot(scenario)
+    pilot = WaypointPilot(scenario) if scenario.pilot.waypoints is not None else LoopPilot(scenario)
+    if scenario.robot.kind == "differential":
+        return lambda info: pilot(info)[UNICYCLE_ACTION]
+    return pilot
 
 
 class WaypointPilot:
@@ -129,9 +134,8 @@ def loop_pose(loop: LoopRoute, distance: float) -> tuple[float, float, float]:
 
 
 def loop_length(loop: LoopRoute) -> float:
-    """The length of one round of ``loop`` [m]."""
-    straight = 4 * (loop.half_length + loop.half_width) - 8 * loop.corner_radius
-    return straight + 2 * math.pi * loop.corner_radius
+    """The length of one round of ``loop`` [m] (``LoopRoute.length``)."""
+    return loop.length
 
 
 class LoopPilot:
@@ -143,8 +147,7 @@ class LoopPilot:
         self._steps = loop.steps_per_round
         spacing = loop_length(loop) / loop.steps_per_round
         self._reference = [loop_pose(loop, k * spacing) for k in range(loop.steps_per_round)]
-        gait = scenario.gait
-        self._limits = (gait.max_forward, gait.max_sideways, gait.max_turn)
+        self._limits = scenario.action_limits
 
     def __call__(self, info: Mapping[str, Any]) -> np.ndarray:
         step = round(info["time"] / self._dt)

@@ -1,9 +1,12 @@
 """Top-down pictures of the field as numpy rasters (no pygame): the carpet and its boundary,
 the marked points, the poles in their band colours (outer ring the top band, inner disc the
-bottom band), the robot, the camera's field of view and the rays of the step's detections
-(from the pose of each detection to its measured range and bearing).
+bottom band; uncoloured landmarks light grey), the robot, the camera's field of view and the
+rays of the step's detections (from the pose of each detection to its measured range and
+bearing).
 
-Image rows run from the field's +y edge down to its -y edge, columns from -x to +x.
+Image rows run from the field's +y edge down to its -y edge, columns from -x to +x, at
+:data:`SCALE` pixels per metre, less for a field so large that its picture would exceed
+:data:`MAX_IMAGE_SIDE` pixels (:func:`pixels_per_metre`).
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ from slam_env.field import COLOR_RGB, FieldGeometry
 
 #: Pixels per metre.
 SCALE = 160.0
+#: The longest side of a picture [px]: a larger field is drawn at fewer pixels per metre.
+MAX_IMAGE_SIDE = 1600
 #: Border around the field [m].
 MARGIN = 0.15
 
@@ -24,6 +29,8 @@ BACKGROUND = (40, 40, 40)
 CARPET = (30, 110, 60)
 LINE = (255, 255, 255)
 MARKED_POINT = (255, 255, 255)
+LANDMARK = (225, 225, 225)
+"""An uncoloured landmark (no colour bands)."""
 ROBOT = (255, 140, 0)
 ROBOT_NOSE = (0, 0, 0)
 FIELD_OF_VIEW = (255, 255, 150)
@@ -31,11 +38,19 @@ RAY = (255, 60, 60)
 OCCLUDER = (120, 120, 220)
 
 
+def pixels_per_metre(geometry: FieldGeometry) -> float:
+    """The picture's scale: :data:`SCALE`, or less so that no side exceeds
+    :data:`MAX_IMAGE_SIDE` pixels."""
+    longest = 2.0 * (max(geometry.half_length, geometry.half_width) + MARGIN)
+    return min(SCALE, MAX_IMAGE_SIDE / longest)
+
+
 def _to_pixels(geometry: FieldGeometry, x: float, y: float) -> tuple[float, float]:
     """(row, column) of the field point (x, y), as floats."""
+    scale = pixels_per_metre(geometry)
     return (
-        (geometry.half_width + MARGIN - y) * SCALE,
-        (x + geometry.half_length + MARGIN) * SCALE,
+        (geometry.half_width + MARGIN - y) * scale,
+        (x + geometry.half_length + MARGIN) * scale,
     )
 
 
@@ -46,8 +61,9 @@ def to_pixel(geometry: FieldGeometry, x: float, y: float) -> tuple[int, int]:
 
 
 def image_shape(geometry: FieldGeometry) -> tuple[int, int, int]:
-    height = math.ceil((2 * (geometry.half_width + MARGIN)) * SCALE)
-    width = math.ceil((2 * (geometry.half_length + MARGIN)) * SCALE)
+    scale = pixels_per_metre(geometry)
+    height = math.ceil((2 * (geometry.half_width + MARGIN)) * scale)
+    width = math.ceil((2 * (geometry.half_length + MARGIN)) * scale)
     return height, width, 3
 
 
@@ -115,15 +131,18 @@ def field_picture(geometry: FieldGeometry) -> FieldPicture:
         _line(
             image, _to_pixels(geometry, x, y - arm), _to_pixels(geometry, x, y + arm), MARKED_POINT
         )
-    for (x, y), radius, (top, bottom) in zip(
+    scale = pixels_per_metre(geometry)
+    poles = np.zeros(image.shape[:2], dtype=np.uint8)
+    for (x, y), radius, colors in zip(
         geometry.pole_positions.tolist(), geometry.pole_radii, geometry.pole_colors, strict=True
     ):
         center = _to_pixels(geometry, x, y)
-        _disc(image, center, radius * SCALE, COLOR_RGB[top])
-        _disc(image, center, 0.5 * radius * SCALE, COLOR_RGB[bottom])
-    poles = np.zeros(image.shape[:2], dtype=np.uint8)
-    for (x, y), radius in zip(geometry.pole_positions.tolist(), geometry.pole_radii, strict=True):
-        _disc(poles, _to_pixels(geometry, x, y), radius * SCALE, 1)
+        # At least one pixel across, so that the landmarks of a large field stay visible.
+        reach = max(radius * scale, 1.0)
+        top, bottom = (LANDMARK, LANDMARK) if colors is None else map(COLOR_RGB.get, colors)
+        _disc(image, center, reach, top)
+        _disc(image, center, 0.5 * reach, bottom)
+        _disc(poles, center, reach, 1)
     return FieldPicture(image, poles.astype(bool))
 
 
@@ -155,7 +174,7 @@ def draw_state(
     for kind, outline in occluders:
         if kind == "ball":
             x, y, radius = outline
-            _disc(image, _to_pixels(geometry, x, y), radius * SCALE, OCCLUDER)
+            _disc(image, _to_pixels(geometry, x, y), radius * pixels_per_metre(geometry), OCCLUDER)
         else:
             _polygon(image, [_to_pixels(geometry, x, y) for x, y in outline], OCCLUDER)
     x, y, theta = pose

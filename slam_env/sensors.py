@@ -18,7 +18,7 @@ The gait moves the body one physics substep late (the control body's lag, see
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -69,6 +69,7 @@ class NoiseSource:
         self._normals: list[float] = []
         self._uniforms: list[float] = []
         self._next_normal = self._next_uniform = 0
+        self._student_t: dict[float, list[float]] = {}
 
     def normal(self) -> float:
         index = self._next_normal
@@ -85,6 +86,16 @@ class NoiseSource:
             index = 0
         self._next_uniform = index + 1
         return self._uniforms[index]
+
+    def student_t(self, dof: float) -> float:
+        """A Student-t draw with ``dof`` degrees of freedom, from blocks of their own (one
+        buffer per ``dof``; the error models use one)."""
+        draws = self._student_t.get(dof)
+        if not draws:
+            draws = self._generator.standard_t(dof, self._block).tolist()
+            draws.reverse()
+            self._student_t[dof] = draws
+        return draws.pop()
 
 
 class HeadSchedule:
@@ -200,7 +211,7 @@ class Camera:
         self.capacity = sensor.max_detections
         self.range_limit = sensor.max_range * (1.0 + BOUND_SIGMAS * sensor.range_std_fraction)
         self.dropped = 0
-        self._detections: list[_Detection] = []
+        self._detections: list[DetectionRecord] = []
         self._empty_signature = np.full(self.capacity, -1, dtype=np.int64)
 
     def begin_step(self) -> None:
@@ -250,36 +261,50 @@ class Camera:
                 measured_range = self.range_limit
             bearing = math.atan2(dy, dx) - theta + self._bearing_std * noise.normal()
             if motion is not None:
-                moved_x, moved_y, turned = motion
-                seen_x = measured_range * math.cos(bearing) - moved_x
-                seen_y = measured_range * math.sin(bearing) - moved_y
-                measured_range = math.sqrt(seen_x * seen_x + seen_y * seen_y)
-                if measured_range > self.range_limit:
-                    measured_range = self.range_limit
-                bearing = math.atan2(seen_y, seen_x) - turned
-            label = noise.uniform()
-            if label < self._misidentified and twin >= 0:
-                signature = twin
-            elif self._misidentified <= label < self._unidentified:
-                signature = -1
-            else:
-                signature = pole_id
-            if len(self._detections) < self.capacity:
-                self._detections.append(
-                    _Detection(
-                        measured_range,
-                        wrap_angle(bearing),
-                        signature,
-                        pole_id,
-                        x,
-                        y,
-                        wrap_angle(theta),
-                        pan,
-                        time,
-                    )
+                measured_range, bearing = compensate(
+                    measured_range, bearing, motion, self.range_limit
                 )
-            else:
-                self.dropped += 1
+            self.keep(
+                DetectionRecord(
+                    measured_range,
+                    wrap_angle(bearing),
+                    self.label(noise, pole_id, twin),
+                    pole_id,
+                    x,
+                    y,
+                    wrap_angle(theta),
+                    pan,
+                    time,
+                )
+            )
+
+    def label(self, noise: NoiseSource, pole_id: int, twin: int) -> int:
+        """The signature reported for a detection of pole ``pole_id`` (mirror twin ``twin``,
+        -1 for none): one uniform draw decides between the twin's id, -1 and the pole's."""
+        label = noise.uniform()
+        if label < self._misidentified and twin >= 0:
+            return twin
+        if self._misidentified <= label < self._unidentified:
+            return -1
+        return pole_id
+
+    def keep(self, detection: DetectionRecord) -> bool:
+        """Put ``detection`` in the next free slot; False (and counted in :attr:`dropped`)
+        when the K slots are full."""
+        if len(self._detections) < self.capacity:
+            self._detections.append(detection)
+            return True
+        self.dropped += 1
+        return False
+
+    def start_episode(self, noise: NoiseSource) -> None:
+        """Draw what stays fixed over an episode (nothing here; see
+        ``slam_env.landmark_camera``), before the reset's frame."""
+
+    def extra_info(self) -> dict[str, np.ndarray]:
+        """The step's info beyond the contract's keys (none here; see
+        ``slam_env.landmark_camera``)."""
+        return {}
 
     def slots(self) -> Detections:
         """The step's detections in the observation's K slots (see :class:`Detections`)."""
@@ -294,7 +319,7 @@ class Camera:
         times = np.zeros(capacity)
         count = len(self._detections)
         if count:
-            columns = _Detection(*zip(*self._detections, strict=True))
+            columns = DetectionRecord(*zip(*self._detections, strict=True))
             ranges[:count] = columns.range
             bearings[:count] = columns.bearing
             signatures[:count] = columns.signature
@@ -308,7 +333,26 @@ class Camera:
         return Detections(ranges, bearings, signatures, valid, true_signatures, poses, pans, times)
 
 
-class _Detection(NamedTuple):
+def compensate(
+    measured_range: float,
+    bearing: float,
+    motion: tuple[float, float, float],
+    range_limit: float,
+) -> tuple[float, float]:
+    """A measurement (range [m], bearing [rad], unwrapped) made in a camera frame, seen from
+    the pose reached after ``motion`` (dx, dy, dtheta) in the frame's body coordinates: the
+    point ``p = r (cos phi, sin phi)`` becomes ``(|p - d|, atan2(p - d) - dtheta)``, the range
+    clipped to ``range_limit`` (:class:`Camera`, motion compensation)."""
+    moved_x, moved_y, turned = motion
+    seen_x = measured_range * math.cos(bearing) - moved_x
+    seen_y = measured_range * math.sin(bearing) - moved_y
+    measured_range = math.sqrt(seen_x * seen_x + seen_y * seen_y)
+    if measured_range > range_limit:
+        measured_range = range_limit
+    return measured_range, math.atan2(seen_y, seen_x) - turned
+
+
+class DetectionRecord(NamedTuple):
     """One detection as the camera notes it during a step, or, zipped, the columns of the
     step's detections: the true pose (x, y, theta) and head pan at its frame, and its time."""
 
@@ -333,14 +377,15 @@ class Odometer:
     clipped to :attr:`limits` (``BOUND_SIGMAS`` standard deviations beyond the largest step)."""
 
     def __init__(self, scenario: Scenario) -> None:
-        odometry, gait = scenario.odometry, scenario.gait
+        odometry = scenario.odometry
         self._dt = scenario.dt
         self._lag = scenario.substep
         self._translation = odometry.translation_std_fraction
         self._rotation = odometry.rotation_std_fraction
         self._rotation_per_meter = odometry.rotation_std_per_meter
-        largest_step = math.hypot(gait.max_forward, gait.max_sideways) * scenario.dt
-        largest_turn = gait.max_turn * scenario.dt
+        max_forward, max_sideways, max_turn = scenario.action_limits
+        largest_step = math.hypot(max_forward, max_sideways) * scenario.dt
+        largest_turn = max_turn * scenario.dt
         translation_limit = largest_step * (1.0 + BOUND_SIGMAS * self._translation)
         turn_limit = largest_turn * (1.0 + BOUND_SIGMAS * self._rotation)
         turn_limit += BOUND_SIGMAS * self._rotation_per_meter * largest_step
@@ -360,16 +405,42 @@ class Odometer:
     ) -> np.ndarray:
         """(3,) measured odometry of a step of ``command`` (forward, sideways, turn) after a
         step of ``previous``."""
-        dx, dy, dtheta = gait_step_motion(previous, command, self._dt, self._lag)
+        executed = gait_step_motion(previous, command, self._dt, self._lag)
+        return np.array(self.clip(self.slip(executed, executed, noise)))
+
+    def slip(
+        self,
+        executed: tuple[float, float, float],
+        reported: tuple[float, float, float],
+        noise: NoiseSource,
+    ) -> tuple[float, float, float]:
+        """``reported`` (dx, dy, dtheta) plus the slip noise of the ``executed`` motion (three
+        normal draws)."""
+        dx, dy, dtheta = executed
         distance = math.sqrt(dx * dx + dy * dy)
         translation_std = self._translation * distance
         rotation_std = self._rotation * abs(dtheta) + self._rotation_per_meter * distance
+        dx, dy, dtheta = reported
         dx += translation_std * noise.normal()
         dy += translation_std * noise.normal()
         dtheta += rotation_std * noise.normal()
+        return dx, dy, dtheta
+
+    def clip(self, motion: tuple[float, float, float]) -> tuple[float, float, float]:
+        """``motion`` (dx, dy, dtheta) clipped to :attr:`limits`."""
+        dx, dy, dtheta = motion
         limit_xy, _, limit_theta = self.limits
         if not (-limit_xy <= dx <= limit_xy and -limit_xy <= dy <= limit_xy):
             dx, dy = clip_symmetric(dx, limit_xy), clip_symmetric(dy, limit_xy)
         if not -limit_theta <= dtheta <= limit_theta:
             dtheta = clip_symmetric(dtheta, limit_theta)
-        return np.array((dx, dy, dtheta))
+        return dx, dy, dtheta
+
+    def start_episode(self, noise: NoiseSource) -> None:
+        """Draw the state an episode starts with (none here; see
+        ``slam_env.odometry_errors``), at the reset."""
+
+    def extra_info(self) -> dict[str, Any]:
+        """The step's info beyond the contract's keys (none here; see
+        ``slam_env.odometry_errors``)."""
+        return {}

@@ -18,9 +18,14 @@ from slam_env.dataset.schema import software_versions, step_bytes
 from slam_env.episode import transitions
 from slam_env.errors import DatasetError
 from slam_env.field import FieldGeometry
+from slam_env.landmark_camera import TRUTH_KEYS as CAMERA_TRUTH
+from slam_env.odometry_errors import TRUTH_KEYS as ODOMETRY_TRUTH
 from slam_env.pilot import autopilot
 from slam_env.progress import progress_bar
 
+ERROR_MODEL_TRUTH = CAMERA_TRUTH + ODOMETRY_TRUTH
+"""The info keys of the simulator's error models' ground truth, declared ``"simulated"`` in
+a recording's ``ground_truth`` where the model is on (docs/dataset.md)."""
 RECORDING_COPIES = 4
 """Peak copies of a recording's arrays: the per-step arrays collected, their stacks, the
 dataset's own copy and one in flight (measured with tracemalloc: 9.6-10.1 kB per gutmann step
@@ -107,7 +112,8 @@ def record(
             "detection_pose": True,
             "true_signature": "simulated",
             "time": "simulated",
-        },
+        }
+        | {key: "simulated" for key in ERROR_MODEL_TRUTH if key in infos},
         scenario=chosen,
         seed=int(seed),
         estimator_defaults=chosen.estimators,

@@ -21,6 +21,7 @@ import numpy as np
 
 from slam_env._about import __version__
 from slam_env.errors import DatasetError, DatasetFormatError, DatasetVersionError
+from slam_env.sensing_errors import CLUTTER_SIGNATURE
 
 FORMAT_NAME = "slam-env-dataset"
 FORMAT_VERSION = 1
@@ -345,17 +346,17 @@ def _validate_values(
             f"{step}, slot {slot}; bearings are wrapped to (-pi, pi]"
         )
     ids = arrays["landmarks/ids"]
-    for name, values in (
-        ("observations/signature", signatures),
-        ("infos/true_signature", true_signatures),
+    for name, values, special in (
+        ("observations/signature", signatures, (-1,)),
+        ("infos/true_signature", true_signatures, (-1, CLUTTER_SIGNATURE)),
     ):
-        unknown = (values != -1) & ~np.isin(values, ids)
+        unknown = ~np.isin(values, special) & ~np.isin(values, ids)
         if unknown.any():
             step, slot = np.argwhere(unknown)[0]
             raise fail(
                 f"array '{name}' holds {int(values[step, slot])} at step {step}, slot {slot}, "
                 f"which is no landmark id of the file ({', '.join(map(str, ids.tolist()))}) "
-                "nor -1 (unidentified)"
+                "nor -1 (unidentified)" + (" nor -2 (clutter)" if len(special) > 1 else "")
             )
     if not np.isfinite(arrays["observations/odometry"]).all():
         raise fail("array 'observations/odometry' holds values that are not finite")

@@ -124,15 +124,15 @@ def log_field(layout_or_scenario: FieldLayout | Scenario, *, recording: Recordin
 def _log_poles(recording: Recording, layout: FieldLayout) -> None:
     """Each pole with a known position as two discs, bottom band under the smaller top one."""
     labels = [f"{pole_id}" for pole_id in layout.pole_ids]
-    if layout.pole_colors:
-        top = [style.pole_color(colors[0]) for colors in layout.pole_colors]
-        bottom = [style.pole_color(colors[1]) for colors in layout.pole_colors]
+    top = bottom = [style.FIELD_COLOR] * len(labels)
+    if any(layout.pole_colors):  # uncoloured landmarks (None) in the field's colour
+        bands = [colors or (None, None) for colors in layout.pole_colors]
+        top = [style.FIELD_COLOR if t is None else style.pole_color(t) for t, _ in bands]
+        bottom = [style.FIELD_COLOR if b is None else style.pole_color(b) for _, b in bands]
         labels = [
-            f"{pole_id} {colors[0]}/{colors[1]}"
-            for pole_id, colors in zip(layout.pole_ids, layout.pole_colors, strict=True)
+            label if t is None else f"{label} {t}/{b}"
+            for label, (t, b) in zip(labels, bands, strict=True)
         ]
-    else:
-        top = bottom = [style.FIELD_COLOR] * len(labels)
     known = np.isfinite(layout.pole_positions).all(axis=1)
     rr.log(
         "field/poles/bottom",

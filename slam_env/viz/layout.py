@@ -30,7 +30,8 @@ class FieldLayout:
         pole_ids: (P,) int64 the poles' signatures.
         pole_positions: (P, 2) [m], NaN where unknown.
         pole_colors: (top, bottom) band names per pole (keys of
-            :data:`~slam_env.viz.style.POLE_COLORS`), empty for uncoloured poles.
+            :data:`~slam_env.viz.style.POLE_COLORS`), None for an uncoloured one; empty when
+            none is coloured.
         pole_radius: (P,) [m].
         marked_points: (M, 2) the route's marked points [m].
         field_of_view: the camera's horizontal opening angle [rad].
@@ -43,7 +44,7 @@ class FieldLayout:
     width: float
     pole_ids: np.ndarray
     pole_positions: np.ndarray
-    pole_colors: tuple[tuple[str, str], ...]
+    pole_colors: tuple[tuple[str, str] | None, ...]
     pole_radius: np.ndarray
     marked_points: np.ndarray
     field_of_view: float = DEFAULT_FIELD_OF_VIEW

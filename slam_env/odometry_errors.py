@@ -1,0 +1,234 @@
+"""The odometry's optional error models (``[odometry.scale]``, ``[odometry.correlated]``,
+``[odometry.gaps]``; docs/simulator.md, "Error models") and :func:`make_odometer`, which
+gives a scenario the plain :class:`~slam_env.sensors.Odometer` or the
+:class:`ModelledOdometer` that applies them.
+
+One step's reading, with every model on: the executed gait motion ``m`` (the plain odometer's),
+scaled per component by its motion kind's scale, plus the slip noise of ``m``, plus the
+Gauss-Markov velocity error times ``dt``, clipped to the bounds; then a gap may replace it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from scenarios import Scenario
+from scenarios.error_models import (
+    MOTION_KINDS,
+    CorrelatedOdometryNoise,
+    OdometryGaps,
+    OdometryScale,
+)
+from slam_env.sensors import BOUND_SIGMAS, NoiseSource, Odometer, gait_step_motion
+
+#: The info keys of the odometry error models' ground truth (each only where its model is on).
+TRUTH_KEYS = ("odometry_motion_kind", "odometry_correlated", "odometry_gap", "odometry_ungapped")
+
+Motion = tuple[float, float, float]
+"""(dx [m], dy [m], dtheta [rad]) in the frame of the step's start pose."""
+
+_STOPPED, _DRIVING, _TURNING = (
+    MOTION_KINDS.index(kind) for kind in ("stopped", "driving", "turning")
+)
+
+
+def make_odometer(scenario: Scenario) -> Odometer:
+    """The odometer of ``scenario``: the plain :class:`~slam_env.sensors.Odometer` without
+    odometry error models (the shipped scenarios), else a :class:`ModelledOdometer`."""
+    odometry = scenario.odometry
+    if odometry.scale is None and odometry.correlated is None and odometry.gaps is None:
+        return Odometer(scenario)
+    return ModelledOdometer(scenario)
+
+
+class MotionKindScale:
+    """The systematic scale of a step's odometry by the kind of its executed motion
+    (``scenarios.error_models.OdometryScale``): code 0 stopped, 1 driving, 2 turning
+    (:data:`~scenarios.error_models.MOTION_KINDS`)."""
+
+    def __init__(self, model: OdometryScale, dt: float) -> None:
+        self._stop_distance = model.stop_speed * dt
+        self._stop_turn = model.stop_turn_rate * dt
+        self._turn = model.turn_rate * dt
+        self._scales = [model.scale_of(kind) for kind in MOTION_KINDS]
+
+    def kind(self, motion: Motion) -> int:
+        """The code of the motion kind of the executed ``motion``."""
+        dx, dy, dtheta = motion
+        turned = abs(dtheta)
+        if math.hypot(dx, dy) <= self._stop_distance and turned <= self._stop_turn:
+            return _STOPPED
+        return _TURNING if turned >= self._turn else _DRIVING
+
+    def scaled(self, motion: Motion, kind: int) -> Motion:
+        scale_x, scale_y, scale_theta = self._scales[kind]
+        dx, dy, dtheta = motion
+        return scale_x * dx, scale_y * dy, scale_theta * dtheta
+
+    @property
+    def largest(self) -> tuple[float, float]:
+        """The largest |scale| of a translation component and of the rotation."""
+        return (
+            max(max(abs(sx), abs(sy)) for sx, sy, _ in self._scales),
+            max(abs(st) for _, _, st in self._scales),
+        )
+
+
+class GaussMarkovError:
+    """A first-order Gauss-Markov velocity error per component (forward, sideways, turn),
+    exactly discretised at the step length ``dt``: ``e_k = a e_(k-1) + sqrt(1 - a^2) std w_k``
+    with ``a = exp(-dt / tau)``, started stationary (``e_0 ~ N(0, std^2)``) at the episode's
+    start; one normal per component and step."""
+
+    def __init__(self, model: CorrelatedOdometryNoise, dt: float) -> None:
+        self._dt = dt
+        self._decay = math.exp(-dt / model.correlation_time)
+        self._drive = [math.sqrt(1.0 - self._decay**2) * std for std in model.std]
+        self._std = model.std
+        self.state = [0.0, 0.0, 0.0]
+
+    def start(self, noise: NoiseSource) -> None:
+        self.state = [std * noise.normal() for std in self._std]
+
+    def advance(self, noise: NoiseSource) -> Motion:
+        """The next state's error over one step: ``e_k dt`` (dx [m], dy [m], dtheta [rad])."""
+        decay = self._decay
+        self.state = [
+            decay * error + drive * noise.normal()
+            for error, drive in zip(self.state, self._drive, strict=True)
+        ]
+        forward, sideways, turn = self.state
+        return forward * self._dt, sideways * self._dt, turn * self._dt
+
+
+class GapProcess:
+    """Gaps in the odometry records: after each recorded step a gap follows with probability
+    ``1 - exp(-rate dt)`` (one uniform); its length is drawn then (one uniform), geometric
+    with the given mean or from the length weights; during the gap the reading is zero
+    (``lost``) or the last reading before the gap (``held``). Every gap lies between two
+    recorded steps, so the gaps seen in the data have exactly the drawn lengths."""
+
+    def __init__(self, model: OdometryGaps, dt: float) -> None:
+        self._start = -math.expm1(-model.rate * dt)
+        self._held = model.mode == "held"
+        if model.mean_length is not None:
+            self._continue = 1.0 - 1.0 / model.mean_length
+            self._cumulative = None
+        else:
+            weights = np.asarray(model.length_weights, dtype=np.float64)
+            self._cumulative = (np.cumsum(weights) / weights.sum()).tolist()
+            self._continue = 0.0
+        self.reset()
+
+    def reset(self) -> None:
+        self._remaining = 0
+        self._last: Motion = (0.0, 0.0, 0.0)
+
+    def _length(self, noise: NoiseSource) -> int:
+        draw = noise.uniform()
+        if self._cumulative is not None:
+            for length, total in enumerate(self._cumulative, start=1):
+                if draw < total:
+                    return length
+            return len(self._cumulative)
+        if self._continue == 0.0:
+            return 1
+        # Inversion of the geometric law P(L > k) = continue^k.
+        return 1 + int(math.log1p(-draw) / math.log(self._continue))
+
+    def apply(self, reading: Motion, noise: NoiseSource) -> tuple[Motion, bool]:
+        """The reading reported for a step whose odometry measured ``reading``, and whether
+        the step lies in a gap."""
+        if self._remaining > 0:
+            self._remaining -= 1
+            return (self._last if self._held else (0.0, 0.0, 0.0)), True
+        self._last = reading
+        if noise.uniform() < self._start:
+            self._remaining = self._length(noise)
+        return reading, False
+
+
+class ModelledOdometer(Odometer):
+    """The :class:`~slam_env.sensors.Odometer` with the odometry error models that are on;
+    their ground truth goes to the info (keys only for the models that are on):
+    ``odometry_motion_kind`` (int: 0 stopped, 1 driving, 2 turning), ``odometry_correlated``
+    (3,) the Gauss-Markov error added this step (``e_k dt``: dx [m], dy [m], dtheta [rad]),
+    ``odometry_gap`` (bool, the step's record is missing) and ``odometry_ungapped`` (3,) the
+    reading the gap replaced (the reported one outside gaps).
+
+    The bounds (:attr:`limits`) grow by the largest scale and by ``BOUND_SIGMAS`` stationary
+    standard deviations of the Gauss-Markov error over a step."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        super().__init__(scenario)
+        odometry, dt = scenario.odometry, scenario.dt
+        self._scale = None if odometry.scale is None else MotionKindScale(odometry.scale, dt)
+        self._correlated = (
+            None if odometry.correlated is None else GaussMarkovError(odometry.correlated, dt)
+        )
+        self._gaps = None if odometry.gaps is None else GapProcess(odometry.gaps, dt)
+        limit_xy, _, limit_theta = self.limits
+        if self._scale is not None:
+            translation_scale, rotation_scale = self._scale.largest
+            limit_xy *= max(translation_scale, 1.0)
+            limit_theta *= max(rotation_scale, 1.0)
+        if self._correlated is not None:
+            std_forward, std_sideways, std_turn = odometry.correlated.std
+            limit_xy += BOUND_SIGMAS * max(std_forward, std_sideways) * dt
+            limit_theta += BOUND_SIGMAS * std_turn * dt
+        self.limits = (limit_xy, limit_xy, min(limit_theta, math.pi))
+        self._info: dict[str, Any] = {}
+
+    def start_episode(self, noise: NoiseSource) -> None:
+        """Start the Gauss-Markov process (stationary) and leave any gap."""
+        if self._correlated is not None:
+            self._correlated.start(noise)
+        if self._gaps is not None:
+            self._gaps.reset()
+        self._info = {}
+
+    def measure(
+        self,
+        previous: tuple[float, float, float],
+        command: tuple[float, float, float],
+        noise: NoiseSource,
+    ) -> np.ndarray:
+        """(3,) the reading of a step of ``command`` after ``previous``, the models applied
+        (module docstring)."""
+        executed = gait_step_motion(previous, command, self._dt, self._lag)
+        info: dict[str, Any] = {}
+        reported = executed
+        if self._scale is not None:
+            kind = self._scale.kind(executed)
+            reported = self._scale.scaled(executed, kind)
+            info["odometry_motion_kind"] = kind
+        dx, dy, dtheta = self.slip(executed, reported, noise)
+        if self._correlated is not None:
+            error = self._correlated.advance(noise)
+            dx, dy, dtheta = dx + error[0], dy + error[1], dtheta + error[2]
+            info["odometry_correlated"] = np.array(error)
+        reading = self.clip((dx, dy, dtheta))
+        if self._gaps is not None:
+            info["odometry_ungapped"] = np.array(reading)
+            reading, in_gap = self._gaps.apply(reading, noise)
+            info["odometry_gap"] = in_gap
+        self._info = info
+        return np.array(reading)
+
+    def extra_info(self) -> dict[str, Any]:
+        """The models' ground truth of the last step (the class docstring); at the reset,
+        the keys with the values of a step without motion, so that every pair has them."""
+        if self._info:
+            return self._info
+        info: dict[str, Any] = {}
+        if self._scale is not None:
+            info["odometry_motion_kind"] = _STOPPED
+        if self._correlated is not None:
+            info["odometry_correlated"] = np.zeros(3)
+        if self._gaps is not None:
+            info["odometry_ungapped"] = np.zeros(3)
+            info["odometry_gap"] = False
+        return info
