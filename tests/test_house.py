@@ -7,7 +7,8 @@ The layers, from the bottom up (a module may import from its own layer or below;
 
     estimators -> scenarios -> slam_env._about, errors, se2, files, progress, processes,
     resources
-    -> field, physics, sensors, pilot, render, env, episode -> evaluation -> dataset
+    -> field, physics, sensors, sensing_errors, landmark_camera, odometry_errors, pilot, render,
+    env, episode -> evaluation -> dataset
     -> viz | experiments -> bench, cli
 """
 
@@ -31,6 +32,7 @@ LAYERS: tuple[tuple[int, tuple[str, ...]], ...] = (
     (2, ("slam_env._about", "slam_env.errors", "slam_env.se2", "slam_env.files")),
     (2, ("slam_env.progress", "slam_env.processes", "slam_env.resources")),
     (3, ("slam_env.field", "slam_env.physics", "slam_env.sensors", "slam_env.pilot")),
+    (3, ("slam_env.sensing_errors", "slam_env.landmark_camera", "slam_env.odometry_errors")),
     (3, ("slam_env.render", "slam_env.env", "slam_env.episode")),
     (4, ("slam_env.evaluation",)),
     (5, ("slam_env.dataset",)),

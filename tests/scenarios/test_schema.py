@@ -107,7 +107,7 @@ BAD_FILES = {
     ),
     "duplicate pole id": (
         _edit(r"^id = 1$", "id = 0"),
-        r"field\.poles\.1\.id: expected an id no other pole has",
+        r"field\.poles\.1\.id: expected an id no other landmark has",
     ),
     "pole outside the field": (
         _edit(r"^position = \[-1\.5, -1\.0\]", "position = [-1.6, -1.0]"),

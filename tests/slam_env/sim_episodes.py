@@ -9,6 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+import scenarios
 import slam_env
 
 
@@ -23,7 +24,18 @@ def episode(
     the dotted ``overrides``, as (key, value) pairs so that the episode can be cached)
     through ``gymnasium.make`` with the autopilot: keys ``obs/<key>``, ``info/<key>`` (leading
     axis: steps + 1, the reset first) and ``action`` (steps, 3)."""
-    env = gym.make(slam_env.ENV_ID, scenario=name, overrides=dict(overrides))
+    scenario = scenarios.load(name)
+    if overrides:
+        scenario = scenario.with_overrides(dict(overrides))
+    return scenario_episode(scenario, seed, max_steps)
+
+
+@functools.cache
+def scenario_episode(
+    scenario: scenarios.Scenario, seed: int = 0, max_steps: int | None = None
+) -> dict[str, np.ndarray]:
+    """:func:`episode` of a ``scenarios.Scenario`` (hashable, so that it is cached too)."""
+    env = gym.make(slam_env.ENV_ID, scenario=scenario)
     pilot = slam_env.autopilot(env)
     observation, info = env.reset(seed=seed)
     pairs = [(observation, info)]

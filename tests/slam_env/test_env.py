@@ -258,3 +258,73 @@ def test_scenario_reproduces_the_datasets_statistics(name):
     assert abs(counted - observations) <= 0.05 * observations
     if minutes is not None:
         assert abs(duration - minutes) <= 0.02 * minutes
+
+
+ALL_ERROR_MODELS = {
+    "sensor.range_bias": {"std": 0.05},
+    "sensor.outliers": {"rate": 0.1, "range_std_fraction": 0.3, "bearing_std_deg": 10.0},
+    "sensor.clutter": {"rate": 0.2},
+    "sensor.detection_falloff": {"shape": "linear", "start": 1.0, "end": 3.0},
+    "odometry.scale": {"turning": [1.0, 1.0, 1.3]},
+    "odometry.correlated": {"correlation_time": 5.0, "std": [0.002, 0.001, 0.01]},
+    "odometry.gaps": {"rate": 0.05, "mode": "held", "mean_length": 3.0},
+}
+ERROR_MODEL_INFO = {
+    "detection_range_bias": ((8,), np.float64),
+    "detection_outlier": ((8,), np.int8),
+    "odometry_motion_kind": ((), int),
+    "odometry_correlated": ((3,), np.float64),
+    "odometry_gap": ((), bool),
+    "odometry_ungapped": ((3,), np.float64),
+}
+
+
+def test_error_models_pass_check_env_and_add_their_info_keys_only_when_on():
+    scenario = scenarios.load("thesis_synthetic").with_overrides(ALL_ERROR_MODELS)
+    env = gym.make(slam_env.ENV_ID, scenario=scenario, render_mode="rgb_array")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert [str(warning.message) for warning in caught] == []
+    pilot = slam_env.autopilot(env)
+    _, info = env.reset(seed=0)
+    for _ in range(50):
+        observation, _, _, _, info = env.step(pilot(info))
+        assert observation in env.observation_space
+    for key, (shape, kind) in ERROR_MODEL_INFO.items():
+        assert np.shape(info[key]) == shape, key
+        assert isinstance(info[key], np.ndarray) if shape else isinstance(info[key], kind), key
+    _, plain = gym.make(slam_env.ENV_ID, scenario="thesis_synthetic").reset(seed=0)
+    assert not set(plain) & set(ERROR_MODEL_INFO)
+    for key, table in ALL_ERROR_MODELS.items():
+        one = gym.make(slam_env.ENV_ID, scenario="thesis_synthetic", overrides={key: table})
+        _, info = one.reset(seed=0)
+        added = set(info) - set(plain)
+        assert added <= set(ERROR_MODEL_INFO), key
+
+
+def test_a_differential_drive_robot_has_no_sideways_action():
+    for name in scenarios.names():
+        env = gym.make(slam_env.ENV_ID, scenario=name, overrides={"robot.kind": "differential"})
+        assert env.action_space.shape == (2,)  # forward, turn
+        np.testing.assert_array_equal(
+            env.action_space.high, [env.unwrapped.scenario.gait.max_forward, 1.0]
+        )
+        steps = episode(name, 0, 400, (("robot.kind", "differential"),))
+        assert steps["action"].shape == (400, 2)
+        # Unicycle motion: the true sideways motion (in the step's start frame) is the
+        # forward motion's arc alone, about forward * turned / 2.
+        poses = steps["info/pose"]
+        delta = np.diff(poses[:, :2], axis=0)
+        cos, sin = np.cos(poses[:-1, 2]), np.sin(poses[:-1, 2])
+        forward = cos * delta[:, 0] + sin * delta[:, 1]
+        sideways = -sin * delta[:, 0] + cos * delta[:, 1]
+        turned = np.diff(poses[:, 2])
+        assert np.all(np.abs(sideways) <= np.abs(forward) * (np.abs(turned) + 1e-3) + 1e-9)
+        env.reset(seed=0)
+        with pytest.raises(InvalidActionError, match=r"2 real numbers \(forward m/s, turn"):
+            env.step(np.array((0.0, 0.01, 0.0)))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_env(env.unwrapped)
+        assert [str(warning.message) for warning in caught] == []

@@ -202,3 +202,13 @@ def test_the_space_is_emptied_on_reset_on_close_and_when_the_world_is_collected(
     del world
     gc.collect()
     assert not (third.bodies or third.shapes or third.constraints)
+
+
+def test_a_differential_drive_base_does_not_move_sideways():
+    legged = World(SYNTHETIC)
+    differential = World(SYNTHETIC.with_overrides({"robot.kind": "differential"}))
+    for world in (legged, differential):
+        _walk(world, SYNTHETIC, (0.0, SYNTHETIC.gait.max_sideways, 0.0), 1.0)
+    start_y = SYNTHETIC.robot.start_position[1]
+    assert legged.pose()[1] - start_y > 0.05
+    assert differential.pose() == pytest.approx((*SYNTHETIC.robot.start_position, 0.0), abs=1e-12)

@@ -131,13 +131,22 @@ def test_a_signature_that_is_no_landmark_id_is_refused_on_reading(saved, tmp_pat
     rewrite_archive(saved, damaged, replace={f"{array}.npy": signatures})
     with pytest.raises(DatasetFormatError) as caught:
         load(damaged)
+    clutter = " nor -2 (clutter)" if group == "infos" else ""
     assert str(caught.value) == (
         f"{damaged}: array '{array}' holds 17 at step {step}, slot {slot}, which is no landmark "
-        "id of the file (0, 1, 2, 3, 4, 5) nor -1 (unidentified)"
+        f"id of the file (0, 1, 2, 3, 4, 5) nor -1 (unidentified){clutter}"
     )
     signatures[step, slot] = -1
     rewrite_archive(saved, damaged, replace={f"{array}.npy": signatures})
     assert load(damaged).landmark_ids.tolist() == [0, 1, 2, 3, 4, 5]
+    # A false detection (the clutter model) really saw no landmark: -2, in the truth only.
+    signatures[step, slot] = -2
+    rewrite_archive(saved, damaged, replace={f"{array}.npy": signatures})
+    if group == "infos":
+        assert load(damaged).infos["true_signature"][step, slot] == -2
+    else:
+        with pytest.raises(DatasetFormatError, match="holds -2"):
+            load(damaged)
 
 
 def test_a_dataset_too_large_for_the_memory_budget_is_refused_before_its_arrays(saved, monkeypatch):

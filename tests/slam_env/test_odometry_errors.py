@@ -1,0 +1,187 @@
+"""The odometry error models against their settings, measured independently of the simulator's
+code: the true motion of each step is computed here from consecutive true poses
+(``info["pose"]``), and the reported odometry compared with it. The routes never bump, so the
+true motion is the executed gait motion (to 3e-8 m; docs/simulator.md), and the white slip
+noise is off where a model is measured alone."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import scenarios
+from scenarios.error_models import MOTION_KINDS
+from slam_env.odometry_errors import make_odometer
+from slam_env.sensors import Odometer
+from tests.slam_env.sim_episodes import scenario_episode
+
+WITHOUT_SLIP = {
+    "odometry.translation_std_fraction": 0.0,
+    "odometry.rotation_std_fraction": 0.0,
+    "odometry.rotation_std_per_meter": 0.0,
+    "sensor.detection_probability": 0.0,
+}
+
+
+def _true_motion(poses: np.ndarray) -> np.ndarray:
+    """(T - 1, 3) each step's true (dx, dy, dtheta) in the frame of its start pose."""
+    start, end = poses[:-1], poses[1:]
+    delta = end[:, :2] - start[:, :2]
+    cos, sin = np.cos(start[:, 2]), np.sin(start[:, 2])
+    turned = np.angle(np.exp(1j * (end[:, 2] - start[:, 2])))
+    return np.stack(
+        [cos * delta[:, 0] + sin * delta[:, 1], -sin * delta[:, 0] + cos * delta[:, 1], turned],
+        axis=1,
+    )
+
+
+def _run(base: str, overrides: dict, seed: int = 0, steps: int | None = None) -> dict:
+    scenario = scenarios.load(base).with_overrides({**WITHOUT_SLIP, **overrides})
+    return scenario_episode(scenario, seed, steps)
+
+
+def test_shipped_scenarios_have_the_plain_odometer():
+    for name in scenarios.names():
+        assert type(make_odometer(scenarios.load(name))) is Odometer
+
+
+SCALE = {
+    "odometry.scale": {
+        "stopped": [1.0, 1.0, 1.0],
+        "driving": [1.08, 0.9, 1.15],
+        "turning": [0.95, 1.0, 1.32],
+        "stop_speed": 0.002,
+        "stop_turn_rate": 0.01,
+        "turn_rate": 0.1,
+    }
+}
+
+
+def test_scale_per_motion_kind_matches_the_setting():
+    steps = _run("gutmann", SCALE, steps=2500)
+    truth = _true_motion(steps["info/pose"])
+    reported = steps["obs/odometry"][1:]
+    dt = scenarios.load("gutmann").dt
+    speed = np.hypot(truth[:, 0], truth[:, 1]) / dt
+    rate = np.abs(truth[:, 2]) / dt
+    stopped = (speed <= 0.002) & (rate <= 0.01)
+    turning = ~stopped & (rate >= 0.1)
+    kinds = np.where(stopped, 0, np.where(turning, 2, 1))
+    # Away from the thresholds the kind is unambiguous: the info names the same one.
+    clear = (np.abs(rate - 0.1) > 1e-4) & (np.abs(speed - 0.002) > 1e-5)
+    clear &= np.abs(rate - 0.01) > 1e-4
+    np.testing.assert_array_equal(steps["info/odometry_motion_kind"][1:][clear], kinds[clear])
+    for code, kind in enumerate(MOTION_KINDS):
+        chosen = clear & (kinds == code)
+        assert chosen.sum() > 50, kind  # the route stops, drives and turns
+        scale = np.array(SCALE["odometry.scale"][kind])
+        np.testing.assert_allclose(reported[chosen], scale * truth[chosen], rtol=0, atol=1e-7)
+        # The scale read off the data (least squares per component, where it moves).
+        for component in range(3):
+            moved = truth[chosen, component]
+            if np.abs(moved).max() > 1e-4:
+                fitted = (reported[chosen, component] @ moved) / (moved @ moved)
+                assert fitted == pytest.approx(scale[component], abs=1e-4), (kind, component)
+
+
+def test_gauss_markov_noise_has_its_correlation_time_and_std():
+    tau, std = 1.0, (0.02, 0.01, 0.05)
+    model = {"odometry.correlated": {"correlation_time": tau, "std": list(std)}}
+    dt = scenarios.load("thesis_synthetic").dt
+    errors = []
+    for seed in range(4):
+        steps = _run("thesis_synthetic", model, seed=seed)
+        residual = steps["obs/odometry"][1:] - _true_motion(steps["info/pose"])
+        np.testing.assert_allclose(
+            residual, steps["info/odometry_correlated"][1:], rtol=0, atol=1e-7
+        )
+        errors.append(residual / dt)  # the velocity error e_k
+    for component in range(3):
+        lag0 = np.mean([np.mean(e[:, component] ** 2) for e in errors])
+        lag1 = np.mean([np.mean(e[1:, component] * e[:-1, component]) for e in errors])
+        fitted_tau = -dt / math.log(lag1 / lag0)
+        samples = sum(len(e) for e in errors)
+        decay = math.exp(-dt / tau)
+        # Standard errors of an AR(1) fit: the lag-1 coefficient, then the stationary std over
+        # the effective number of independent samples.
+        tau_error = dt / (decay * math.log(decay) ** 2) * math.sqrt((1 - decay**2) / samples)
+        assert abs(fitted_tau - tau) < 5 * tau_error, component
+        effective = samples * (1 - decay) / (1 + decay)
+        assert math.sqrt(lag0) == pytest.approx(std[component], rel=5 / math.sqrt(2 * effective))
+
+
+@pytest.mark.parametrize("mode", ["lost", "held"])
+def test_gaps_have_their_rate_length_and_mode(mode):
+    rate, mean_length = 0.5, 4.0
+    model = {"odometry.gaps": {"rate": rate, "mode": mode, "mean_length": mean_length}}
+    dt = scenarios.load("thesis_synthetic").dt
+    starts = lengths = chances = 0
+    all_lengths = []
+    for seed in range(3):
+        steps = _run("thesis_synthetic", model, seed=seed)
+        truth = _true_motion(steps["info/pose"])
+        reported = steps["obs/odometry"][1:]
+        # The truth of what the odometer measured is kept: without slip, the true motion.
+        np.testing.assert_allclose(steps["info/odometry_ungapped"][1:], truth, atol=1e-7)
+        missing = steps["info/odometry_gap"][1:].astype(bool)
+        # Recorded steps report the true motion; a gap's steps zero (lost) or the last
+        # recorded reading (held), which the data shows where the motion changed.
+        np.testing.assert_allclose(reported[~missing], truth[~missing], rtol=0, atol=1e-7)
+        last_recorded = np.maximum.accumulate(np.where(~missing, np.arange(len(missing)), 0))
+        expected = 0.0 if mode == "lost" else reported[last_recorded[missing]]
+        np.testing.assert_array_equal(
+            reported[missing], np.broadcast_to(expected, (missing.sum(), 3))
+        )
+        if mode == "lost":
+            moved = np.abs(truth).max(axis=1) > 1e-9
+            assert np.all(moved)  # the loop never stops, so every lost step shows in the data
+        edges = np.diff(np.concatenate([[0], missing.astype(int), [0]]))
+        begins, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        complete = ends < len(missing)  # a gap cut off by the episode's end has no length
+        all_lengths.extend((ends - begins)[complete].tolist())
+        starts += len(begins)
+        # Every recorded step drew whether a gap follows it.
+        chances += int((~missing).sum())
+        # Gaps lie between recorded steps.
+        assert not missing[0] and np.all(np.diff(begins) > 1)
+    lengths = np.array(all_lengths)
+    start = 1 - math.exp(-rate * dt)
+    assert abs(starts / chances - start) < 5 * math.sqrt(start * (1 - start) / chances)
+    # A geometric length law with mean L: its standard deviation is sqrt(L (L - 1)).
+    spread = math.sqrt(mean_length * (mean_length - 1) / len(lengths))
+    assert abs(lengths.mean() - mean_length) < 5 * spread
+    continuing = 1 - 1 / mean_length
+    assert abs(np.mean(lengths == 1) - (1 - continuing)) < 5 * math.sqrt(0.25 / len(lengths))
+
+
+def test_gap_lengths_follow_their_weights():
+    weights = np.array([1.0, 0.0, 3.0, 1.0])
+    table = {"rate": 2.0, "mode": "lost", "length_weights": weights.tolist()}
+    steps = _run("thesis_synthetic", {"odometry.gaps": table}, seed=5)
+    missing = steps["info/odometry_gap"][1:].astype(int)
+    edges = np.diff(np.concatenate([[0], missing, [0]]))
+    begins, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    lengths = (ends - begins)[ends < len(missing)]
+    counts = np.bincount(lengths, minlength=5)[1:]
+    expected = len(lengths) * weights / weights.sum()
+    assert len(lengths) > 200 and counts[1] == 0
+    # Pearson's chi-square over the three possible lengths (2 degrees of freedom): p > 1e-4.
+    chosen = weights > 0
+    chi_square = np.sum((counts[chosen] - expected[chosen]) ** 2 / expected[chosen])
+    assert chi_square < 18.4
+
+
+def test_error_models_widen_the_odometry_bounds():
+    base = scenarios.load("thesis_synthetic")
+    plain = make_odometer(base)
+    modelled = make_odometer(
+        base.with_overrides(
+            {
+                "odometry.scale": {"turning": [1.0, 1.0, 2.0]},
+                "odometry.correlated": {"correlation_time": 2.0, "std": [0.01, 0.01, 0.02]},
+            }
+        )
+    )
+    assert modelled.limits[0] > plain.limits[0] and modelled.limits[2] > 2 * plain.limits[2]
