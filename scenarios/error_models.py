@@ -28,8 +28,9 @@ MOTION_KINDS = ("stopped", "driving", "turning")
 GAP_MODES = ("lost", "held")
 OUTLIER_DISTRIBUTIONS = ("student_t", "gaussian")
 FALLOFF_SHAPES = ("logistic", "linear")
-#: The largest mean number of false detections per frame (each is a Python-level detection).
-MAX_CLUTTER_RATE = 1000.0
+#: The largest mean number of false detections per frame (each is a Python-level detection, and
+#: the Poisson draw inverts exp(-rate), which must not underflow).
+MAX_CLUTTER_RATE = 100.0
 
 _POSITIVE = Real(0.0, low_open=True)
 _NON_NEGATIVE = Real(0.0)

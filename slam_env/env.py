@@ -41,7 +41,12 @@ class AiboFieldEnv(gym.Env):
     walls and poles stop, so bumps change the true motion (which the odometry does not see).
     Everything else (step length, camera rate, noise, detection probability, mirror-twin
     misidentification, the route of the scripted pilot) comes from the scenario
-    (``scenarios/*.toml``, documented in ``docs/scenarios.md``).
+    (``scenarios/*.toml``, documented in ``docs/scenarios.md``). A scenario may also define any
+    rectangular field with any set of point landmarks, a differential-drive robot instead of
+    the legged AIBO, and the error models real robots show (odometry scale errors per motion
+    kind, time-correlated odometry noise, gaps in the odometry, range biases per landmark,
+    heavy-tailed outliers, false detections, detection probability falling with range;
+    ``docs/simulator.md``, "Error models"), none of which the shipped scenarios use.
 
     This is an estimation testbed: observations feed SLAM estimators, the info holds the ground
     truth. ``slam_env.autopilot(env)`` drives the scenario's route.
@@ -50,9 +55,11 @@ class AiboFieldEnv(gym.Env):
 
     ``Box(3,)`` float64: forward speed [m/s], sideways speed [m/s] (positive to the left) and
     turn rate [rad/s] (counter-clockwise), in the robot's frame, within the scenario's
-    symmetric gait limits ``[-gait.max_forward, gait.max_forward]`` and so on. An action of the
-    wrong shape or dtype (complex, object, text), with NaN or infinite values or outside the
-    limits raises ``slam_env.InvalidActionError``.
+    symmetric gait limits ``[-gait.max_forward, gait.max_forward]`` and so on; for a
+    differential-drive robot (``robot.kind = "differential"``), which cannot move sideways,
+    ``Box(2,)``: forward speed and turn rate. An action of the wrong shape or dtype (complex,
+    object, text), with NaN or infinite values or outside the limits raises
+    ``slam_env.InvalidActionError``.
 
     ## Observation Space
 
@@ -92,7 +99,11 @@ class AiboFieldEnv(gym.Env):
     ``valid``. Not NaN, because ``gymnasium.utils.env_checker.check_env`` compares infos with
     ``np.allclose``, for which NaN never equals NaN); ``dropped_detections``, the detections of
     this step that found no free slot of the K (0 unless ``sensor.max_detections`` is smaller
-    than what the camera sees in a step).
+    than what the camera sees in a step). A false detection of the clutter model has
+    ``true_signature`` -2. The error models add their ground truth, each key only where its
+    model is on: ``detection_range_bias`` (K,) [m], ``detection_outlier`` (K,) int8,
+    ``odometry_motion_kind`` (0 stopped, 1 driving, 2 turning), ``odometry_correlated`` (3,),
+    ``odometry_gap`` (bool) and ``odometry_ungapped`` (3,) (``docs/simulator.md``).
 
     ## Starting State
 
@@ -100,7 +111,8 @@ class AiboFieldEnv(gym.Env):
     ``robot.start_heading_deg`` (the same for every seed: the map frame of the estimators is
     this pose), with the head at the pan the schedule gives for time 0; moving occluders start
     where the scenario puts them. The seed drives only the noise: detection draws, range and
-    bearing noise, misidentification and odometry slip.
+    bearing noise, misidentification and odometry slip, and the error models' draws (the
+    landmarks' range biases and the Gauss-Markov error's start are drawn at the reset).
 
     ## Rewards
 

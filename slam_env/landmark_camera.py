@@ -30,8 +30,9 @@ from slam_env.sensing_errors import (
 from slam_env.sensors import Camera, DetectionRecord, NoiseSource, compensate
 
 #: Above this many landmarks the field-of-view test is vectorised over them (measured: the
-#: numpy test of one frame costs about as much as the Python loop over 30 landmarks).
-VECTORISED_LANDMARKS = 30
+#: Python loop costs about 0.25 us a landmark, the numpy test about 20 us a frame, the same at
+#: about 70 landmarks).
+VECTORISED_LANDMARKS = 64
 
 #: The info keys of the sensing error models' ground truth (each only where its model is on).
 TRUTH_KEYS = ("detection_range_bias", "detection_outlier")
@@ -197,18 +198,16 @@ class LandmarkCamera(Camera):
                 int(outlier),
             )
         if self._clutter is not None:
-            self._capture_clutter(x, y, theta, pan, time, noise, motion)
+            self._capture_clutter((x, y, theta, pan, time), noise, motion)
 
     def _capture_clutter(
         self,
-        x: float,
-        y: float,
-        theta: float,
-        pan: float,
-        time: float,
+        frame: tuple[float, float, float, float, float],
         noise: NoiseSource,
         motion: tuple[float, float, float] | None,
     ) -> None:
+        """The false detections of the frame at pose (x, y, theta), pan and time ``frame``."""
+        x, y, theta, pan, time = frame
         clutter = self._clutter
         for _ in range(clutter.count(noise)):
             measured_range, offset, signature = clutter.detection(noise)

@@ -91,7 +91,7 @@ class ScenarioSource:
         """The sizes of a recording, from the scenario alone."""
         scenario = self.scenario
         steps, slots = scenario.max_episode_steps, scenario.sensor.max_detections
-        return DataSize(steps, slots, len(scenario.field.poles), recording_bytes(steps, slots))
+        return DataSize(steps, slots, len(scenario.pole_ids), recording_bytes(steps, slots))
 
     def _build(self, seed: int) -> Dataset:
         return record(self.scenario, seed)

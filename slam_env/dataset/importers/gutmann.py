@@ -215,7 +215,11 @@ def _signatures(poles: Sequence[scenarios.Pole], mapping: str) -> dict[tuple[int
     if mapping not in MAPPINGS:
         raise DatasetError(f"mapping: expected one of {', '.join(MAPPINGS)}, got {mapping!r}")
     if mapping == "colours":
-        return {tuple(COLOR_CODES[color] for color in p.colors): int(p.id) for p in poles}
+        return {
+            tuple(COLOR_CODES[color] for color in p.colors): int(p.id)
+            for p in poles
+            if p.colors is not None  # an uncoloured landmark has no colour pair
+        }
     positions = np.asarray([p.position for p in poles], dtype=np.float64).reshape(-1, 2)
     result = {}
     for pair, (x, y) in READER_LANDMARKS.items():

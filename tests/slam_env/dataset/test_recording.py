@@ -190,3 +190,37 @@ def test_a_shipped_scenario_is_embedded_by_name_a_file_by_its_path(tmp_path):
     copy = tmp_path / "mine.toml"
     copy.write_text(scenarios.load("thesis_synthetic").text.replace("4000", "2", 1))
     assert record(copy, 0).metadata["scenario"]["source"] == str(copy)
+
+
+def test_error_models_truth_is_recorded_and_declared_only_where_they_are_on(tmp_path):
+    models = {
+        "sensor.clutter": {"rate": 0.3, "identified_fraction": 0.5},
+        "sensor.outliers": {"rate": 0.1, "range_std_fraction": 0.3, "bearing_std_deg": 5.0},
+        "odometry.gaps": {"rate": 0.5, "mode": "lost", "mean_length": 2.0},
+        "robot.kind": "differential",
+    }
+    scenario = short("thesis_synthetic").with_overrides(models)
+    ds = record(scenario, 2)
+    ds.save(tmp_path / "models.npz")
+    ds = load(tmp_path / "models.npz")
+    declared = {key for key, value in ds.ground_truth.items() if value == "simulated"}
+    assert {"detection_outlier", "odometry_gap", "odometry_ungapped"} <= declared
+    assert not {"detection_range_bias", "odometry_motion_kind", "odometry_correlated"} & set(
+        ds.ground_truth
+    )
+    assert (ds.infos["true_signature"] == -2).sum() > 20  # clutter, kept as -2
+    assert ds.actions.shape == (STEPS + 1, 2)  # a differential robot: (forward, turn)
+    replay = list(ds.steps())
+    live = list(live_pairs(scenario, 2))
+    for (obs, info), (live_obs, live_info) in zip(replay, live, strict=True):
+        assert info["odometry_gap"] == live_info["odometry_gap"]
+        np.testing.assert_array_equal(obs["odometry"], live_obs["odometry"])
+    plain = record(short("thesis_synthetic"), 2)
+    assert set(plain.ground_truth) == {
+        "pose",
+        "heading",
+        "landmarks",
+        "detection_pose",
+        "true_signature",
+        "time",
+    }

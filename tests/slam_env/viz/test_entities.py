@@ -14,7 +14,7 @@ from slam_env.se2 import wrap_angles
 from slam_env.viz.entities import entity_name, log_field
 from slam_env.viz.layout import FieldLayout
 from slam_env.viz.recorded import log_dataset
-from slam_env.viz.style import RAY_COLORS
+from slam_env.viz.style import FIELD_COLOR, RAY_COLORS
 from tests.slam_env.viz.viz_helpers import (
     MARKER_STEP,
     MISIDENTIFIED_STEP,
@@ -22,6 +22,7 @@ from tests.slam_env.viz.viz_helpers import (
     UNIDENTIFIED_STEP,
     read_rrd,
     save_recording,
+    static_rows,
 )
 
 
@@ -124,3 +125,15 @@ def test_events_tell_markers_resampling_and_gate_rejections(recorded):
 def test_labels_become_entity_names():
     assert entity_name("fastslam2(n_particles=50)/x") == "fastslam2_n_particles_50__x"
     assert entity_name("my.filter-2") == "my.filter-2"
+
+
+def test_uncoloured_landmarks_are_drawn_in_the_field_colour_beside_coloured_poles(tmp_path):
+    points = {"ids": [10, 11], "positions": [[0.5, 0.5], [-0.5, 0.5]]}
+    scenario = scenarios.load("thesis_synthetic").with_overrides({"field.landmarks": points})
+    layout = FieldLayout.from_scenario(scenario)
+    path = save_recording(tmp_path / "field.rrd", lambda rec: log_field(layout, recording=rec))
+    bottom = static_rows(path)["/field/poles/bottom"][0]
+    assert bottom["Points2D:labels"][:1] == ["0 blue/magenta"]
+    assert bottom["Points2D:labels"][6:] == ["10", "11"]
+    packed = int.from_bytes(bytes([*FIELD_COLOR, 255]), "big")
+    assert bottom["Points2D:colors"][6:] == [packed, packed]

@@ -191,6 +191,15 @@ def read_rrd(path: Path) -> tuple[dict[str, list[dict]], set[str]]:
     return dict(rows), static
 
 
+def static_rows(path: Path) -> dict[str, list[dict]]:
+    """Rows per static entity (dicts of column name -> value) of the recording at ``path``."""
+    rows: dict[str, list[dict]] = defaultdict(list)
+    for chunk in RrdReader(str(path)).stream().to_chunks():
+        if chunk.is_static:
+            rows[chunk.entity_path].extend(chunk.to_record_batch().to_pylist())
+    return dict(rows)
+
+
 def rerun_parser() -> argparse.ArgumentParser:
     """A bare parser with Rerun's flags."""
     parser = argparse.ArgumentParser()
