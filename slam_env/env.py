@@ -28,6 +28,8 @@ from slam_env.sensors import Detections, HeadSchedule, NoiseSource, twist_motion
 #: Relative slack on the action bounds, so that float32 actions at a bound are accepted (and
 #: clipped) rather than rejected for the rounding of the bound to float32.
 _ACTION_SLACK = 1e-6
+#: The components of a legged robot's action, for error messages.
+_LEGGED_ACTION = "forward m/s, sideways m/s, turn rad/s"
 
 
 class AiboFieldEnv(gym.Env):
@@ -284,11 +286,7 @@ class AiboFieldEnv(gym.Env):
             # real numbers only: a complex action would lose its imaginary part silently, an
             # object or text one fail in the comparisons below
             if array is None or array.shape != shape or array.dtype.kind not in "biuf":
-                parts = (
-                    "forward m/s, turn rad/s"
-                    if self._unicycle
-                    else ("forward m/s, sideways m/s, turn rad/s")
-                )
+                parts = "forward m/s, turn rad/s" if self._unicycle else _LEGGED_ACTION
                 raise InvalidActionError(
                     f"action: expected an array of {shape[0]} real numbers ({parts}), "
                     f"got {action!r}"

@@ -59,9 +59,10 @@ class Detections(NamedTuple):
 
 
 class NoiseSource:
-    """Scalar standard-normal and uniform [0, 1) draws from ``generator``, taken in blocks (one
-    numpy call per block instead of one per draw). The sequence of draws is a deterministic
-    function of the generator's state, so a seeded generator gives bit-identical streams."""
+    """Scalar standard-normal, uniform [0, 1) and (for the outlier model) Student-t draws from
+    ``generator``, taken in blocks (one numpy call per block instead of one per draw). The
+    sequence of draws is a deterministic function of the generator's state, so a seeded
+    generator gives bit-identical streams."""
 
     def __init__(self, generator: np.random.Generator, block: int = 1024) -> None:
         self._generator = generator

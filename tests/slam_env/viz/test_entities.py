@@ -8,7 +8,9 @@ import pytest
 import rerun as rr
 
 import scenarios
+from scenarios.worlds import landmark_field
 from slam_env import dataset as dataset_module
+from slam_env.dataset import record
 from slam_env.errors import VizError
 from slam_env.se2 import wrap_angles
 from slam_env.viz.entities import entity_name, log_field
@@ -137,3 +139,16 @@ def test_uncoloured_landmarks_are_drawn_in_the_field_colour_beside_coloured_pole
     assert bottom["Points2D:labels"][6:] == ["10", "11"]
     packed = int.from_bytes(bytes([*FIELD_COLOR, 255]), "big")
     assert bottom["Points2D:colors"][6:] == [packed, packed]
+
+
+def test_a_field_of_a_thousand_landmarks_is_logged(tmp_path):
+    scenario = landmark_field(scenarios.load("thesis_synthetic"), 1000).with_overrides(
+        {"max_episode_steps": 40}
+    )
+    recorded = record(scenario, 0)
+    path = save_recording(tmp_path / "large.rrd", lambda rec: log_dataset(recorded, recording=rec))
+    bottom = static_rows(path)["/field/poles/bottom"][0]
+    assert len(bottom["Points2D:positions"]) == 1000
+    np.testing.assert_allclose(bottom["Points2D:positions"], recorded.landmark_positions)
+    rows, _ = read_rrd(path)
+    assert len(rows["/field/truth/head"]) == 41
