@@ -19,22 +19,18 @@ from scenarios.schema import PAN_LIMIT_DEG
 from slam_env import render
 from slam_env.errors import EnvArgumentError, InvalidActionError
 from slam_env.field import FieldGeometry, MarkerTracker
+from slam_env.landmark_camera import make_camera
+from slam_env.odometry_errors import make_odometer
 from slam_env.physics import World
 from slam_env.rays import ray_codes
 from slam_env.se2 import wrap_angle
-from slam_env.sensors import (
-    Camera,
-    CommandedHead,
-    Detections,
-    HeadSchedule,
-    NoiseSource,
-    Odometer,
-    twist_motion,
-)
+from slam_env.sensors import CommandedHead, Detections, HeadSchedule, NoiseSource, twist_motion
 
 #: Relative slack on the action bounds, so that float32 actions at a bound are accepted (and
 #: clipped) rather than rejected for the rounding of the bound to float32.
 _ACTION_SLACK = 1e-6
+#: The components of a legged robot's action, for error messages.
+_LEGGED_ACTION = "forward m/s, sideways m/s, turn rad/s"
 
 
 class AiboFieldEnv(gym.Env):
@@ -48,7 +44,12 @@ class AiboFieldEnv(gym.Env):
     walls and poles stop, so bumps change the true motion (which the odometry does not see).
     Everything else (step length, camera rate, noise, detection probability, mirror-twin
     misidentification, the route of the scripted pilot) comes from the scenario
-    (``scenarios/*.toml``, documented in ``docs/scenarios.md``).
+    (``scenarios/*.toml``, documented in ``docs/scenarios.md``). A scenario may also define any
+    rectangular field with any set of point landmarks, a differential-drive robot instead of
+    the legged AIBO, and the error models real robots show (odometry scale errors per motion
+    kind, time-correlated odometry noise, gaps in the odometry, range biases per landmark,
+    heavy-tailed outliers, false detections, detection probability falling with range;
+    ``docs/simulator.md``, "Error models"), none of which the shipped scenarios use.
 
     This is an estimation testbed: observations feed SLAM estimators, the info holds the ground
     truth. ``slam_env.autopilot(env)`` drives the scenario's route.
@@ -57,9 +58,11 @@ class AiboFieldEnv(gym.Env):
 
     ``Box(3,)`` float64: forward speed [m/s], sideways speed [m/s] (positive to the left) and
     turn rate [rad/s] (counter-clockwise), in the robot's frame, within the scenario's
-    symmetric gait limits ``[-gait.max_forward, gait.max_forward]`` and so on. An action of the
-    wrong shape or dtype (complex, object, text), with NaN or infinite values or outside the
-    limits raises ``slam_env.InvalidActionError``.
+    symmetric gait limits ``[-gait.max_forward, gait.max_forward]`` and so on; for a
+    differential-drive robot (``robot.kind = "differential"``), which cannot move sideways,
+    ``Box(2,)``: forward speed and turn rate. An action of the wrong shape or dtype (complex,
+    object, text), with NaN or infinite values or outside the limits raises
+    ``slam_env.InvalidActionError``.
 
     The head is not part of the action. It sweeps on the scenario's schedule
     (``head.mode = "sweep"``, the default) or, with ``head.mode = "commanded"``, slews toward
@@ -105,7 +108,11 @@ class AiboFieldEnv(gym.Env):
     ``valid``. Not NaN, because ``gymnasium.utils.env_checker.check_env`` compares infos with
     ``np.allclose``, for which NaN never equals NaN); ``dropped_detections``, the detections of
     this step that found no free slot of the K (0 unless ``sensor.max_detections`` is smaller
-    than what the camera sees in a step).
+    than what the camera sees in a step). A false detection of the clutter model has
+    ``true_signature`` -2. The error models add their ground truth, each key only where its
+    model is on: ``detection_range_bias`` (K,) [m], ``detection_outlier`` (K,) int8,
+    ``odometry_motion_kind`` (0 stopped, 1 driving, 2 turning), ``odometry_correlated`` (3,),
+    ``odometry_gap`` (bool) and ``odometry_ungapped`` (3,) (``docs/simulator.md``).
 
     ## Starting State
 
@@ -113,7 +120,8 @@ class AiboFieldEnv(gym.Env):
     ``robot.start_heading_deg`` (the same for every seed: the map frame of the estimators is
     this pose), with the head at the pan the schedule gives for time 0; moving occluders start
     where the scenario puts them. The seed drives only the noise: detection draws, range and
-    bearing noise, misidentification and odometry slip.
+    bearing noise, misidentification and odometry slip, and the error models' draws (the
+    landmarks' range biases and the Gauss-Markov error's start are drawn at the reset).
 
     ## Rewards
 
@@ -172,24 +180,26 @@ class AiboFieldEnv(gym.Env):
         self._head = (
             CommandedHead(scenario) if scenario.head.mode == "commanded" else HeadSchedule(scenario)
         )
-        self._camera = Camera(scenario, self.geometry, self._world)
-        self._odometer = Odometer(scenario)
+        self._camera = make_camera(scenario, self.geometry, self._world)
+        self._odometer = make_odometer(scenario)
         self._markers = MarkerTracker(self.geometry)
         self._dt = scenario.dt
         self._substeps = scenario.physics.substeps
         self._substep = scenario.substep
         self._substeps_per_frame = scenario.substeps_per_frame
         self._compensate = scenario.sensor.motion_compensation
-        gait = scenario.gait
-        self._limits = (gait.max_forward, gait.max_sideways, gait.max_turn)
+        self._has_extra_info = bool(self._camera.extra_info() or self._odometer.extra_info())
+        self._limits = scenario.action_limits
         self._slack_limits = tuple(limit * (1.0 + _ACTION_SLACK) for limit in self._limits)
 
         capacity = self._camera.capacity
         odometry_limits = np.array(self._odometer.limits)
         pan_limit = math.radians(PAN_LIMIT_DEG)
-        self.action_space = spaces.Box(
-            low=-np.array(self._limits), high=np.array(self._limits), dtype=np.float64
-        )
+        # A differential-drive base has no sideways motion, so its action has none either
+        # (a Box bound to [0, 0] would be a degenerate dimension).
+        self._unicycle = scenario.robot.kind == "differential"
+        action_limits = np.array(self._limits)[[0, 2] if self._unicycle else [0, 1, 2]]
+        self.action_space = spaces.Box(low=-action_limits, high=action_limits, dtype=np.float64)
         self.observation_space = spaces.Dict(
             {
                 "odometry": spaces.Box(-odometry_limits, odometry_limits, dtype=np.float64),
@@ -226,6 +236,8 @@ class AiboFieldEnv(gym.Env):
         self._substep_index = 0
         self._previous_command = (0.0, 0.0, 0.0)
         self._head.reset()
+        self._camera.start_episode(self._noise)
+        self._odometer.start_episode(self._noise)
         self._camera.begin_step()
         x, y, theta = self._world.pose()
         self._pan = self._head.pan(0.0)
@@ -296,9 +308,11 @@ class AiboFieldEnv(gym.Env):
         head.point(min(max(value, -limit), limit), self._substep_index * self._substep)
 
     def _gait_command(self, action: Any) -> tuple[float, float, float]:
-        """The action as (forward, sideways, turn) floats, clipped to the gait limits when it
-        exceeds them by no more than float32 rounding; anything else invalid raises."""
-        if type(action) is np.ndarray and action.shape == (3,) and action.dtype.kind in "fiu":
+        """The action as (forward, sideways, turn) floats (a differential base's (forward,
+        turn) with no sideways), clipped to the gait limits when it exceeds them by no more
+        than float32 rounding; anything else invalid raises."""
+        shape = self.action_space.shape
+        if type(action) is np.ndarray and action.shape == shape and action.dtype.kind in "fiu":
             values = action.tolist()
         else:
             try:
@@ -307,13 +321,18 @@ class AiboFieldEnv(gym.Env):
                 array = None
             # real numbers only: a complex action would lose its imaginary part silently, an
             # object or text one fail in the comparisons below
-            if array is None or array.shape != (3,) or array.dtype.kind not in "biuf":
+            if array is None or array.shape != shape or array.dtype.kind not in "biuf":
+                parts = "forward m/s, turn rad/s" if self._unicycle else _LEGGED_ACTION
                 raise InvalidActionError(
-                    f"action: expected an array of 3 real numbers (forward m/s, sideways m/s, "
-                    f"turn rad/s), got {action!r}"
+                    f"action: expected an array of {shape[0]} real numbers ({parts}), "
+                    f"got {action!r}"
                 )
             values = array.astype(np.float64).tolist()
-        forward, sideways, turn = values
+        if self._unicycle:
+            forward, turn = values
+            sideways = 0.0
+        else:
+            forward, sideways, turn = values
         limit_forward, limit_sideways, limit_turn = self._limits
         if (
             -limit_forward <= forward <= limit_forward
@@ -362,6 +381,9 @@ class AiboFieldEnv(gym.Env):
             "detection_time": detections.time,
             "dropped_detections": self._camera.dropped,
         }
+        if self._has_extra_info:
+            info.update(self._camera.extra_info())
+            info.update(self._odometer.extra_info())
         return observation, info
 
     def close(self) -> None:
