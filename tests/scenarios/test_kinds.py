@@ -59,8 +59,9 @@ def test_estimator_tables_are_checked_against_the_registry(monkeypatch):
     "name", [name for name in estimators.names() if "motion_noise" in estimators.parameters(name)]
 )
 def test_every_estimators_own_validation_runs_at_load(name):
-    text = BASE + f"\n[estimators.{name}]\nmotion_noise = -0.5\n"
-    text = re.sub(rf"^\[estimators\.{name}\]$(.|\n)*?(?=^\[|\Z)", "", text, count=1, flags=re.M)
+    # the base's own table of the estimator (where it has one) goes, the bad one comes last
+    text = re.sub(rf"^\[estimators\.{name}\]$(.|\n)*?(?=^\[|\Z)", "", BASE, count=1, flags=re.M)
+    text += f"\n[estimators.{name}]\nmotion_noise = -0.5\n"
     with pytest.raises(ScenarioError, match=rf"<string>: estimators\.{name}\.motion_noise: "):
         scenarios.loads(text)
 

@@ -32,7 +32,7 @@ import numpy as np
 
 import estimators
 from slam_env.dataset import Dataset
-from slam_env.experiments.runs import EstimatorSpec
+from slam_env.experiments.parameters import EstimatorSpec
 from slam_env.experiments.thesis.chapter5 import (
     BASELINE,
     EXPERIMENTS,

@@ -8,13 +8,15 @@ import pytest
 import rerun as rr
 
 import scenarios
+from scenarios.worlds import landmark_field
 from slam_env import dataset as dataset_module
+from slam_env.dataset import record
 from slam_env.errors import VizError
 from slam_env.se2 import wrap_angles
 from slam_env.viz.entities import entity_name, log_field
 from slam_env.viz.layout import FieldLayout
 from slam_env.viz.recorded import log_dataset
-from slam_env.viz.style import RAY_COLORS
+from slam_env.viz.style import FIELD_COLOR, RAY_COLORS
 from tests.slam_env.viz.viz_helpers import (
     MARKER_STEP,
     MISIDENTIFIED_STEP,
@@ -22,6 +24,7 @@ from tests.slam_env.viz.viz_helpers import (
     UNIDENTIFIED_STEP,
     read_rrd,
     save_recording,
+    static_rows,
 )
 
 EVENT_PATHS = [f"{kind}/fake" for kind in ("resampling", "new_landmarks", "gate_rejections")]
@@ -137,3 +140,28 @@ def test_events_tell_markers_resampling_and_gate_rejections_one_entity_per_kind(
 def test_labels_become_entity_names():
     assert entity_name("fastslam2(n_particles=50)/x") == "fastslam2_n_particles_50__x"
     assert entity_name("my.filter-2") == "my.filter-2"
+
+
+def test_uncoloured_landmarks_are_drawn_in_the_field_colour_beside_coloured_poles(tmp_path):
+    points = {"ids": [10, 11], "positions": [[0.5, 0.5], [-0.5, 0.5]]}
+    scenario = scenarios.load("thesis_synthetic").with_overrides({"field.landmarks": points})
+    layout = FieldLayout.from_scenario(scenario)
+    path = save_recording(tmp_path / "field.rrd", lambda rec: log_field(layout, recording=rec))
+    bottom = static_rows(path)["/field/poles/bottom"][0]
+    assert bottom["Points2D:labels"][:1] == ["0 blue/magenta"]
+    assert bottom["Points2D:labels"][6:] == ["10", "11"]
+    packed = int.from_bytes(bytes([*FIELD_COLOR, 255]), "big")
+    assert bottom["Points2D:colors"][6:] == [packed, packed]
+
+
+def test_a_field_of_a_thousand_landmarks_is_logged(tmp_path):
+    scenario = landmark_field(scenarios.load("thesis_synthetic"), 1000).with_overrides(
+        {"max_episode_steps": 40}
+    )
+    recorded = record(scenario, 0)
+    path = save_recording(tmp_path / "large.rrd", lambda rec: log_dataset(recorded, recording=rec))
+    bottom = static_rows(path)["/field/poles/bottom"][0]
+    assert len(bottom["Points2D:positions"]) == 1000
+    np.testing.assert_allclose(bottom["Points2D:positions"], recorded.landmark_positions)
+    rows, _ = read_rrd(path)
+    assert len(rows["/field/truth/head"]) == 41
