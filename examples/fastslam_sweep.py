@@ -4,10 +4,10 @@ recording, with the noise of the simulator's own models (the ``matched`` profile
 
 The reference is the causal optimum ``isam2`` where it is installed (``slam-env[gtsam]``),
 else EKF-SLAM with matched noise, which issue 12's measurements put at 1.00-1.04x iSAM2's
-causal error. Each row prints the mean robot error, the paired per-seed ratio of robot errors
-(mean, [min, max] and standard deviation over the seeds), the ratio of the mean landmark
-errors and the seconds per run. Targets: FastSLAM 2.0 at M = 1,000 within 1.2x on
-thesis_synthetic and 1.3x on gutmann.
+causal error (with ``isam2``, the EKF's row shows how close it is). Each row prints the mean
+robot error, the paired per-seed ratio of robot errors (mean, [min, max] and standard
+deviation over the seeds), the ratio of the mean landmark errors and the seconds per run.
+Targets: FastSLAM 2.0 at M = 1,000 within 1.2x on thesis_synthetic and 1.3x on gutmann.
 
     python examples/fastslam_sweep.py --scenario gutmann [--seeds 8] [--particles 10,100,1000]
         [--estimators fastslam1,fastslam2] [--reference isam2|ekf] [--param NAME=V ...]
@@ -53,6 +53,8 @@ def main(
     workers: int,
 ) -> None:
     specs = [EstimatorSpec(reference)]
+    if reference != "ekf":  # the stand-in, held against the optimum too
+        specs.append(EstimatorSpec("ekf"))
     for name in filters:
         for m in particles:
             specs.append(EstimatorSpec(name, {"n_particles": m}, label=f"{name}[M={m}]"))
@@ -87,7 +89,7 @@ def main(
         runs = by_label[spec.title]
         ratio = _ratios(runs, base)
         landmarks = np.mean([run.landmark_error for run in runs]) / base_landmarks
-        target = TARGETS.get((scenario, spec.name, spec.params["n_particles"]))
+        target = TARGETS.get((scenario, spec.name, spec.params.get("n_particles")))
         verdict = (
             ""
             if target is None
