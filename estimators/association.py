@@ -1,6 +1,6 @@
 """Data association: which mapped landmark a measurement comes from.
 
-Three modes, shared by all estimators:
+Four modes (``jcbb`` is EKF-SLAM's only):
 
 ``known``
     Trust the signature: a measurement with signature s updates landmark s, or starts it on
@@ -14,6 +14,14 @@ Three modes, shared by all estimators:
     passes the gate; a measurement farther than the new-landmark threshold from every landmark
     starts a new one (labelled 0, 1, ... in order of creation), one in between is rejected as
     ambiguous.
+``jcbb``
+    Ignore signatures: joint compatibility branch and bound over each step's measurements
+    (Neira & Tardos 2001, ``estimators._ekf_jcbb``): the jointly compatible hypothesis with the
+    most pairings, each landmark paired at most once; a pairing whose measurement another
+    hypothesis with as many pairings explains almost as well (within ``ambiguity_margin`` of
+    D^2) is rejected as ambiguous; an unpaired measurement starts a landmark when it is beyond
+    the new-landmark threshold of every landmark that no other, distinct, detection of the step
+    took. Labels as under ``unknown``.
 
 A landmark started from a misidentified detection sits at the wrong pole, and the gate then
 rejects the landmark's true detections. Under ``gated``, a landmark whose last
@@ -39,8 +47,10 @@ from numba import njit
 from scipy.special import chdtri
 
 # integer codes of the modes inside the compiled kernels
-KNOWN, GATED, UNKNOWN = 0, 1, 2
-MODE_CODES = {"known": KNOWN, "gated": GATED, "unknown": UNKNOWN}
+KNOWN, GATED, UNKNOWN, JCBB = 0, 1, 2, 3
+MODE_CODES = {"known": KNOWN, "gated": GATED, "unknown": UNKNOWN, "jcbb": JCBB}
+LABELLING_MODES = ("unknown", "jcbb")
+"""The modes that ignore signatures: landmark ids are the estimator's own labels."""
 
 # what the kernels decide for one measurement: update a landmark, start one, reject the
 # measurement, or re-initialise a landmark that was started from a misidentified detection
@@ -49,13 +59,17 @@ UPDATE, NEW_LANDMARK, REJECTED, REPLACED = 0, 1, 2, 3
 
 class Association(NamedTuple):
     """The association rule as the compiled steps take it (``config.AssociationConfig.rule``):
-    the mode's code (``KNOWN``, ``GATED``, ``UNKNOWN``), then the thresholds and the replacement
-    rule as :class:`~estimators.config.AssociationConfig` describes them."""
+    the mode's code (``KNOWN``, ``GATED``, ``UNKNOWN``, ``JCBB``), then the thresholds, the
+    replacement rule, ``jcbb``'s ambiguity margin and whether a step may hold several
+    detections of one landmark, as
+    :class:`~estimators.config.AssociationConfig` describes them."""
 
     mode: int
     gate: float
     new_threshold: float
     replace_after: int
+    ambiguity: float
+    repeated: bool
 
 
 class Observations(NamedTuple):
@@ -98,6 +112,13 @@ def chi_square_threshold(probability: float, dof: int = 2) -> float:
     (``chdtri`` inverts the survival function; scipy.special imports far faster than
     scipy.stats, which every command-line start would pay.)"""
     return float(chdtri(dof, 1.0 - probability))
+
+
+def joint_gates(probability: float, pairings: int) -> np.ndarray:
+    """(pairings + 1,) chi-square quantiles chi^2_{2p}(probability) for p = 0..pairings: the
+    joint compatibility gate of p pairings of 2-D measurements (0 for none)."""
+    dof = 2.0 * np.arange(1, pairings + 1)
+    return np.concatenate(([0.0], chdtri(dof, 1.0 - probability)))
 
 
 LOG_2PI = math.log(2.0 * math.pi)

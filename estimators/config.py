@@ -18,7 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimators import validation
-from estimators.association import MODE_CODES, Association, chi_square_threshold
+from estimators.association import (
+    LABELLING_MODES,
+    MODE_CODES,
+    Association,
+    chi_square_threshold,
+)
 from estimators.errors import ParameterError
 from estimators.models import (
     NOISE_READINGS,
@@ -89,12 +94,18 @@ class AssociationConfig:
     """Data association (``estimators.association``).
 
     Attributes:
-        mode: ``"known"``, ``"gated"`` or ``"unknown"``; ``code`` its kernel integer.
+        mode: ``"known"``, ``"gated"``, ``"unknown"`` or ``"jcbb"``; ``code`` its kernel
+            integer.
         gate: chi-square threshold on d^2 of the validation gate (from ``gate_probability``).
         new_threshold: d^2 beyond which ``unknown`` association starts a new landmark (from
             ``new_landmark_probability``); at least ``gate``.
         replace_after: ``gated``: consecutive gate failures after which a landmark that failed
             more often than it passed is re-initialised (0: never).
+        ambiguity: ``jcbb``: the margin of joint d^2 by which a pairing must beat every
+            alternative (``ambiguity_margin``).
+        repeated: ``jcbb``: whether a step may hold several detections of one landmark
+            (``repeated_detections``).
+        probability: ``gate_probability`` itself, for ``jcbb``'s joint gates.
     """
 
     mode: str
@@ -102,11 +113,21 @@ class AssociationConfig:
     gate: float
     new_threshold: float
     replace_after: int
+    ambiguity: float
+    repeated: bool
+    probability: float
 
     @property
     def rule(self) -> Association:
         """The rule as the compiled steps take it."""
-        return Association(self.code, self.gate, self.new_threshold, self.replace_after)
+        return Association(
+            self.code,
+            self.gate,
+            self.new_threshold,
+            self.replace_after,
+            self.ambiguity,
+            self.repeated,
+        )
 
     @classmethod
     def build(cls, parameters: MapParameters) -> AssociationConfig:
@@ -126,6 +147,9 @@ class AssociationConfig:
             chi_square_threshold(gate),
             chi_square_threshold(new),
             validation.non_negative_int("replace_after", parameters.replace_after),
+            validation.non_negative("ambiguity_margin", parameters.ambiguity_margin),
+            validation.boolean("repeated_detections", parameters.repeated_detections),
+            gate,
         )
 
 
@@ -137,11 +161,11 @@ class LandmarkLabels:
     """The map slot of each signature under ``known`` and ``gated`` association.
 
     Slots are assigned in order of first sight; ``ids[slot]`` is the signature of that slot.
-    Under ``unknown`` association signatures are ignored and slots are the labels.
+    Under ``unknown`` and ``jcbb`` association signatures are ignored and slots are the labels.
     """
 
     def __init__(self, mode: str) -> None:
-        self.by_signature = mode != "unknown"
+        self.by_signature = mode not in LABELLING_MODES
         self._slot_of: dict[int, int] = {}
         self.ids: list[int] = []
 
@@ -201,8 +225,8 @@ class MapParameters(MotionParameters):
     mapping estimators (``ekf``, ``fastslam1``, ``fastslam2``).
 
     Attributes:
-        association: ``"known"``, ``"gated"`` (default) or ``"unknown"``
-            (``estimators.association``).
+        association: ``"known"``, ``"gated"`` (default), ``"unknown"`` or ``"jcbb"`` (EKF-SLAM
+            only) (``estimators.association``).
         range_noise: sigma_r as a fraction of the range (sigma_r = range_noise * r, r the
             predicted range in updates and gates, the measured one when a landmark starts).
         bearing_noise: sigma_phi [rad].
@@ -214,6 +238,12 @@ class MapParameters(MotionParameters):
         replace_after: ``gated`` association: re-initialise a landmark after this many
             consecutive gate failures if it failed more often than it passed (it was started
             from a misidentified detection); 0 never does.
+        ambiguity_margin: ``jcbb`` association: a pairing is used only if every other jointly
+            compatible hypothesis with as many pairings that treats its measurement differently
+            has a joint d^2 larger by more than this (0: always used).
+        repeated_detections: ``jcbb`` association: whether one step may hold several
+            detections of one landmark (several camera frames per step, as the AIBO's head
+            sweep gives); without, every two detections of a step are of distinct landmarks.
 
     Construction adds ``measurement_config`` (:class:`MeasurementConfig`) and
     ``association_config`` (:class:`AssociationConfig`).
@@ -226,6 +256,8 @@ class MapParameters(MotionParameters):
     gate_probability: float = 0.99
     new_landmark_probability: float = 0.99999
     replace_after: int = 3
+    ambiguity_margin: float = 4.0
+    repeated_detections: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -251,6 +283,12 @@ class ParticleParameters(MapParameters):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.association_config.mode == "jcbb":
+            raise ParameterError(
+                "association: 'jcbb' is EKF-SLAM's (joint compatibility over one Gaussian's "
+                "correlated state); FastSLAM associates per particle: use 'unknown' "
+                "(per-particle maximum likelihood, every particle its own hypothesis)"
+            )
         self.n_particles = validation.positive_int("n_particles", self.n_particles)
         self.resample_threshold = validation.fraction("resample_threshold", self.resample_threshold)
         self.resampling = validation.choice("resampling", self.resampling, tuple(SCHEMES))

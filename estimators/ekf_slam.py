@@ -7,13 +7,38 @@ prediction.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
-from estimators import _ekf_kernels, validation
-from estimators.association import NEW_LANDMARK, REJECTED, REPLACED, Observations, Outcomes
+from estimators import _ekf_jcbb, _ekf_kernels, validation
+from estimators.association import (
+    JCBB,
+    NEW_LANDMARK,
+    REJECTED,
+    REPLACED,
+    Observations,
+    Outcomes,
+    joint_gates,
+)
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
 from estimators.config import INITIAL_LANDMARK_CAPACITY, LandmarkLabels, MapParameters
 from estimators.registry import register
+
+
+class JointAssociation(NamedTuple):
+    """JCBB's decision for a step's k measurements (:meth:`EkfSlam.joint_association`).
+
+    Attributes:
+        landmarks: (k,) int64 index of the landmark (in ``estimate()``'s order) paired with
+            each measurement, -1 where it is unpaired.
+        margins: (k,) how much larger the joint d^2 of the best alternative hypothesis (as
+            many pairings, this measurement treated differently) is; inf where none comes
+            within the search bound; NaN-free, undefined (inf) for unpaired measurements.
+    """
+
+    landmarks: np.ndarray
+    margins: np.ndarray
 
 
 @register("ekf")
@@ -37,6 +62,7 @@ class EkfSlam(MapParameters):
     def __post_init__(self) -> None:
         super().__post_init__()
         self._association = self.association_config.rule
+        self._joint_gates = joint_gates(self.association_config.probability, 0)
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -79,7 +105,8 @@ class EkfSlam(MapParameters):
 
     def update(self, measurements: Measurements) -> None:
         """Sequential updates (3.17-3.19, Joseph form) with each measurement, after data
-        association; new landmarks are appended."""
+        association (measurement by measurement, or jointly under ``jcbb``); new landmarks are
+        appended."""
         measurements = validation.measurements(measurements)
         k = len(measurements)
         if k == 0:
@@ -88,18 +115,51 @@ class EkfSlam(MapParameters):
         targets = self._labels.targets(measurements.signatures)
         self._reserve(self._n_landmarks + k)
         outcomes = Outcomes.empty((k,))
-        self._n_landmarks = _ekf_kernels.update(
+        state = (self._mu, self._Sigma, self._n_landmarks, self._tally)
+        observations = Observations(measurements.ranges, measurements.bearings, targets)
+        coefficients = self.measurement_config.coefficients
+        if self._association.mode == JCBB:
+            if self._joint_gates.shape[0] <= k:
+                self._joint_gates = joint_gates(self.association_config.probability, k)
+            self._n_landmarks = _ekf_jcbb.update(
+                *state, observations, coefficients, self._association, self._joint_gates, outcomes
+            )
+        else:
+            self._n_landmarks = _ekf_kernels.update(
+                *state, observations, coefficients, self._association, outcomes
+            )
+        self._outcomes = outcomes
+        self._diagnostics = None
+
+    def joint_association(
+        self, measurements: Measurements, *, ambiguity_margin: float | None = None
+    ) -> JointAssociation:
+        """What ``jcbb`` association makes of ``measurements`` against the current state (in
+        any association mode; nothing changes): the jointly compatible hypothesis with the most
+        pairings and the smallest joint d^2 (``estimators._ekf_jcbb``).
+
+        ``ambiguity_margin`` (default: the estimator's) bounds the search: margins up to it
+        are exact, larger ones may be reported as inf."""
+        measurements = validation.measurements(measurements)
+        rule = self._association
+        if ambiguity_margin is not None:
+            rule = rule._replace(
+                ambiguity=validation.non_negative("ambiguity_margin", ambiguity_margin)
+            )
+        gates = joint_gates(self.association_config.probability, len(measurements))
+        observations = Observations(
+            measurements.ranges, measurements.bearings, np.full(len(measurements), -1)
+        )
+        landmarks, margins = _ekf_jcbb.associate(
             self._mu,
             self._Sigma,
             self._n_landmarks,
-            self._tally,
-            Observations(measurements.ranges, measurements.bearings, targets),
+            observations,
             self.measurement_config.coefficients,
-            self._association,
-            outcomes,
+            rule,
+            gates,
         )
-        self._outcomes = outcomes
-        self._diagnostics = None
+        return JointAssociation(landmarks, margins)
 
     def estimate(self) -> SlamEstimate:
         """mu and Sigma split into pose (3,), pose_cov (3, 3), landmarks (N, 2) and their

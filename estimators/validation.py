@@ -65,6 +65,13 @@ def non_negative_int(name: str, value) -> int:
     return int(value)
 
 
+def boolean(name: str, value) -> bool:
+    """True or False (numpy's bools included), nothing else."""
+    if not isinstance(value, bool | np.bool_):
+        raise ParameterError(f"{name}: expected true or false, got {value!r}")
+    return bool(value)
+
+
 def choice(name: str, value, options: Sequence[str]) -> str:
     if value not in options:
         raise ParameterError(

@@ -198,7 +198,8 @@ def _add_evaluation_arguments(parser: argparse.ArgumentParser) -> None:
         "--matching",
         choices=("auto", *MATCHINGS),
         default="auto",
-        help="landmark matching: 'auto' = by distance for association=unknown, else by identity",
+        help="landmark matching: 'auto' = by distance for association=unknown or jcbb (the "
+        "estimator's own labels), else by identity",
     )
 
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 import estimators
+from estimators.association import LABELLING_MODES
 from slam_env.errors import ExperimentError, UnknownParameterError
 from slam_env.evaluation import Evaluation, GroundTruth, History, evaluate
 from slam_env.experiments.loop import Replay, collect, warm_up
@@ -185,7 +186,8 @@ class RunOptions:
     Attributes:
         alignment: ``slam_env.evaluation.ALIGNMENTS``; ``none`` = truth in the frame of the
             initial true pose (automatically ``trajectory`` where that pose is unknown).
-        matching: ``auto`` (``assignment`` for ``association="unknown"``, else ``identity``),
+        matching: ``auto`` (``assignment`` for ``association="unknown"`` or ``"jcbb"``, whose
+            landmark ids are the estimator's own labels, else ``identity``),
             ``identity`` or ``assignment``.
         gate: the assignment gate [m].
         series: keep the per-step error series.
@@ -205,7 +207,7 @@ DEFAULT_OPTIONS = RunOptions()
 def matching_for(params: Mapping[str, Any], matching: str) -> str:
     if matching != "auto":
         return matching
-    return "assignment" if params.get("association") == "unknown" else "identity"
+    return "assignment" if params.get("association") in LABELLING_MODES else "identity"
 
 
 def replay_of(dataset: Any, options: RunOptions = DEFAULT_OPTIONS) -> Replay:
