@@ -10,6 +10,10 @@ the current measurements (3.33-3.39). The per-particle work runs in compiled loo
 
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
+from typing import Any
+
 import numba
 import numpy as np
 
@@ -17,19 +21,39 @@ from estimators import _fastslam_kernels as kernels
 from estimators import validation
 from estimators.association import Observations, Outcomes
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
-from estimators.config import INITIAL_LANDMARK_CAPACITY, LandmarkLabels, ParticleParameters
+from estimators.config import (
+    INITIAL_LANDMARK_CAPACITY,
+    LandmarkLabels,
+    ParticleParameters,
+    expected_capacity,
+    integer_parameter,
+)
 from estimators.registry import register
 from estimators.resampling import SCHEMES
 
 # from this many particles on, the kernels run on all of numba's threads
 PARALLEL_PARTICLES = 2048
 
+# numba's OpenMP threading layer lets a thread that finished its part of a parallel loop spin
+# (busy-wait) for the next one; on cores busy with other work the spinning threads take the
+# time of the ones still working, and an update on 2 threads ran 4 to 40 times slower than on
+# one. Waiting passively (asleep until the next loop) keeps the parallel path at about the
+# one-thread time or better on busy cores. OpenMP reads the setting when numba starts its
+# threads (the first parallel kernel), so it is made on import, unless the user chose one.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 # N_eff of equal weights, computed in floating point, falls short of M by a few ulps for many
 # M; resample_threshold = 1 must still leave equal weights alone
 N_EFF_ROUNDING = 1e-9
 
+# bytes of one particle per landmark slot (mean 2, covariance 4 float64, tally 3 int64) and
+# of its pose, count and weights; its peak is about twice the set (resampling copies it)
+_SLOT_BYTES = (2 + 4 + 3) * 8
+_PARTICLE_BYTES = (3 + 1 + 2) * 8
+_PEAK_FACTOR = 2
+
 # FastSLAM 2.0's proposal right after reset, where the pose is certain: a point
-_AT_REST = kernels.MotionModel(kernels.ODOMETRY, 0.0, np.zeros(6))
+_AT_REST = kernels.MotionModel(kernels.ODOMETRY, 0.0, np.zeros(8))
 _NO_ODOMETRY = np.zeros(3)
 _NO_MEASUREMENT = UpdateDiagnostics.empty()
 
@@ -57,6 +81,17 @@ class ParticleSlam(ParticleParameters):
         )
         self._association = self.association_config.rule
         self.reset()
+
+    @classmethod
+    def memory_estimate(cls, params: Mapping[str, Any], landmarks: int) -> int | None:
+        """Peak bytes of the particle set with ``params`` on data with ``landmarks``
+        landmarks, before anything is allocated: M x (C slots x 72 + 48) bytes, twice (the
+        set and its resampled copy); None where ``n_particles`` is no integer >= 1 (the
+        constructor refuses it)."""
+        m = integer_parameter(params, "n_particles", cls.n_particles)
+        if m is None:
+            return None
+        return _PEAK_FACTOR * m * (expected_capacity(landmarks) * _SLOT_BYTES + _PARTICLE_BYTES)
 
     # -- state ---------------------------------------------------------------------------------
 
@@ -151,14 +186,21 @@ class ParticleSlam(ParticleParameters):
             return parallel(*args, kernels.chunks(self.n_particles))
         return kernel(*args)
 
-    def _sample_motion(self, u: np.ndarray) -> None:
+    def _step_motion(self, extra_variance: np.ndarray | None) -> kernels.MotionModel:
+        """The motion model of one step whose odometry carries ``extra_variance`` (3,) beyond
+        the model (``MotionConfig.for_step``), or the model itself."""
+        if extra_variance is None:
+            return self._motion
+        return self._motion._replace(coefficients=self.motion_config.for_step(extra_variance))
+
+    def _sample_motion(self, u: np.ndarray, motion: kernels.MotionModel) -> None:
         """x^[k] ~ p(x_t | x_{t-1}^[k], u_t) (3.25) for every particle; maps unchanged
         (3.26, 3.27)."""
         self._kernel(
             kernels.sample_motion,
             kernels.sample_motion_parallel,
             self.poses,
-            self._motion,
+            motion,
             u,
             self._random_key(),
         )
@@ -280,10 +322,12 @@ class FastSlam1(ParticleSlam):
     its weight is the likelihood of the measurements (3.31, 3.32), its landmarks are updated by
     EKFs (3.28-3.30); parameters those of :class:`ParticleSlam`."""
 
-    def predict(self, odometry: np.ndarray) -> None:
+    def predict(self, odometry: np.ndarray, extra_variance: np.ndarray | None = None) -> None:
         """Draw every particle's pose from the motion model (3.25). odometry: (3,)
-        (dx, dy, dtheta), ignored by ``move_forward``."""
-        self._sample_motion(validation.odometry(odometry))
+        (dx, dy, dtheta), ignored by ``move_forward``; extra_variance: optional (3,) added to
+        the step's motion noise (``estimators.step``)."""
+        u = validation.odometry(odometry)
+        self._sample_motion(u, self._step_motion(validation.extra_variance(extra_variance)))
 
     def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
         return self._kernel(
@@ -311,25 +355,27 @@ class FastSlam2(ParticleSlam):
 
     def reset(self, *, seed: int | None = None) -> None:
         super().reset(seed=seed)
-        self._pending: np.ndarray | None = None
+        self._pending: tuple[np.ndarray, kernels.MotionModel] | None = None
 
-    def predict(self, odometry: np.ndarray) -> None:
-        """Record the motion u_t (3,) (dx, dy, dtheta) for the next update's proposal."""
+    def predict(self, odometry: np.ndarray, extra_variance: np.ndarray | None = None) -> None:
+        """Record the motion u_t (3,) (dx, dy, dtheta), and its noise with the optional
+        ``extra_variance`` (3,) (``estimators.step``), for the next update's proposal."""
         u = validation.odometry(odometry)
+        motion = self._step_motion(validation.extra_variance(extra_variance))
         self._settle()
-        self._pending = u
+        self._pending = (u, motion)
 
     def _settle(self) -> None:
         """Draw a pending motion from the motion model alone (no measurements came)."""
         if self._pending is not None:
-            self._sample_motion(self._pending)
+            self._sample_motion(*self._pending)
             self._pending = None
 
     def _measurement_update(self, observations: Observations, outcomes: Outcomes) -> float:
         if self._pending is None:  # right after reset
             motion, u = _AT_REST, _NO_ODOMETRY
         else:
-            motion, u = self._motion, self._pending
+            u, motion = self._pending
         self._pending = None
         return self._kernel(
             kernels.fastslam2_update,

@@ -65,6 +65,11 @@ class UnknownParameterError(ExperimentError):
     """An estimator parameter that the estimator does not take; raised before any work starts."""
 
 
+class CalibrationError(SlamEnvError, ValueError):
+    """Data that noise parameters cannot be fitted from (no ground truth, too few samples), or
+    a bad calibration argument."""
+
+
 class VizError(SlamEnvError, ValueError):
     """Something that cannot be logged to Rerun as asked (a history that does not fit its
     dataset, a bad estimator name, an unknown pole colour)."""
@@ -74,3 +79,9 @@ class OutputPathError(SlamEnvError):
     """An output path that cannot be written: a directory where a file is expected (or the
     reverse), a parent that is not a directory, a directory without write permission. Checked
     before any work starts; the message names the path and what was expected."""
+
+
+class ResourceLimitError(SlamEnvError, MemoryError):
+    """A run, recording or import whose estimated memory exceeds what the machine has
+    available (``slam_env.resources``); raised before the memory is allocated, with the estimate
+    and what is available. A MemoryError too, for code that catches those."""

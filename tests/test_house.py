@@ -5,9 +5,13 @@ the project's own packages says why it is deferred.
 The layers, from the bottom up (a module may import from its own layer or below; ``viz`` and
 ``experiments`` are siblings that never import each other):
 
-    estimators -> scenarios -> slam_env._about, errors, se2, files, progress
-    -> field, physics, sensors, pilot, render, env, episode -> evaluation -> dataset
-    -> viz | experiments -> bench, cli
+    estimators -> scenarios -> slam_env._about, errors, se2, files, progress, processes,
+    resources
+    -> field, physics, sensors, pilot, render, rays, env, episode -> evaluation -> active, dataset
+    -> calibration -> viz | experiments -> bench, cli
+
+(``active``, the active SLAM task, sits above ``evaluation`` because its reward and its
+comparison use the ground-truth errors, and below ``experiments``.)
 """
 
 from __future__ import annotations
@@ -28,14 +32,15 @@ LAYERS: tuple[tuple[int, tuple[str, ...]], ...] = (
     (0, ("estimators",)),
     (1, ("scenarios",)),
     (2, ("slam_env._about", "slam_env.errors", "slam_env.se2", "slam_env.files")),
-    (2, ("slam_env.progress",)),
+    (2, ("slam_env.progress", "slam_env.processes", "slam_env.resources")),
     (3, ("slam_env.field", "slam_env.physics", "slam_env.sensors", "slam_env.pilot")),
-    (3, ("slam_env.render", "slam_env.env", "slam_env.episode")),
+    (3, ("slam_env.render", "slam_env.rays", "slam_env.env", "slam_env.episode")),
     (4, ("slam_env.evaluation",)),
-    (5, ("slam_env.dataset",)),
-    (6, ("slam_env.viz", "slam_env.experiments")),
-    (7, ("slam_env.bench", "slam_env.cli")),
-    (8, ("slam_env",)),  # the package face: imported by users, by nothing inside
+    (5, ("slam_env.active", "slam_env.dataset")),
+    (6, ("slam_env.calibration",)),
+    (7, ("slam_env.viz", "slam_env.experiments")),
+    (8, ("slam_env.bench", "slam_env.cli")),
+    (9, ("slam_env",)),  # the package face: imported by users, by nothing inside
 )
 SIBLINGS = ("slam_env.viz", "slam_env.experiments")
 
@@ -47,6 +52,8 @@ SOLE_IMPORTERS = {
     "pymunk": ("slam_env.physics",),
     "rerun": ("slam_env.viz",),
     "matplotlib": ("slam_env.experiments.plots",),
+    "stable_baselines3": ("slam_env.active.learned",),
+    "minari": ("slam_env.active.minari_export",),
 }
 
 
