@@ -386,7 +386,16 @@ def associate(mu, Sigma, n_landmarks, observations, coefficients, association, j
 
 @njit(cache=True)
 def update(
-    mu, Sigma, n_landmarks, tally, observations, coefficients, association, joint_gates, outcomes
+    mu,
+    Sigma,
+    n_landmarks,
+    tally,
+    observations,
+    coefficients,
+    association_coefficients,
+    association,
+    joint_gates,
+    outcomes,
 ):
     """EKF-SLAM's update (``_ekf_kernels.update``) with ``jcbb`` association: the step's
     measurements associated jointly (module docstring), then sequential EKF updates (3.17-3.19,
@@ -395,6 +404,9 @@ def update(
     Args:
         mu, Sigma, n_landmarks, tally, coefficients, outcomes: as ``_ekf_kernels.update``
             (capacity for n_landmarks + k landmarks); ``observations.targets`` is ignored.
+        association_coefficients: (4,) of the Q that association uses (joint compatibility,
+            new landmarks, distinct detections): ``MeasurementConfig.white_coefficients``, the
+            noise of a re-observation (a landmark's range bias is in its estimate already).
         association: the rule (``association.Association``): ``gate`` (individual
             compatibility), ``new_threshold``, ``ambiguity``, ``repeated``.
         joint_gates: (k + 1,) chi^2_{2p}(gate_probability) for p = 0..k pairings.
@@ -406,7 +418,7 @@ def update(
     k = ranges.shape[0]
     n = n_landmarks
     paired, margin, d2, distinct = _associate(
-        mu, Sigma, n, ranges, bearings, coefficients, association, joint_gates
+        mu, Sigma, n, ranges, bearings, association_coefficients, association, joint_gates
     )
     for j in range(k):
         nis[j] = np.nan
@@ -435,7 +447,9 @@ def update(
         if paired[j] >= 0:
             continue
         if updated:  # "far" is judged from the pose this step's pairings corrected
-            _refresh_distances(mu, Sigma, n, ranges[j], bearings[j], coefficients, d2[j])
+            _refresh_distances(
+                mu, Sigma, n, ranges[j], bearings[j], association_coefficients, d2[j]
+            )
         if _is_new(j, d2, paired, distinct, association.new_threshold):
             action[j] = NEW_LANDMARK
             for other in range(j):  # one landmark from repeated detections of a new one

@@ -68,8 +68,8 @@ class Association(NamedTuple):
     gate: float
     new_threshold: float
     replace_after: int
-    ambiguity: float
-    repeated: bool
+    ambiguity: float = 0.0
+    repeated: bool = False
 
 
 class Observations(NamedTuple):

@@ -93,9 +93,12 @@ class MeasurementConfig:
     """The measurement noise Q (5.4): ``coefficients`` (4,) of
     ``models.measurement_variances_kernel``, with the range noise and the range bias noise
     added in quadrature (as variances: ``noise_reading = "std"``: sigma_r^2 = (range_noise^2 +
-    range_bias_noise^2) r^2 + min_range_noise^2)."""
+    range_bias_noise^2) r^2 + min_range_noise^2); ``white_coefficients`` the same without the
+    range bias noise: the noise of a re-observation of a landmark, whose own bias its estimate
+    already carries (``jcbb``'s joint compatibility)."""
 
     coefficients: np.ndarray
+    white_coefficients: np.ndarray
 
     @classmethod
     def build(cls, parameters: MapParameters) -> MeasurementConfig:
@@ -104,13 +107,11 @@ class MeasurementConfig:
         range_noise = validation.non_negative("range_noise", parameters.range_noise)
         bias = validation.non_negative("range_bias_noise", parameters.range_bias_noise)
         combined = math.hypot(range_noise, bias) if reading == "std" else range_noise + bias
+        bearing = validation.positive("bearing_noise", parameters.bearing_noise)
+        floor = validation.positive("min_range_noise", parameters.min_range_noise)
         return cls(
-            measurement_coefficients(
-                combined,
-                validation.positive("bearing_noise", parameters.bearing_noise),
-                validation.positive("min_range_noise", parameters.min_range_noise),
-                reading,
-            )
+            measurement_coefficients(combined, bearing, floor, reading),
+            measurement_coefficients(range_noise, bearing, floor, reading),
         )
 
 

@@ -8,7 +8,7 @@ prediction.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
@@ -44,21 +44,6 @@ def _covariance_index(n: int, capacity: int) -> np.ndarray:
         (np.tile(np.arange(3), 3), 3 + 2 * np.repeat(np.arange(n), 4) + np.tile([0, 1, 0, 1], n))
     )
     return rows * capacity + columns
-
-
-class JointAssociation(NamedTuple):
-    """JCBB's decision for a step's k measurements (:meth:`EkfSlam.joint_association`).
-
-    Attributes:
-        landmarks: (k,) int64 index of the landmark (in ``estimate()``'s order) paired with
-            each measurement, -1 where it is unpaired.
-        margins: (k,) how much larger the joint d^2 of the best alternative hypothesis (as
-            many pairings, this measurement treated differently) is; inf where none comes
-            within the search bound; NaN-free, undefined (inf) for unpaired measurements.
-    """
-
-    landmarks: np.ndarray
-    margins: np.ndarray
 
 
 @register("ekf")
@@ -155,7 +140,13 @@ class EkfSlam(MapParameters):
             if self._joint_gates.shape[0] <= k:
                 self._joint_gates = joint_gates(self.association_config.probability, k)
             self._n_landmarks = _ekf_jcbb.update(
-                *state, observations, coefficients, self._association, self._joint_gates, outcomes
+                *state,
+                observations,
+                coefficients,
+                self.measurement_config.white_coefficients,
+                self._association,
+                self._joint_gates,
+                outcomes,
             )
         else:
             self._n_landmarks = _ekf_kernels.update(
@@ -163,36 +154,6 @@ class EkfSlam(MapParameters):
             )
         self._outcomes = outcomes
         self._diagnostics = None
-
-    def joint_association(
-        self, measurements: Measurements, *, ambiguity_margin: float | None = None
-    ) -> JointAssociation:
-        """What ``jcbb`` association makes of ``measurements`` against the current state (in
-        any association mode; nothing changes): the jointly compatible hypothesis with the most
-        pairings and the smallest joint d^2 (``estimators._ekf_jcbb``).
-
-        ``ambiguity_margin`` (default: the estimator's) bounds the search: margins up to it
-        are exact, larger ones may be reported as inf."""
-        measurements = validation.measurements(measurements)
-        rule = self._association
-        if ambiguity_margin is not None:
-            rule = rule._replace(
-                ambiguity=validation.non_negative("ambiguity_margin", ambiguity_margin)
-            )
-        gates = joint_gates(self.association_config.probability, len(measurements))
-        observations = Observations(
-            measurements.ranges, measurements.bearings, np.full(len(measurements), -1)
-        )
-        landmarks, margins = _ekf_jcbb.associate(
-            self._mu,
-            self._Sigma,
-            self._n_landmarks,
-            observations,
-            self.measurement_config.coefficients,
-            rule,
-            gates,
-        )
-        return JointAssociation(landmarks, margins)
 
     def estimate(self) -> SlamEstimate:
         """mu and Sigma split into pose (3,), pose_cov (3, 3), landmarks (N, 2) and their
