@@ -311,7 +311,7 @@ class MapParameters(MotionParameters):
     gate_probability: float = 0.99
     new_landmark_probability: float = 0.99999
     replace_after: int = 3
-    ambiguity_margin: float = 4.0
+    ambiguity_margin: float = 1.0
     repeated_detections: bool = False
 
     def __post_init__(self) -> None:

@@ -20,6 +20,12 @@ Then FastSLAM 2.0 at M = 10,000 (on all of numba's threads, and on one), EKF-SLA
 milliseconds per step with the dataset's 6 landmarks, and its growth with the map size on
 synthetic landmark rings up to 200 landmarks (two observations per step: O(N^2) per update),
 and the exponent of its growth from 100 to 200 landmarks.
+
+Last, the cost of ``jcbb`` association: EKF-SLAM with ``gated`` and with ``jcbb`` on a
+``gutmann`` recording (8,333 steps of 0.42 s, each holding several detections of the poles
+the head swept over: the branch and bound's worst case among the shipped scenarios), with the
+scenario's tuned parameters: milliseconds per step of the driving loop and per update that had
+measurements, and jcbb's ratio to gated per step (target <= 5).
 Every figure is the best of several repetitions (one with ``--quick``, which also shortens
 the runs).
 """
@@ -46,6 +52,8 @@ from slam_env.dataset import Dataset, record
 from slam_env.pilot import autopilot
 
 SCENARIO = "thesis_synthetic"
+JCBB_SCENARIO = "gutmann"
+JCBB_QUICK_STEPS = 1500
 SEED = 0
 NAMES = ("dead_reckoning", "ekf", "fastslam1", "fastslam2")
 LARGE_M = 10_000
@@ -119,6 +127,7 @@ def run(quick: bool) -> Iterator[Figure]:
         target = " (target <= 0.2)" if threads > 1 else ""
         yield Figure(f"{prefix}/update_us_per_particle_observation{target}", per * 1e6, "us")
     yield from _ekf_growth(quick, repeats)
+    yield from _jcbb_cost(quick, repeats)
 
 
 def _stream(recording: Dataset) -> tuple[np.ndarray, list[Measurements]]:
@@ -226,6 +235,31 @@ def _ekf_growth(quick: bool, repeats: int) -> Iterator[Figure]:
     # of the last doubling approaches 2 as the quadratic term takes over
     exponent = math.log(times[200] / times[100]) / math.log(2.0)
     yield Figure("estimators/ekf/growth_exponent_100_to_200_landmarks", exponent, "")
+
+
+def _jcbb_cost(quick: bool, repeats: int) -> Iterator[Figure]:
+    """EKF-SLAM with ``gated`` and ``jcbb`` association on a gutmann recording: ms per step
+    and per update with measurements, and the ratio of jcbb's step to gated's."""
+    scenario = scenarios.load(JCBB_SCENARIO)
+    if quick:
+        scenario = scenario.with_overrides({"max_episode_steps": JCBB_QUICK_STEPS})
+    odometry, measurements = _stream(record(scenario, SEED))
+    steps = len(measurements) - 1
+    updates = sum(1 for m in measurements if len(m))
+    tuned = scenario.estimators["ekf"]
+    per_step = {}
+    for association in ("gated", "jcbb"):
+        ekf = estimators.make("ekf", **{**tuned, "association": association})
+        timing = _best(ekf, odometry, measurements, repeats)
+        per_step[association] = timing.total / steps
+        prefix = f"estimators/ekf/{JCBB_SCENARIO}/{association}"
+        yield Figure(f"{prefix}/ms_per_step", per_step[association] * 1e3, "ms")
+        yield Figure(f"{prefix}/ms_per_update", timing.updates / updates * 1e3, "ms")
+    yield Figure(
+        f"estimators/ekf/{JCBB_SCENARIO}/jcbb_over_gated_per_step (target <= 5)",
+        per_step["jcbb"] / per_step["gated"],
+        "x",
+    )
 
 
 def _observe(pose: np.ndarray, ring: np.ndarray, index: np.ndarray) -> Measurements:
