@@ -53,7 +53,8 @@ from estimators.models import (
 MAX_NODES = 20_000
 """Branches the search expands in one step at most; past it the best hypothesis found so far
 is used (a safeguard for steps with many measurements among many close landmarks: the search
-is exponential in the worst case, on MRCLAM and the AIBO logs it expands a few dozen)."""
+is exponential in the worst case; on MRCLAM 6 and a gutmann recording it expands at most
+146 in a step, 5 to 10 on average)."""
 
 
 @njit(cache=True, inline="always")

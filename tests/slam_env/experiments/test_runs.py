@@ -21,7 +21,12 @@ ALIGNED = RunOptions(alignment="trajectory", series=False)
 
 @pytest.mark.parametrize(
     ("association", "matching"),
-    [("unknown", "assignment"), ("jcbb", "assignment"), ("gated", "identity"), ("known", "identity")],
+    [
+        ("unknown", "assignment"),
+        ("jcbb", "assignment"),
+        ("gated", "identity"),
+        ("known", "identity"),
+    ],
 )
 def test_auto_matching_follows_the_association(association, matching):
     assert matching_for({"association": association}, "auto") == matching
