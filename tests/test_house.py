@@ -7,8 +7,9 @@ The layers, from the bottom up (a module may import from its own layer or below;
 
     estimators -> scenarios -> slam_env._about, errors, se2, files, progress, processes,
     resources
-    -> field, physics, sensors, pilot, render, rays, env, episode -> evaluation -> active, dataset
-    -> calibration -> viz | experiments -> bench, cli
+    -> field, physics, sensors, sensing_errors, landmark_camera, odometry_errors, pilot, render,
+    rays, env, episode -> evaluation -> active, dataset -> calibration -> viz | experiments
+    -> bench, cli
 
 (``active``, the active SLAM task, sits above ``evaluation`` because its reward and its
 comparison use the ground-truth errors, and below ``experiments``.)
@@ -34,6 +35,7 @@ LAYERS: tuple[tuple[int, tuple[str, ...]], ...] = (
     (2, ("slam_env._about", "slam_env.errors", "slam_env.se2", "slam_env.files")),
     (2, ("slam_env.progress", "slam_env.processes", "slam_env.resources")),
     (3, ("slam_env.field", "slam_env.physics", "slam_env.sensors", "slam_env.pilot")),
+    (3, ("slam_env.sensing_errors", "slam_env.landmark_camera", "slam_env.odometry_errors")),
     (3, ("slam_env.render", "slam_env.rays", "slam_env.env", "slam_env.episode")),
     (4, ("slam_env.evaluation",)),
     (5, ("slam_env.active", "slam_env.dataset")),
@@ -44,8 +46,10 @@ LAYERS: tuple[tuple[int, tuple[str, ...]], ...] = (
 )
 SIBLINGS = ("slam_env.viz", "slam_env.experiments")
 
-# third-party packages the bottom layer may use (anything else there is a dependency leak)
+# third-party packages the bottom layer may use (anything else there is a dependency leak);
+# GTSAM only in the modules of the factor-graph estimators (the optional extra slam-env[gtsam])
 ESTIMATOR_DEPENDENCIES = {"numpy", "scipy", "numba"}
+GTSAM_MODULES = ("estimators.factor_graph", "estimators.isam2", "estimators.smoother")
 
 # heavy dependencies and the only modules (prefixes) that may import them
 SOLE_IMPORTERS = {
@@ -54,6 +58,7 @@ SOLE_IMPORTERS = {
     "matplotlib": ("slam_env.experiments.plots",),
     "stable_baselines3": ("slam_env.active.learned",),
     "minari": ("slam_env.active.minari_export",),
+    "gtsam": GTSAM_MODULES,
 }
 
 
@@ -225,7 +230,9 @@ def test_estimators_depend_on_numpy_scipy_numba_only():
         for module, (_edges, external, _face) in PARSED.items()
         if _within(module, "estimators")
         for name in external
-        if name not in stdlib and name not in ESTIMATOR_DEPENDENCIES
+        if name not in stdlib
+        and name not in ESTIMATOR_DEPENDENCIES
+        and not (name == "gtsam" and module in GTSAM_MODULES)
     )
     assert not leaks, leaks
 
