@@ -355,16 +355,17 @@ class ParticleParameters(MapParameters):
 class GraphParameters(MapParameters):
     """:class:`MapParameters` of the factor-graph estimators (``isam2``, ``smoother``): the same
     motion and measurement noise as the filters; ``association`` ``known`` or ``gated`` (a
-    factor graph has no per-particle or per-step hypothesis to associate ``unknown`` landmarks
-    with, so ``unknown`` is refused). ``new_landmark_probability`` has no effect."""
+    factor graph has no per-particle or per-step hypothesis to associate ``unknown`` or
+    ``jcbb`` landmarks with, so both are refused). ``new_landmark_probability`` has no effect."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.association_config.mode == "unknown":
+        mode = self.association_config.mode
+        if mode in LABELLING_MODES:
             raise ParameterError(
                 "association: expected 'known' or 'gated' for a factor-graph estimator "
-                "('unknown' needs a per-hypothesis data association, which the graph does not "
-                "have), got 'unknown'"
+                f"({mode!r} needs a per-hypothesis data association, which the graph does not "
+                f"have), got {mode!r}"
             )
 
 

@@ -230,10 +230,23 @@ def test_repeated_detections_of_one_landmark_update_it_together():
     assert both.slots.tolist() == [1, 1] and both.action.tolist() == [UPDATE, UPDATE]
 
 
-def test_fastslam_refuses_jcbb():
-    for name in ("fastslam1", "fastslam2"):
-        with pytest.raises(ParameterError, match="association: 'jcbb' is EKF-SLAM's"):
-            estimators.make(name, association="jcbb")
-    estimators.make("ekf", association="jcbb")
-    with pytest.raises(ParameterError, match="repeated_detections"):
+@pytest.mark.parametrize(
+    "name", [n for n in estimators.names() if "association" in estimators.parameters(n)]
+)
+def test_only_ekf_takes_jcbb(name):
+    """FastSLAM refuses it (per-particle ``unknown`` is its label-free mode), the factor
+    graphs too (no per-hypothesis association)."""
+    if name == "ekf":
+        estimators.make(name, association="jcbb")
+        return
+    try:
+        estimators.make(name)
+    except estimators.MissingDependencyError:
+        pytest.skip(f"{name} needs an optional dependency")
+    with pytest.raises(ParameterError, match=r"association: .*'jcbb'"):
+        estimators.make(name, association="jcbb")
+
+
+def test_repeated_detections_is_a_boolean():
+    with pytest.raises(ParameterError, match="repeated_detections: expected true or false"):
         estimators.make("ekf", association="jcbb", repeated_detections=1)
