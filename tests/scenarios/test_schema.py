@@ -139,7 +139,7 @@ BAD_FILES = {
     "unknown association": (
         _edit(r'(\[estimators\.fastslam2\][^\[]*)association = "gated"', r'\1association = "nope"'),
         r"estimators\.fastslam2\.association: expected one of 'known', 'gated', 'unknown', "
-        r"got 'nope'",
+        r"'jcbb', got 'nope'",
     ),
     "more steps than 64 bits hold": (
         _edit(r"^max_episode_steps = .*$", "max_episode_steps = 99999999999999999999"),
