@@ -30,6 +30,8 @@ from slam_env.errors import ExperimentError
 from slam_env.processes import exit_with_parent
 from slam_env.progress import use_thread_lock
 
+TERMINATE_GRACE_S = 5.0  # a worker's time to act on SIGTERM before it is killed
+
 
 class InProcessExecutor(concurrent.futures.Executor):
     """Runs each task at ``submit``, in this process (no pickling, easiest to debug)."""
@@ -123,7 +125,12 @@ def stop_pool(pool: concurrent.futures.ProcessPoolExecutor) -> None:
     for worker in workers:
         worker.terminate()
     for worker in workers:
-        worker.join(timeout=5)
+        worker.join(timeout=TERMINATE_GRACE_S)
+    # SIGTERM runs the worker's handler, which a loaded machine may not schedule in time
+    for worker in workers:
+        if worker.is_alive():
+            worker.kill()
+            worker.join()
 
 
 def dask_client(address: str) -> Any:
