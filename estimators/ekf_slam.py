@@ -12,8 +12,16 @@ from typing import Any
 
 import numpy as np
 
-from estimators import _ekf_kernels, validation
-from estimators.association import NEW_LANDMARK, REJECTED, REPLACED, Observations, Outcomes
+from estimators import _ekf_jcbb, _ekf_kernels, validation
+from estimators.association import (
+    JCBB,
+    NEW_LANDMARK,
+    REJECTED,
+    REPLACED,
+    Observations,
+    Outcomes,
+    joint_gates,
+)
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
 from estimators.config import (
     INITIAL_LANDMARK_CAPACITY,
@@ -59,6 +67,7 @@ class EkfSlam(MapParameters):
     def __post_init__(self) -> None:
         super().__post_init__()
         self._association = self.association_config.rule
+        self._joint_gates = joint_gates(self.association_config.probability, 0)
         self.reset()
 
     @classmethod
@@ -114,7 +123,8 @@ class EkfSlam(MapParameters):
 
     def update(self, measurements: Measurements) -> None:
         """Sequential updates (3.17-3.19, Joseph form) with each measurement, after data
-        association; new landmarks are appended."""
+        association (measurement by measurement, or jointly under ``jcbb``); new landmarks are
+        appended."""
         measurements = validation.measurements(measurements)
         k = len(measurements)
         if k == 0:
@@ -123,16 +133,25 @@ class EkfSlam(MapParameters):
         targets = self._labels.targets(measurements.signatures)
         self._reserve(self._n_landmarks + k)
         outcomes = Outcomes.empty((k,))
-        self._n_landmarks = _ekf_kernels.update(
-            self._mu,
-            self._Sigma,
-            self._n_landmarks,
-            self._tally,
-            Observations(measurements.ranges, measurements.bearings, targets),
-            self.measurement_config.coefficients,
-            self._association,
-            outcomes,
-        )
+        state = (self._mu, self._Sigma, self._n_landmarks, self._tally)
+        observations = Observations(measurements.ranges, measurements.bearings, targets)
+        coefficients = self.measurement_config.coefficients
+        if self._association.mode == JCBB:
+            if self._joint_gates.shape[0] <= k:
+                self._joint_gates = joint_gates(self.association_config.probability, k)
+            self._n_landmarks = _ekf_jcbb.update(
+                *state,
+                observations,
+                coefficients,
+                self.measurement_config.white_coefficients,
+                self._association,
+                self._joint_gates,
+                outcomes,
+            )
+        else:
+            self._n_landmarks = _ekf_kernels.update(
+                *state, observations, coefficients, self._association, outcomes
+            )
         self._outcomes = outcomes
         self._diagnostics = None
 

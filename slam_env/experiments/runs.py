@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 import estimators
+from estimators.association import LABELLING_MODES
 from slam_env import resources
 from slam_env.errors import ExperimentError
 from slam_env.evaluation import Evaluation, GroundTruth, History, evaluate, smoothed_summary
@@ -163,7 +164,8 @@ class RunOptions:
     Attributes:
         alignment: ``slam_env.evaluation.ALIGNMENTS``; ``none`` = truth in the frame of the
             initial true pose (automatically ``trajectory`` where that pose is unknown).
-        matching: ``auto`` (``assignment`` for ``association="unknown"``, else ``identity``),
+        matching: ``auto`` (``assignment`` for ``association="unknown"`` or ``"jcbb"``, whose
+            landmark ids are the estimator's own labels, else ``identity``),
             ``identity`` or ``assignment``.
         gate: the assignment gate [m].
         series: keep the per-step error series.
@@ -183,7 +185,7 @@ DEFAULT_OPTIONS = RunOptions()
 def matching_for(params: Mapping[str, Any], matching: str) -> str:
     if matching != "auto":
         return matching
-    return "assignment" if params.get("association") == "unknown" else "identity"
+    return "assignment" if params.get("association") in LABELLING_MODES else "identity"
 
 
 def replay_of(dataset: Any, options: RunOptions = DEFAULT_OPTIONS) -> Replay:
