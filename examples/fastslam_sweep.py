@@ -100,7 +100,7 @@ def main(
         print(
             f"{spec.title:<20} {1e3 * np.mean([run.robot_error for run in runs]):>8.2f} "
             f"{ratio.mean():>6.3f} {spread:>13} {sd:>6.3f} {landmarks:>9.3f} "
-            f"{np.mean([run.runtime_s for run in runs]):>7.1f}  {verdict}"
+            f"{np.mean([run.runtime_s for run in runs]):>7.1f}  {verdict}".rstrip()
         )
 
 
