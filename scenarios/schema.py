@@ -165,6 +165,12 @@ class Sensor:
     """The camera and the vision system's pole detections."""
 
     max_range: float = option(_POSITIVE, doc="largest distance at which a pole is detected [m]")
+    min_range: float = option(
+        _NON_NEGATIVE,
+        0.0,
+        doc="shortest distance at which a pole is detected [m] (a camera tilted up, as "
+        "MRCLAM's, misses what stands close)",
+    )
     frame_rate: float = option(_POSITIVE, doc="camera frames per second")
     detection_probability: float = option(
         _PROBABILITY, doc="probability that a visible pole in a frame is detected"
@@ -213,6 +219,10 @@ class Sensor:
         return math.radians(self.bearing_std_deg)
 
     def check(self, key: str, context: Context) -> None:
+        if not self.min_range < self.max_range:
+            raise context.fail(
+                join(key, "min_range"), f"a range < max_range = {self.max_range:g}", self.min_range
+            )
         if self.misidentification_rate + self.unidentified_rate > 1.0:
             raise context.fail(
                 join(key, "unidentified_rate"),

@@ -251,7 +251,7 @@ class LandmarkCamera(Camera):
             if across * across > along * along * tan_squared:
                 continue
             squared = dx * dx + dy * dy
-            if squared <= max_range_squared:
+            if self._min_range_squared <= squared <= max_range_squared:
                 found.append((index, dx, dy, squared))
         return found
 
@@ -269,6 +269,7 @@ class LandmarkCamera(Camera):
             (along >= 0.0)
             & (across * across <= along * along * self._tan_half_fov_squared)
             & (squared <= self._max_range_squared)
+            & (squared >= self._min_range_squared)
         )
         indices = np.flatnonzero(inside)
         return list(

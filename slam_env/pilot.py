@@ -186,3 +186,30 @@ def drive(
     ``max_steps``) and count what it produced: the documented name of
     ``slam_env.episode.statistics(scenario, seed, autopilot)``."""
     return statistics(scenario, seed, autopilot, overrides=overrides, max_steps=max_steps)
+
+
+class CommandPilot:
+    """Replays recorded commands: step k (k = 1, 2, ...) of an episode gets the command
+    recorded for it, ``commands[k]`` (row 0, the reset pair's, is not an action), restarting
+    at ``info["time"] == 0``. The body walks a command one physics substep late (the first
+    substep of a step still walks the previous step's command, docs/simulator.md), so with
+    ``lead`` = 1 / substeps the pilot sends ``(1 - lead) commands[k] + lead commands[k + 1]``:
+    the recording shifted by that substep, which the body's lag shifts back. A step's walked
+    motion then differs from the recorded one only by the change of the commands between
+    steps, and those differences cancel over the run instead of adding up (a constant
+    command is walked exactly from the second step on). Calls: ``pilot(info) -> (A,)
+    action``; after the last row it raises ``IndexError``, so a replay runs exactly as many
+    steps as were recorded."""
+
+    def __init__(self, commands: np.ndarray, lead: float = 0.0) -> None:
+        commands = np.asarray(commands, dtype=np.float64)
+        following = np.concatenate((commands[1:], commands[-1:]))
+        self._commands = (1.0 - lead) * commands + lead * following
+        self._commands[0] = commands[0]
+        self._step = 0
+
+    def __call__(self, info: Mapping[str, Any]) -> np.ndarray:
+        if info["time"] == 0.0:
+            self._step = 0
+        self._step += 1
+        return self._commands[self._step].copy()

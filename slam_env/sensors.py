@@ -245,6 +245,7 @@ class Camera:
             )
         ]
         self._max_range_squared = sensor.max_range**2
+        self._min_range_squared = sensor.min_range**2
         self._tan_half_fov_squared = math.tan(0.5 * sensor.fov) ** 2
         self._detection_probability = sensor.detection_probability
         self._range_std_fraction = sensor.range_std_fraction
@@ -288,7 +289,7 @@ class Camera:
             if across * across > along * along * tan_squared:
                 continue
             squared = dx * dx + dy * dy
-            if squared > max_range_squared:
+            if squared > max_range_squared or squared < self._min_range_squared:
                 continue
             # The detection draw comes before the (costlier) occlusion query; both must pass,
             # and the draw is made for every pole in view, so the order changes nothing else.

@@ -7,7 +7,9 @@ import argparse
 import shlex
 import sys
 
+from scenarios.toml_text import format_document
 from slam_env import calibration, dataset, files
+from slam_env.calibration import simulator
 from slam_env.cli.arguments import declare_paths, written
 from slam_env.experiments import plots
 
@@ -33,18 +35,38 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     calibrate.add_argument(
         "--output", metavar="FILE.toml", help="write the [estimators.<name>] tables here"
     )
+    calibrate.add_argument(
+        "--scenario-tables",
+        metavar="FILE.toml",
+        help="also fit the simulator's camera and error models (field of view, range limits, "
+        "frame rate, detection fall-off, clutter, outliers, range bias, odometry scale per "
+        "motion kind, correlation time, gaps) and write them as scenario tables",
+    )
     calibrate.add_argument("--json", metavar="FILE", help="also write every fit as JSON")
     calibrate.add_argument("--plot", metavar="FILE.png", help="draw the residuals (matplotlib)")
     calibrate.set_defaults(func=_calibrate)
-    declare_paths(calibrate, outputs=("output", "json", "plot"))
+    declare_paths(calibrate, outputs=("output", "scenario_tables", "json", "plot"))
 
 
 def _calibrate(args: argparse.Namespace) -> int:
     if args.plot:
         plots.require_matplotlib()
-    result = calibration.calibrate([dataset.load(path) for path in args.dataset])
+    datasets = [dataset.load(path) for path in args.dataset]
+    result = calibration.calibrate(datasets)
     print(calibration.format_report(result))
     command = "slam-env " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
+    if args.scenario_tables:
+        fit = simulator.fit_simulator(datasets, result)
+        print(simulator.format_fit(fit))
+        tables: dict = {}
+        for name, table in simulator.scenario_tables(fit, result).items():
+            node = tables
+            for part in name.split("."):
+                node = node.setdefault(part, {})
+            node.update(table)
+        header = f"# The simulator's tables fitted by: {command}\n" if command else ""
+        files.write_text(args.scenario_tables, header + format_document(tables))
+        print(f"scenario tables: {written(args, 'scenario_tables')}")
     if args.output:
         files.write_text(args.output, calibration.format_tables(result, command))
         print(f"estimator table: {written(args, 'output')}")

@@ -18,6 +18,7 @@ from slam_env.cli.arguments import (
     seed,
     written,
 )
+from slam_env.dataset import replay
 from slam_env.dataset.importers import gutmann, mrclam
 from slam_env.dataset.importers.mrclam_models import (
     NO_RANGE_BIAS,
@@ -51,10 +52,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "number, true/false, another TOML value, or else the text itself); the dataset embeds "
         "the result",
     )
+    generate.add_argument(
+        "--commands",
+        metavar="FILE.npz",
+        help="drive the robot with the recorded commands (actions) of this imported log, at its "
+        "step length and for its duration, in its arena with its landmarks (a "
+        "differential-drive scenario such as mrclam); default: the scenario's autopilot. "
+        "--set applies after the log's arena (--set max_episode_steps=N: a prefix)",
+    )
     generate.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     add_rerun_args(generate)
     generate.set_defaults(func=_generate)
-    declare_paths(generate, outputs=("output", "save"), inputs=("scenario",))
+    declare_paths(generate, outputs=("output", "save"), inputs=("scenario", "commands"))
 
     importer = subparsers.add_parser(
         "import",
@@ -162,10 +171,17 @@ def _indices(text: str) -> list[int]:
 
 def _generate(args: argparse.Namespace) -> int:
     scenario = scenarios.load(args.scenario)
-    if args.overrides:
-        scenario = scenario.with_overrides(dict(args.overrides))
+    progress = False if args.quiet else None
     started = time.perf_counter()
-    recorded = dataset.record(scenario, args.seed, progress=False if args.quiet else None)
+    if args.commands:
+        log = dataset.load(args.commands)
+        recorded = replay.replay(
+            scenario, log, args.seed, overrides=dict(args.overrides or {}), progress=progress
+        )
+    else:
+        if args.overrides:
+            scenario = scenario.with_overrides(dict(args.overrides))
+        recorded = dataset.record(scenario, args.seed, progress=progress)
     elapsed = time.perf_counter() - started
     recorded.save(args.output)
     summary = f"{recorded.describe()}; recorded in {elapsed:.2f} s\n{written(args, 'output')}"

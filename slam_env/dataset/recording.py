@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import importlib.metadata
 import os
+from collections.abc import Mapping
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -15,7 +17,7 @@ from slam_env import resources
 from slam_env._about import ENV_ID
 from slam_env.dataset.format import Dataset
 from slam_env.dataset.schema import software_versions, step_bytes
-from slam_env.episode import transitions
+from slam_env.episode import PolicyFactory, transitions
 from slam_env.errors import DatasetError
 from slam_env.field import FieldGeometry
 from slam_env.landmark_camera import TRUTH_KEYS as CAMERA_TRUTH
@@ -44,6 +46,8 @@ def record(
     seed: int,
     *,
     progress: bool | None = False,
+    pilot: PolicyFactory = autopilot,
+    provenance: Mapping[str, Any] | None = None,
 ) -> Dataset:
     """Run the env on ``scenario`` with ``seed`` under ``slam_env.autopilot`` for the
     scenario's ``max_episode_steps`` (or until the episode ends) and return the episode.
@@ -53,6 +57,10 @@ def record(
         seed: integer >= 0, passed to ``env.reset(seed=seed)``; the same seed gives a
             bit-identical dataset.
         progress: show a tqdm progress bar on stderr (None: where stderr is a terminal).
+        pilot: makes the policy that drives the robot (default the scenario's autopilot;
+            ``slam_env.dataset.replay`` passes recorded commands).
+        provenance: entries of the dataset's ``source`` beside the recorder's (what drove the
+            robot, for a replay); None: ``{"pilot": "autopilot"}``.
 
     Returns:
         A dataset with ``len(ds) = steps + 1`` pairs (the reset pair first), full ground
@@ -70,9 +78,7 @@ def record(
 
     env = gymnasium.make(ENV_ID, scenario=chosen)
     try:
-        episode = transitions(
-            env, autopilot(env), seed=int(seed), max_steps=chosen.max_episode_steps
-        )
+        episode = transitions(env, pilot(env), seed=int(seed), max_steps=chosen.max_episode_steps)
         first = next(episode)
         observations = {key: [np.asarray(value)] for key, value in first.observation.items()}
         infos = {key: [np.asarray(value)] for key, value in first.info.items()}
@@ -117,7 +123,8 @@ def record(
         scenario=chosen,
         seed=int(seed),
         estimator_defaults=chosen.estimators,
-        source={"recorder": "slam_env.dataset.record", "env_id": ENV_ID, "pilot": "autopilot"},
+        source={"recorder": "slam_env.dataset.record", "env_id": ENV_ID}
+        | dict(provenance or {"pilot": "autopilot"}),
         info_types=info_types,
         software=software,
     )

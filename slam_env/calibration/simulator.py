@@ -1,0 +1,373 @@
+"""The simulator's camera and error-model parameters fitted from datasets with ground truth
+(``slam-env calibrate --scenario-tables``, docs/calibration.md, "The simulator's tables"): the
+camera's field of view, range limits and frame rate, the detection probability against range,
+the range bias per landmark, the outliers and the clutter, the odometry's scale per motion kind,
+its time-correlated (Gauss-Markov) part and its gaps. Written as the scenario tables
+``[sensor]``, ``[sensor.range_bias]``, ``[sensor.outliers]``, ``[sensor.clutter]``,
+``[sensor.detection_falloff]``, ``[odometry]``, ``[odometry.scale]``, ``[odometry.correlated]``
+and ``[odometry.gaps]`` (``scenarios/mrclam.toml`` is this on MRCLAM 6 robots 1-3).
+
+Every fit is a fixed rule on pooled data; nothing is chosen per dataset.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import optimize
+
+from slam_env.calibration import measurements as meas
+from slam_env.calibration import odometry as odo
+from slam_env.calibration.calibrate import Calibration
+from slam_env.calibration.robust import OUTLIER_SIGMAS, robust_std
+from slam_env.dataset import Dataset
+from slam_env.errors import CalibrationError
+from slam_env.se2 import wrap_angles
+
+VIEW_QUANTILE = 0.005
+"""The share of detections left outside the measured limits at each end: the field of view is
+twice the larger of |bearing| at this quantile and at 1 - it, the range limits the true ranges'
+quantiles."""
+CLUTTER_RANGE_ERROR = 0.5
+"""A detection whose range is off by more than this fraction of the true range, or whose
+bearing is off by more than :data:`CLUTTER_BEARING_ERROR`, is not of the landmark it names: a
+false detection (clutter)."""
+CLUTTER_BEARING_ERROR = 0.2
+"""[rad] See :data:`CLUTTER_RANGE_ERROR`."""
+RANGE_BINS = 12
+"""Bins of the true range between the range limits for the detection probability."""
+MIN_BIN_VIEWS = 50
+"""Fewest steps with a landmark in view a range bin is fitted from."""
+GAP_INTERVAL = 0.1
+"""[s] An interval between odometry records longer than this is a gap (the importer's)."""
+
+
+@dataclass(frozen=True)
+class SimulatorFit:
+    """What :func:`fit_simulator` found.
+
+    Attributes:
+        fov: [rad] the field of view; min_range, max_range: [m] the range limits.
+        frame_interval: [s] the median interval between camera frames (distinct detection
+            times).
+        falloff: (detection probability at short range, midpoint [m], width [m]) of the
+            logistic ``p / (1 + exp((r - midpoint) / width))`` per frame; bins: (B, 3) the
+            range bin centres [m], the measured probability per frame and the steps in view.
+        clutter_rate: false detections per frame; clutter: how many.
+        outlier_rate, outlier_range, outlier_bearing: the share of the remaining detections
+            beyond 5 sigma, the rms of their relative range errors and bearing errors [rad].
+        range_bias_std: [m] the per-landmark range biases' spread at the median true range.
+        correlation_time: [s] tau of the Gauss-Markov odometry error; correlated_std: its
+            stationary standard deviation (forward [m/s], sideways [m/s], turn [rad/s]);
+            growth: (n, heading variance [rad^2], forward variance [m^2], fitted heading
+            variance) per window length.
+        scales: (dx, dy, dtheta) odometry / truth per motion kind.
+        gap_rate: [1/s] gaps per recorded second; gap_length: their mean length [steps].
+    """
+
+    fov: float
+    min_range: float
+    max_range: float
+    frame_interval: float
+    falloff: tuple[float, float, float]
+    bins: np.ndarray
+    clutter_rate: float
+    clutter: int
+    outlier_rate: float
+    outlier_range: float
+    outlier_bearing: float
+    range_bias_std: float
+    correlation_time: float
+    correlated_std: tuple[float, float, float]
+    growth: np.ndarray
+    scales: dict[str, tuple[float, float, float]]
+    gap_rate: float
+    gap_length: float
+
+
+def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> SimulatorFit:
+    """The simulator's parameters from ``datasets`` (dense truth) and their ``calibration``
+    (:func:`~slam_env.calibration.calibrate`: its white noise and scale errors)."""
+    found = meas.detections(datasets)
+    relative, bearing_errors = found.relative_range_errors, found.bearing_errors
+    clutter = (np.abs(relative) > CLUTTER_RANGE_ERROR) | (
+        np.abs(bearing_errors) > CLUTTER_BEARING_ERROR
+    )
+    real = ~clutter
+    low, high = np.quantile(found.bearings[real], [VIEW_QUANTILE, 1.0 - VIEW_QUANTILE])
+    fov = 2.0 * max(abs(low), abs(high))
+    min_range, max_range = np.quantile(found.true_ranges[real], [VIEW_QUANTILE, 1 - VIEW_QUANTILE])
+    interval = _frame_interval(datasets)
+    dt = calibration.dt
+    frames = sum(_truth_steps(d) for d in datasets) * dt / interval
+    bins = _detection_bins(datasets, fov, min_range, max_range, dt / interval)
+    white = calibration.measurement
+    sigma_r = math.hypot(white.range_noise, white.range_bias_noise)
+    normalised = np.maximum(
+        np.abs(relative[real]) / sigma_r, np.abs(bearing_errors[real]) / white.bearing_noise
+    )
+    beyond = normalised > OUTLIER_SIGMAS
+    median_range = float(np.median(found.true_ranges[real]))
+    growth, tau, stds = _correlated(calibration.dt, datasets)
+    return SimulatorFit(
+        fov=float(fov),
+        min_range=float(min_range),
+        max_range=float(max_range),
+        frame_interval=interval,
+        falloff=_fit_falloff(bins),
+        bins=bins,
+        clutter_rate=float(clutter.sum() / frames),
+        clutter=int(clutter.sum()),
+        outlier_rate=float(beyond.mean()),
+        outlier_range=_rms(relative[real][beyond]),
+        outlier_bearing=_rms(bearing_errors[real][beyond]),
+        range_bias_std=white.range_bias_noise * median_range,
+        correlation_time=tau,
+        correlated_std=stds,
+        growth=growth,
+        scales=_scales(calibration),
+        gap_rate=_gap_rate(datasets),
+        gap_length=_gap_length(datasets),
+    )
+
+
+def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, dict[str, Any]]:
+    """The scenario tables (dotted table name -> keys) of ``fit``, with the white noise of
+    ``calibration``'s one-step fit, rounded to 4 significant digits. The frame rate is the
+    fitted one; a scenario must make its interval a whole number of physics substeps."""
+    white = calibration.measurement
+    one_step = next(m for m in calibration.motion if m.steps == min(odo.WINDOWS)).values
+    probability, midpoint, width = fit.falloff
+
+    def r(value: float) -> float:
+        return float(f"{value:.4g}")
+
+    return {
+        "sensor": {
+            "max_range": r(fit.max_range),
+            "min_range": r(fit.min_range),
+            "fov_deg": r(math.degrees(fit.fov)),
+            "frame_rate": r(1.0 / fit.frame_interval),
+            "detection_probability": r(probability),
+            "range_std_fraction": r(
+                math.hypot(white.range_noise, white.min_range_noise / fit.max_range)
+            ),
+            "bearing_std_deg": r(math.degrees(white.bearing_noise)),
+        },
+        "sensor.range_bias": {"mean": 0.0, "std": r(fit.range_bias_std)},
+        "sensor.outliers": {
+            "rate": r(fit.outlier_rate),
+            "distribution": "gaussian",
+            "range_std_fraction": r(fit.outlier_range),
+            "bearing_std_deg": r(math.degrees(fit.outlier_bearing)),
+        },
+        "sensor.clutter": {
+            "rate": r(fit.clutter_rate),
+            "min_range": r(fit.min_range),
+            "identified_fraction": 1.0,
+        },
+        "sensor.detection_falloff": {
+            "shape": "logistic",
+            "midpoint": r(midpoint),
+            "width": r(width),
+        },
+        "odometry": {
+            "translation_std_fraction": r(one_step["motion_noise"]),
+            "rotation_std_fraction": r(one_step["turn_noise"]),
+            "rotation_std_per_meter": r(one_step["drift_noise"]),
+        },
+        "odometry.scale": {kind: [r(v) for v in fit.scales[kind]] for kind in fit.scales}
+        | {"turn_rate": odo.TURNING_RATE},
+        "odometry.correlated": {
+            "correlation_time": r(fit.correlation_time),
+            "std": [r(v) for v in fit.correlated_std],
+        },
+        "odometry.gaps": {
+            "rate": r(fit.gap_rate),
+            "mode": "held",
+            "mean_length": r(fit.gap_length),
+        },
+    }
+
+
+def _frame_interval(datasets: Sequence[Dataset]) -> float:
+    """The median interval [s] between distinct detection times (the camera's frames)."""
+    intervals = []
+    for dataset in datasets:
+        times = dataset.extras.get("measurement_time")
+        if times is None:
+            times = dataset.infos.get("detection_time")
+        if times is None:
+            continue
+        valid = np.asarray(dataset.observations["valid"]) == 1
+        distinct = np.unique(np.asarray(times)[valid])
+        intervals.append(np.diff(distinct[np.isfinite(distinct)]))
+    joined = np.concatenate(intervals) if intervals else np.empty(0)
+    joined = joined[joined > 1e-3]  # detections of one frame share its time to the millisecond
+    if not joined.size:
+        raise CalibrationError("no detection times to measure the camera's frame rate from")
+    return float(np.median(joined))
+
+
+def _truth_steps(dataset: Dataset) -> int:
+    return int(np.isfinite(np.asarray(dataset.infos["pose"])).all(axis=1).sum())
+
+
+def _detection_bins(
+    datasets: Sequence[Dataset], fov: float, low: float, high: float, frames_per_step: float
+) -> np.ndarray:
+    """(B, 3) per range bin: its centre [m], the detection probability per frame of a landmark
+    in view (detections over frames in view) and the steps with a landmark in view there."""
+    edges = np.linspace(low, high, RANGE_BINS + 1)
+    views, seen = np.zeros(RANGE_BINS), np.zeros(RANGE_BINS)
+    for dataset in datasets:
+        poses = np.asarray(dataset.infos["pose"])
+        known = np.isfinite(poses).all(axis=1)
+        positions = np.asarray(dataset.landmark_positions)
+        delta = positions[None, :, :] - poses[known, None, :2]
+        ranges = np.hypot(delta[..., 0], delta[..., 1])
+        bearings = wrap_angles(np.arctan2(delta[..., 1], delta[..., 0]) - poses[known, 2:3])
+        in_view = (np.abs(bearings) <= 0.5 * fov) & (ranges >= low) & (ranges <= high)
+        signatures = np.asarray(dataset.observations["signature"])[known]
+        valid = np.asarray(dataset.observations["valid"])[known] == 1
+        ids = np.asarray(dataset.landmark_ids)
+        detected = ((signatures[:, :, None] == ids[None, None, :]) & valid[:, :, None]).sum(axis=1)
+        index = np.clip(np.digitize(ranges, edges) - 1, 0, RANGE_BINS - 1)
+        views += np.bincount(index[in_view], minlength=RANGE_BINS)
+        seen += np.bincount(index[in_view], weights=detected[in_view], minlength=RANGE_BINS)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        probability = seen / (views * frames_per_step)
+    return np.column_stack((centres, probability, views))
+
+
+def _fit_falloff(bins: np.ndarray) -> tuple[float, float, float]:
+    """The logistic ``p / (1 + exp((r - m) / w))`` fitted to the bins (weighted by their
+    steps in view), p at most 1."""
+    usable = bins[:, 2] >= MIN_BIN_VIEWS
+    if usable.sum() < 3:
+        raise CalibrationError(
+            "too few steps with a landmark in view to fit the detection fall-off"
+        )
+    r, p, n = bins[usable].T
+
+    def curve(x: np.ndarray, top: float, midpoint: float, width: float) -> np.ndarray:
+        return top / (1.0 + np.exp((x - midpoint) / width))
+
+    start = (float(p.max()), float(np.median(r)), float(np.ptp(r) / 4 or 1.0))
+    bounds = ([0.0, 0.0, 1e-3], [1.0, 10.0 * r.max(), 10.0 * r.max()])
+    values, _ = optimize.curve_fit(curve, r, p, p0=start, sigma=1 / np.sqrt(n), bounds=bounds)
+    return float(values[0]), float(values[1]), float(values[2])
+
+
+def _correlated(
+    dt: float, datasets: Sequence[Dataset]
+) -> tuple[np.ndarray, float, tuple[float, float, float]]:
+    """The Gauss-Markov part of the odometry error. Over n steps a white error's variance grows
+    as n, a Gauss-Markov velocity error's (standard deviation s, correlation time tau) as
+    ``2 s^2 tau^2 (x - 1 + exp(-x))``, x = n dt / tau; the windows' robust heading-error
+    variance is fitted with both (white variance per step, s, tau), and the forward error with
+    the same tau. tau is at most the longest window: a longer correlation cannot be told from
+    a constant error per run there."""
+    rows = []
+    for n in odo.WINDOWS:
+        windows = odo.windows(datasets, n)
+        moving = (windows.distance > 0) | (windows.turn > 0)
+        if int(moving.sum()) < 20:
+            continue
+        errors = windows.errors[moving]
+        rows.append((n, robust_std(errors[:, 2]) ** 2, robust_std(errors[:, 0]) ** 2))
+    growth = np.array(rows, dtype=np.float64)
+    if growth.shape[0] < 3:
+        raise CalibrationError("too few odometry windows to fit the correlated odometry error")
+    n, heading, forward = growth.T
+
+    def model(log_values: np.ndarray, variance: np.ndarray) -> np.ndarray:
+        white, std, tau = np.exp(log_values)
+        x = n * dt / tau
+        fitted = n * white + 2.0 * std**2 * tau**2 * (x - 1.0 + np.exp(-x))
+        return np.log(fitted) - np.log(variance)
+
+    longest = float(n[-1] * dt)
+    start = np.log([heading[0], math.sqrt(heading[-1]) / longest, 0.5 * longest])
+    bounds = (np.log([1e-12, 1e-9, dt]), np.log([np.inf, np.inf, longest]))
+    heading_fit = optimize.least_squares(model, start, args=(heading,), bounds=bounds).x
+    tau = float(np.exp(heading_fit[2]))
+    x = n * dt / tau
+    shape = 2.0 * tau**2 * (x - 1.0 + np.exp(-x))
+    forward_std = math.sqrt(max(np.median((forward - n * forward[0]).clip(0) / shape), 0.0))
+    fitted = np.exp(model(heading_fit, heading) + np.log(heading))
+    return (
+        np.column_stack((growth, fitted)),
+        tau,
+        (forward_std, 0.0, float(np.exp(heading_fit[1]))),
+    )
+
+
+def _scales(calibration: Calibration) -> dict[str, tuple[float, float, float]]:
+    """(dx, dy, dtheta) odometry / truth per motion kind (1 where not measured)."""
+    scales = {"stopped": (1.0, 1.0, 1.0)}
+    for error in calibration.scale_errors:
+        if error.kind == "stopped":
+            continue
+        forward = 1.0 / error.forward if math.isfinite(error.forward) and error.forward else 1.0
+        turn = 1.0 / error.turn if math.isfinite(error.turn) and error.turn else 1.0
+        scales[error.kind] = (forward, forward, turn)
+    return scales
+
+
+def _gap_rate(datasets: Sequence[Dataset]) -> float:
+    """Gaps per second of recorded steps (the importer's ``source.gaps``; 0 without)."""
+    count = sum(int(d.source.get("gaps", {}).get("count", 0)) for d in datasets)
+    seconds = sum(float(len(d) - 1) * float(d.dt) for d in datasets)
+    gap_seconds = sum(float(d.source.get("gaps", {}).get("seconds", 0.0)) for d in datasets)
+    return count / max(seconds - gap_seconds, 1e-9)
+
+
+def _gap_length(datasets: Sequence[Dataset]) -> float:
+    """The mean gap length [steps], at least 1."""
+    count = sum(int(d.source.get("gaps", {}).get("count", 0)) for d in datasets)
+    gap_seconds = sum(float(d.source.get("gaps", {}).get("seconds", 0.0)) for d in datasets)
+    if not count:
+        return 1.0
+    return max(gap_seconds / count / float(datasets[0].dt), 1.0)
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2))) if values.size else 0.0
+
+
+def format_fit(fit: SimulatorFit) -> str:
+    """The printed report of the simulator's parameters."""
+    probability, midpoint, width = fit.falloff
+    lines = [
+        "simulator (camera and error models):",
+        f"  field of view {math.degrees(fit.fov):.1f} deg, range {fit.min_range:.2f} .. "
+        f"{fit.max_range:.2f} m ({VIEW_QUANTILE:.1%} of detections outside at each end), "
+        f"frames every {fit.frame_interval:.3f} s",
+        f"  detection probability per frame {probability:.3f} / (1 + exp((r - {midpoint:.2f}) / "
+        f"{width:.2f}))",
+        "      range [m]  per frame  steps in view",
+    ]
+    lines += [f"  {c:13.2f}  {p:9.3f}  {int(n):13,}" for c, p, n in fit.bins]
+    lines += [
+        f"  clutter {fit.clutter_rate:.4f} per frame ({fit.clutter:,} detections off by > "
+        f"{CLUTTER_RANGE_ERROR:.0%} in range or > {CLUTTER_BEARING_ERROR} rad in bearing)",
+        f"  outliers {fit.outlier_rate:.4%} beyond 5 sigma (rms {fit.outlier_range:.3f} of the "
+        f"range, {fit.outlier_bearing:.4f} rad)",
+        f"  range bias per landmark: std {fit.range_bias_std:.4f} m",
+        f"  odometry correlated error: tau {fit.correlation_time:.2f} s, std forward "
+        f"{fit.correlated_std[0]:.4f} m/s, turn {fit.correlated_std[2]:.4f} rad/s",
+        "      window  heading var  forward var  fitted heading var",
+    ]
+    lines += [f"  {int(n):10d}  {h:11.3e}  {f:11.3e}  {m:18.3e}" for n, h, f, m in fit.growth]
+    lines += [
+        "  odometry / truth per motion kind: "
+        + ", ".join(f"{k} {v[0]:.3f} / {v[2]:.3f}" for k, v in fit.scales.items()),
+        f"  gaps: {fit.gap_rate:.4f} per second, mean {fit.gap_length:.2f} steps",
+    ]
+    return "\n".join(lines)
