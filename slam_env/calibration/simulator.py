@@ -22,7 +22,7 @@ from scipy import optimize
 
 from slam_env.calibration import measurements as meas
 from slam_env.calibration import odometry as odo
-from slam_env.calibration.calibrate import Calibration
+from slam_env.calibration.calibrate import SCALE_WINDOW, Calibration
 from slam_env.calibration.robust import OUTLIER_SIGMAS, robust_std
 from slam_env.dataset import Dataset
 from slam_env.errors import CalibrationError
@@ -136,11 +136,14 @@ def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> Simu
 
 
 def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, dict[str, Any]]:
-    """The scenario tables (dotted table name -> keys) of ``fit``, with the white noise of
-    ``calibration``'s one-step fit, rounded to 4 significant digits. The frame rate is the
+    """The scenario tables (dotted table name -> keys) of ``fit``, with the white odometry
+    noise of ``calibration``'s fit over ``SCALE_WINDOW`` steps (the one-step fit holds what the
+    lag between command and motion leaves, which cancels over the next steps; the longer
+    windows' growth is the correlated part), rounded to 4 significant digits. The frame rate is the
     fitted one; a scenario must make its interval a whole number of physics substeps."""
     white = calibration.measurement
-    one_step = next(m for m in calibration.motion if m.steps == min(odo.WINDOWS)).values
+    white_steps = SCALE_WINDOW if any(m.steps == SCALE_WINDOW for m in calibration.motion) else 1
+    one_step = next(m for m in calibration.motion if m.steps == white_steps).values
     probability, midpoint, width = fit.falloff
 
     def r(value: float) -> float:
@@ -271,12 +274,13 @@ def _correlated(
     as n, a Gauss-Markov velocity error's (standard deviation s, correlation time tau) as
     ``2 s^2 tau^2 (x - 1 + exp(-x))``, x = n dt / tau; the windows' robust heading-error
     variance is fitted with both (white variance per step, s, tau), and the forward error with
-    the same tau. tau is at most the longest window: a longer correlation cannot be told from
+    the same tau, on the windows without gaps in the records. tau is at most the longest window: a longer correlation cannot be told from
     a constant error per run there."""
     rows = []
     for n in odo.WINDOWS:
         windows = odo.windows(datasets, n)
-        moving = (windows.distance > 0) | (windows.turn > 0)
+        # Gaps are a model of their own (and the estimators are told of them): left out here.
+        moving = ((windows.distance > 0) | (windows.turn > 0)) & (windows.gap[:, 2] == 0)
         if int(moving.sum()) < 20:
             continue
         errors = windows.errors[moving]

@@ -32,6 +32,7 @@ VERB_MODULES = (
     "slam_env.cli.experiments",
     "slam_env.cli.active",
     "slam_env.cli.calibration",
+    "slam_env.cli.transfer",
 )
 INTERRUPTED = 128 + signal.SIGINT
 TERMINATED = 128 + signal.SIGTERM

@@ -20,6 +20,7 @@ import scenarios
 from slam_env.dataset import Dataset, load, record
 from slam_env.dataset.archive import READ_COPIES
 from slam_env.dataset.recording import recording_bytes
+from slam_env.dataset.replay import replay
 from slam_env.errors import ExperimentError
 
 
@@ -163,11 +164,59 @@ class InMemorySource:
         return DataSize.of(self.data, 2)
 
 
-Source = ScenarioSource | DatasetSource | InMemorySource
+@dataclasses.dataclass(frozen=True)
+class ReplaySource:
+    """Simulations of a real log: ``slam_env.dataset.replay.replay(scenario, log, seed)`` per
+    seed (the scenario in the log's arena with its landmarks, driven by its commands).
+
+    Attributes:
+        text: the scenario's full TOML text; origin: where it came from, for messages.
+        log: the log's dataset file (on a Dask cluster, readable by the workers).
+        max_steps: simulate only the first ``max_steps`` motion steps, or None.
+    """
+
+    text: str
+    origin: str
+    log: str
+    max_steps: int | None = None
+
+    @functools.cached_property
+    def scenario(self) -> scenarios.Scenario:
+        return scenarios.loads(self.text, source=self.origin)
+
+    @property
+    def label(self) -> str:
+        return f"{self.scenario.name} replay of {Path(self.log).name}"
+
+    @property
+    def varies_with_seed(self) -> bool:
+        return True
+
+    def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
+        """The scenario's ``[estimators.<name>]`` tables."""
+        return self.scenario.estimators
+
+    def dataset(self, seed: int) -> Dataset:
+        return _cached_dataset(self, seed)
+
+    def _build(self, seed: int) -> Dataset:
+        log = _cached_dataset(DatasetSource(self.log), None)
+        steps = {"max_episode_steps": self.max_steps} if self.max_steps else None
+        return replay(self.scenario, log, seed, overrides=steps)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+
+
+Source = ScenarioSource | DatasetSource | InMemorySource | ReplaySource
 """Any object with ``label`` (str), ``varies_with_seed`` (bool), ``estimator_defaults()``
 (estimator name -> parameter values) and ``dataset(seed)`` (a ``Dataset``-like object:
 ``steps()``, ``len``, ``infos["pose"]``, ``landmark_ids``, ``landmark_positions``) is a source;
-these three are the shipped ones. An optional ``size()`` (a :class:`DataSize`, or None) lets
+these four are the shipped ones. An optional ``size()`` (a :class:`DataSize`, or None) lets
 runs estimate their memory before they start."""
 
 
@@ -191,5 +240,7 @@ def as_source(value: Source | Dataset | str | Path, *, max_steps: int | None = N
 
 
 @functools.lru_cache(maxsize=3)
-def _cached_dataset(source: ScenarioSource | DatasetSource, seed: int | None) -> Dataset:
+def _cached_dataset(
+    source: ScenarioSource | DatasetSource | ReplaySource, seed: int | None
+) -> Dataset:
     return source._build(seed)

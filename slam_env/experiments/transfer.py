@@ -1,0 +1,271 @@
+"""The transfer test (``slam-env transfer``, docs/transfer.md): does the calibrated simulation
+predict what the estimators do on the real logs? For each real log: every estimator on the log,
+and on N simulations of it (the scenario in the log's arena with its landmarks, driven by its
+commands, seeds 0..N-1: :class:`~slam_env.experiments.sources.ReplaySource`), all with one set
+of parameters (the scenario's ``[estimators.<name>]`` tables), evaluated alike (trajectory
+alignment): real against simulated mean robot error, final landmark error, median pose NEES and
+mean NIS, and their ratios; and whether the simulations rank two estimators as the real log does
+where the real errors differ by more than the simulations' spread over the seeds.
+
+:func:`without_model` switches one error model off, for the table of what each contributes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import scenarios
+from slam_env.errors import ExperimentError
+from slam_env.evaluation import finite_mean
+from slam_env.experiments.montecarlo import monte_carlo
+from slam_env.experiments.runs import EstimatorSpec, RunOptions, RunResult, json_number
+from slam_env.experiments.sources import DatasetSource, ReplaySource
+
+DEFAULT_ESTIMATORS = ("ekf", "fastslam1", "fastslam2", "dead_reckoning")
+QUANTITIES = ("robot_error", "landmark_error", "nees_median", "nis_mean")
+"""What is compared: mean robot position error over the run [m] and final landmark error [m]
+(both trajectory-aligned), the median of the pose NEES over the steps, the mean NIS."""
+ERROR_MODELS = {
+    "odometry.scale": ("odometry", "scale"),
+    "odometry.correlated": ("odometry", "correlated"),
+    "odometry.gaps": ("odometry", "gaps"),
+    "sensor.range_bias": ("sensor", "range_bias"),
+    "sensor.outliers": ("sensor", "outliers"),
+    "sensor.clutter": ("sensor", "clutter"),
+    "sensor.detection_falloff": ("sensor", "detection_falloff"),
+}
+"""The error models that :func:`without_model` can switch off: table name -> (section, key)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TransferRow:
+    """One estimator on one log: the real figures, the simulations' mean and standard
+    deviation over the seeds, keyed by :data:`QUANTITIES`."""
+
+    log: str
+    estimator: str
+    real: dict[str, float]
+    simulated: dict[str, float]
+    spread: dict[str, float]
+
+    def ratio(self, quantity: str) -> float:
+        """Simulated over real (NaN where either is undefined or the real one is 0)."""
+        real, simulated = self.real[quantity], self.simulated[quantity]
+        if not (math.isfinite(real) and math.isfinite(simulated)) or real == 0.0:
+            return math.nan
+        return simulated / real
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "log": self.log,
+            "estimator": self.estimator,
+            "real": {k: json_number(v) for k, v in self.real.items()},
+            "simulated": {k: json_number(v) for k, v in self.simulated.items()},
+            "spread": {k: json_number(v) for k, v in self.spread.items()},
+            "ratio": {k: json_number(self.ratio(k)) for k in QUANTITIES},
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class Ranking:
+    """Two estimators on one log whose real robot errors differ by more than the simulations'
+    spread: ``agrees`` where the simulations order them the same."""
+
+    log: str
+    better: str
+    worse: str
+    agrees: bool
+
+
+@dataclasses.dataclass(frozen=True)
+class Transfer:
+    """The transfer test's rows (log-major, estimators in the order given) and rankings."""
+
+    scenario: str
+    seeds: int
+    rows: tuple[TransferRow, ...]
+    rankings: tuple[Ranking, ...]
+
+    def within(self, quantity: str, factor: float) -> tuple[int, int]:
+        """How many rows have ``quantity``'s ratio within [1 / factor, factor], of those with
+        a ratio."""
+        ratios = [row.ratio(quantity) for row in self.rows]
+        defined = [r for r in ratios if math.isfinite(r)]
+        return sum(1 / factor <= r <= factor for r in defined), len(defined)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "scenario": self.scenario,
+            "seeds": self.seeds,
+            "rows": [row.to_dict() for row in self.rows],
+            "rankings": [dataclasses.asdict(r) for r in self.rankings],
+        }
+
+
+def without_model(scenario: scenarios.Scenario, model: str) -> scenarios.Scenario:
+    """``scenario`` with the error model ``model`` (a key of :data:`ERROR_MODELS`) off."""
+    if model not in ERROR_MODELS:
+        raise ExperimentError(f"error model {model!r}: expected one of {', '.join(ERROR_MODELS)}")
+    section, key = ERROR_MODELS[model]
+    table = getattr(scenario, section)
+    changed = dataclasses.replace(scenario, **{section: dataclasses.replace(table, **{key: None})})
+    return scenarios.loads(scenarios.dumps(changed), source=f"{scenario.source} without {model}")
+
+
+def has_model(scenario: scenarios.Scenario, model: str) -> bool:
+    """Whether the error model ``model`` (a key of :data:`ERROR_MODELS`) is on."""
+    section, key = ERROR_MODELS[model]
+    return getattr(getattr(scenario, section), key) is not None
+
+
+def transfer(
+    logs: Sequence[str | Path],
+    scenario: str | scenarios.Scenario = "mrclam",
+    seeds: int = 3,
+    estimators: Sequence[str] = DEFAULT_ESTIMATORS,
+    *,
+    max_steps: int | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool | None = None,
+) -> Transfer:
+    """The transfer test (module docstring) of ``logs`` (dataset files with dense truth and
+    recorded commands) against ``scenario``, ``seeds`` simulations of each; ``max_steps``: the
+    first steps of each log only."""
+    chosen = scenarios.resolve(scenario, error=ExperimentError)
+    text = scenarios.dumps(chosen)
+    specs = [
+        EstimatorSpec(name, params=dict(chosen.estimators.get(name, {}))) for name in estimators
+    ]
+    options = RunOptions(alignment="trajectory", max_steps=max_steps)
+    rows: list[TransferRow] = []
+    rankings: list[Ranking] = []
+    for log in logs:
+        log = str(log)
+        run_options = dict(scheduler=scheduler, workers=workers, progress=progress, options=options)
+        real = monte_carlo(
+            DatasetSource(log), specs, [0], description=f"real {Path(log).name}", **run_options
+        )
+        simulated = monte_carlo(
+            ReplaySource(text, chosen.source, log, max_steps),
+            specs,
+            seeds,
+            description=f"simulated {Path(log).name}",
+            **run_options,
+        )
+        log_rows = []
+        for spec in specs:
+            real_runs = [r for r in real.runs if r.estimator == spec.title]
+            sim_runs = [r for r in simulated.runs if r.estimator == spec.title]
+            values = np.array([_figures(r) for r in sim_runs])
+            log_rows.append(
+                TransferRow(
+                    log=Path(log).name,
+                    estimator=spec.title,
+                    real=dict(zip(QUANTITIES, _figures(real_runs[0]), strict=True)),
+                    simulated=dict(
+                        zip(QUANTITIES, [finite_mean(c) for c in values.T], strict=True)
+                    ),
+                    spread=dict(zip(QUANTITIES, _spreads(values), strict=True)),
+                )
+            )
+        rows += log_rows
+        rankings += _rankings(log_rows)
+    return Transfer(chosen.name, int(seeds), tuple(rows), tuple(rankings))
+
+
+def _figures(run: RunResult) -> list[float]:
+    nees = np.asarray(run.series.get("nees", []), dtype=np.float64)
+    nees = nees[np.isfinite(nees)]
+    return [
+        float(run.metrics["robot_error_mean"]),
+        float(run.metrics["landmark_error_mean"]),
+        float(np.median(nees)) if nees.size else math.nan,
+        float(run.metrics["nis_mean"]),
+    ]
+
+
+def _spreads(values: np.ndarray) -> list[float]:
+    if values.shape[0] < 2:
+        return [math.nan] * values.shape[1]
+    return [float(np.nanstd(column, ddof=1)) for column in values.T]
+
+
+def _rankings(rows: Sequence[TransferRow]) -> list[Ranking]:
+    """Pairs whose real robot errors differ by more than the larger of their simulations'
+    spreads over the seeds."""
+    found = []
+    for i, first in enumerate(rows):
+        for second in rows[i + 1 :]:
+            real_gap = first.real["robot_error"] - second.real["robot_error"]
+            spread = max(first.spread["robot_error"], second.spread["robot_error"])
+            if not math.isfinite(real_gap) or not abs(real_gap) > spread:
+                continue
+            better, worse = (first, second) if real_gap < 0 else (second, first)
+            agrees = better.simulated["robot_error"] < worse.simulated["robot_error"]
+            found.append(Ranking(first.log, better.estimator, worse.estimator, bool(agrees)))
+    return found
+
+
+def format_transfer(result: Transfer, factor: float = 1.3) -> str:
+    """The printed table: per log and estimator, real / simulated (± spread) / ratio of each
+    quantity; then the rankings and how many ratios lie within ``factor``."""
+    header = f"{'log':<10} {'estimator':<15}" + "".join(
+        f" {q + ' real / sim (ratio)':>34}" for q in QUANTITIES
+    )
+    lines = [
+        f"transfer: {result.scenario}, {result.seeds} simulations per log, trajectory-aligned",
+        header,
+    ]
+    for row in result.rows:
+        cells = "".join(
+            f" {row.real[q]:>9.3f} / {row.simulated[q]:>7.3f}±{row.spread[q]:<6.3f} "
+            f"({row.ratio(q):5.2f})"
+            for q in QUANTITIES
+        )
+        lines.append(f"{Path(row.log).stem:<10} {row.estimator:<15}{cells}")
+    for quantity in ("robot_error", "nees_median"):
+        inside, total = result.within(quantity, factor)
+        lines.append(
+            f"{quantity} within {factor}x of the real log's: {inside} of {total} (target: all)"
+        )
+    if result.rankings:
+        agree = sum(r.agrees for r in result.rankings)
+        lines.append(
+            f"rankings where the real robot errors differ by more than the seed spread: "
+            f"{agree} of {len(result.rankings)} agree (target: all)"
+        )
+        lines += [
+            f"  {Path(r.log).stem}: {r.better} < {r.worse} {'agrees' if r.agrees else 'DISAGREES'}"
+            for r in result.rankings
+        ]
+    return "\n".join(lines)
+
+
+def format_ablation(full: Transfer, ablations: dict[str, Transfer]) -> str:
+    """Per error model switched off: the simulated mean robot error and median NEES over all
+    rows (logs x estimators), against the full model's, and their ratios to the real ones."""
+
+    def summary(result: Transfer, quantity: str) -> tuple[float, float]:
+        simulated = np.array([row.simulated[quantity] for row in result.rows])
+        ratios = np.array([row.ratio(quantity) for row in result.rows])
+        return finite_mean(simulated), float(np.nanmedian(ratios))
+
+    lines = [
+        "error models switched off one at a time (mean over logs and estimators; ratio: "
+        "median of simulated / real)",
+        f"{'model off':<26} {'robot error [m]':>16} {'ratio':>7} {'NEES median':>12} {'ratio':>7}",
+    ]
+    for name, result in [("(none: all on)", full), *ablations.items()]:
+        error, error_ratio = summary(result, "robot_error")
+        nees, nees_ratio = summary(result, "nees_median")
+        lines.append(
+            f"{name:<26} {error:>16.3f} {error_ratio:>7.2f} {nees:>12.2f} {nees_ratio:>7.2f}"
+        )
+    return "\n".join(lines)
