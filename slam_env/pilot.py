@@ -190,22 +190,34 @@ def drive(
 
 class CommandPilot:
     """Replays recorded commands: step k (k = 1, 2, ...) of an episode gets the command
-    recorded for it, ``commands[k]`` (row 0, the reset pair's, is not an action), restarting
-    at ``info["time"] == 0``. The body walks a command one physics substep late (the first
-    substep of a step still walks the previous step's command, docs/simulator.md), so with
-    ``lead`` = 1 / substeps the pilot sends ``(1 - lead) commands[k] + lead commands[k + 1]``:
-    the recording shifted by that substep, which the body's lag shifts back. A step's walked
-    motion then differs from the recorded one only by the change of the commands between
-    steps, and those differences cancel over the run instead of adding up (a constant
-    command is walked exactly from the second step on). Calls: ``pilot(info) -> (A,)
-    action``; after the last row it raises ``IndexError``, so a replay runs exactly as many
-    steps as were recorded."""
+    recorded for it (row k of ``commands``; row 0, the reset pair's, is not an action),
+    restarting at ``info["time"] == 0``. Calls: ``pilot(info) -> (A,) action``; after the
+    last row it raises ``IndexError``, so a replay runs exactly as many steps as were recorded.
 
-    def __init__(self, commands: np.ndarray, lead: float = 0.0) -> None:
-        commands = np.asarray(commands, dtype=np.float64)
-        following = np.concatenate((commands[1:], commands[-1:]))
-        self._commands = (1.0 - lead) * commands + lead * following
-        self._commands[0] = commands[0]
+    The body walks a command one physics substep late (the first substep of a step still walks
+    the previous step's command, docs/simulator.md), so a step of ``substeps`` substeps walks
+    ``(c_(k-1) + (substeps - 1) c_k) / substeps`` on average. The pilot therefore sends the
+    commands ``c_k`` for which that is the recorded ``u_k``: ``c_k = (substeps u_k - c_(k-1)) /
+    (substeps - 1)`` from ``c_0 = 0`` (the robot at rest), a recursion whose ringing after a
+    change of command decays by ``1 / (substeps - 1)`` a step (so it needs ``substeps >= 3``);
+    with one substep the lag is the whole step and the pilot sends the next step's command;
+    with two it sends the mean of this step's and the next, which leaves a transient of a
+    quarter of a step's change of command times the step length."""
+
+    def __init__(self, commands: np.ndarray, substeps: int = 1) -> None:
+        recorded = np.asarray(commands, dtype=np.float64)
+        sent = np.zeros_like(recorded)
+        following = np.concatenate((recorded[2:], recorded[-1:]))
+        if substeps <= 2:
+            lead = 1.0 / substeps
+            sent[1:] = (1.0 - lead) * recorded[1:] + lead * following
+        else:
+            previous = np.zeros(recorded.shape[1])
+            for step in range(1, recorded.shape[0]):
+                previous = (substeps * recorded[step] - previous) / (substeps - 1)
+                sent[step] = previous
+        sent[0] = recorded[0]
+        self._commands = sent
         self._step = 0
 
     def __call__(self, info: Mapping[str, Any]) -> np.ndarray:

@@ -6,8 +6,8 @@ action; the same on a field of 1,000 landmarks (``scenarios.worlds.landmark_fiel
 ``thesis_synthetic`` loop on a 30 m square among 1,000 solid landmarks); the wall time of a
 whole ``gutmann`` episode; and each scenario's statistics (duration, motion steps,
 observations) for seed 0. Timings are the best of several repeats, since the machine may be
-shared. Targets on one core: >= 20,000 steps/s for ``thesis_synthetic``, >= 2,000 steps/s
-with 1,000 landmarks, the whole ``gutmann`` episode in <= 10 s.
+shared. Targets on one core: >= 20,000 steps/s for ``thesis_synthetic`` and ``mrclam``,
+>= 2,000 steps/s with 1,000 landmarks, the whole ``gutmann`` episode in <= 10 s.
 """
 
 from __future__ import annotations
@@ -25,10 +25,12 @@ from slam_env._about import ENV_ID
 from slam_env.bench import Figure
 from slam_env.env import AiboFieldEnv
 from slam_env.episode import statistics, transitions
-from slam_env.pilot import autopilot
+from slam_env.pilot import UNICYCLE_ACTION, autopilot
 
 #: Landmarks of the large field's figure.
 MANY_LANDMARKS = 1000
+#: The scenarios with a speed target of 20,000 steps/s on one core.
+FAST_SCENARIOS = ("thesis_synthetic", "mrclam")
 
 
 def _steps_per_second_autopilot(scenario: str | Scenario, steps: int, repeats: int) -> float:
@@ -46,7 +48,10 @@ def _steps_per_second_autopilot(scenario: str | Scenario, steps: int, repeats: i
 
 def _steps_per_second_bare(scenario: str | Scenario, steps: int, repeats: int) -> float:
     env = AiboFieldEnv(scenario)
-    action = np.array((0.5 * env.scenario.gait.max_forward, 0.0, 0.2 * env.scenario.gait.max_turn))
+    gait = env.scenario.gait
+    action = np.array((0.5 * gait.max_forward, 0.0, 0.2 * gait.max_turn))
+    if env.scenario.robot.kind == "differential":
+        action = action[UNICYCLE_ACTION]
     best = float("inf")
     for _ in range(repeats):
         env.reset(seed=0)
@@ -77,7 +82,7 @@ def run(quick: bool = False) -> Iterator[Figure]:
     repeats = 2 if quick else 5
     for name in scenarios.names():
         steps = 1000 if quick else scenarios.load(name).max_episode_steps
-        target = " (target >= 20000)" if name == "thesis_synthetic" else ""
+        target = " (target >= 20000)" if name in FAST_SCENARIOS else ""
         yield from _speed_figures(name, name, min(steps, 4000), repeats, target)
     many = landmark_field(scenarios.load("thesis_synthetic"), MANY_LANDMARKS)
     yield from _speed_figures(

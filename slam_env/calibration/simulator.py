@@ -274,8 +274,8 @@ def _correlated(
     as n, a Gauss-Markov velocity error's (standard deviation s, correlation time tau) as
     ``2 s^2 tau^2 (x - 1 + exp(-x))``, x = n dt / tau; the windows' robust heading-error
     variance is fitted with both (white variance per step, s, tau), and the forward error with
-    the same tau, on the windows without gaps in the records. tau is at most the longest window: a longer correlation cannot be told from
-    a constant error per run there."""
+    the same tau, on the windows without gaps in the records. tau is at most the longest
+    window: a longer correlation cannot be told from a constant error per run there."""
     rows = []
     for n in odo.WINDOWS:
         windows = odo.windows(datasets, n)

@@ -138,7 +138,7 @@ def replay(
         chosen,
         seed,
         progress=progress,
-        pilot=lambda env: CommandPilot(commands, lead=1.0 / chosen.physics.substeps),
+        pilot=lambda env: CommandPilot(commands, chosen.physics.substeps),
         provenance={
             "pilot": "commands",
             "commands_from": str(log.name),

@@ -1,0 +1,140 @@
+"""Command replay (``slam_env.dataset.replay``): without noise and contact the replayed motion
+follows the log's own odometry integration to 1 mm, on a synthetic command file (always) and
+on a prefix of a real MRCLAM log (where the shared recording is present); the same seed gives
+the same bytes; bad logs are refused."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import scenarios
+from slam_env.dataset import Dataset, import_mrclam, record
+from slam_env.dataset.importers.kinematics import unicycle_arc
+from slam_env.dataset.replay import log_frame, log_scenario, replay
+from slam_env.errors import DatasetError
+from slam_env.pilot import CommandPilot
+from slam_env.se2 import integrate_odometry, wrap_angles
+from tests.slam_env.dataset.dataset_helpers import SHARED_MRCLAM
+
+NOISE_OFF = {
+    "odometry.translation_std_fraction": 0.0,
+    "odometry.rotation_std_fraction": 0.0,
+    "odometry.rotation_std_per_meter": 0.0,
+}
+STEPS = 300
+
+
+def without_error_models(name: str = "mrclam") -> scenarios.Scenario:
+    scenario = scenarios.load(name)
+    odometry = dataclasses.replace(scenario.odometry, scale=None, correlated=None, gaps=None)
+    return scenarios.loads(scenarios.dumps(dataclasses.replace(scenario, odometry=odometry)))
+
+
+def synthetic_log(steps: int = STEPS) -> Dataset:
+    """A log of smoothly varying commands whose odometry is their exact integration (one arc
+    per step), built on a short mrclam recording's arrays."""
+    base = record(scenarios.load("mrclam").with_overrides({"max_episode_steps": steps}), 0)
+    t = np.arange(steps + 1) * base.dt
+    # From rest, as a real run starts: the first command is walked a substep late.
+    commands = np.column_stack((0.07 * np.sin(0.1 * t) ** 2, 0.4 * np.sin(0.15 * t)))
+    commands[0] = np.nan
+    odometry = np.zeros((steps + 1, 3))
+    dx, dy = unicycle_arc(0.0, commands[1:, 0], commands[1:, 1], base.dt)
+    odometry[1:] = np.column_stack((dx, dy, commands[1:, 1] * base.dt))
+    observations = dict(base.observations) | {"odometry": odometry}
+    return Dataset.from_episode(
+        kind="simulated",
+        observations=observations,
+        infos=dict(base.infos),
+        actions=commands,
+        landmark_ids=base.landmark_ids,
+        landmark_positions=base.landmark_positions,
+        dt=base.dt,
+        ground_truth=base.ground_truth,
+        name="synthetic commands",
+        seed=0,
+        info_types=base.metadata["info_types"],
+    )
+
+
+def replay_error(log: Dataset, steps: int) -> float:
+    """[m] The largest distance between the noise-free replay's true path and the log's
+    odometry integrated from its first true pose, over ``steps`` steps."""
+    overrides = NOISE_OFF | {"max_episode_steps": steps}
+    simulated = replay(without_error_models(), log, 0, overrides=overrides)
+    centre = np.asarray(simulated.source["arena_centre"])
+    start = np.asarray(log.infos["pose"][0])
+    expected = integrate_odometry(start, np.asarray(log.observations["odometry"])[1 : steps + 1])
+    walked = np.asarray(simulated.infos["pose"])[1:].copy()
+    walked[:, :2] += centre
+    assert np.abs(wrap_angles(walked[:, 2] - expected[:, 2])).max() < 0.02
+    return float(np.hypot(*(walked[:, :2] - expected[:, :2]).T).max())
+
+
+def test_replay_follows_synthetic_commands_to_a_millimetre():
+    log = synthetic_log()
+    assert replay_error(log, STEPS) < 1e-3
+
+
+@pytest.mark.parametrize("substeps", [1, 3, 4, 10])
+def test_command_pilot_makes_the_lagged_body_walk_the_recording(substeps):
+    # The body walks (c_(k-1) + (substeps - 1) c_k) / substeps over step k, from c_0 = 0.
+    rng = np.random.default_rng(substeps)
+    recorded = np.vstack((np.full(2, np.nan), rng.uniform(-0.1, 0.1, (40, 2))))
+    pilot = CommandPilot(recorded, substeps)
+    sent = np.array([pilot({"time": 0.1 * k}) for k in range(1, 41)])
+    previous = np.vstack((np.zeros(2), sent[:-1]))
+    walked = (previous + (substeps - 1) * sent) / substeps
+    expected = recorded[2:] if substeps == 1 else recorded[1:]
+    np.testing.assert_allclose(walked[1:] if substeps == 1 else walked, expected, atol=1e-12)
+    # The recursion is bounded: |c| <= substeps / (substeps - 2) max |u| (a geometric series).
+    assert np.abs(sent).max() <= 0.1 * (1.0 if substeps == 1 else substeps / (substeps - 2))
+    with pytest.raises(IndexError):
+        pilot({"time": 4.1})
+    assert pilot({"time": 0.0}) == pytest.approx(sent[0])
+
+
+@pytest.mark.skipif(not SHARED_MRCLAM.is_dir(), reason=f"{SHARED_MRCLAM} is not present")
+def test_replay_follows_a_real_log_prefix_to_a_millimetre():
+    log = import_mrclam(SHARED_MRCLAM, 2)
+    assert replay_error(log, 600) < 1e-3
+
+
+def test_replay_is_deterministic_and_uses_the_log_arena():
+    log = synthetic_log(60)
+    first = replay("mrclam", log, 3)
+    second = replay("mrclam", log, 3)
+    assert first.arrays().keys() == second.arrays().keys()
+    for key, value in first.arrays().items():
+        np.testing.assert_array_equal(value, second.arrays()[key], err_msg=key)
+    assert len(first) == len(log)
+    assert first.source["pilot"] == "commands"
+    centre, length, width = log_frame(log)
+    scenario = log_scenario("mrclam", log)
+    assert (scenario.field.length, scenario.field.width) == (length, width)
+    np.testing.assert_allclose(
+        first.landmark_positions + centre, log.landmark_positions, atol=1e-12
+    )
+
+
+def test_replay_refuses_a_legged_scenario_and_logs_without_commands():
+    log = synthetic_log(20)
+    with pytest.raises(DatasetError, match="differential"):
+        log_scenario("gutmann", log)
+    no_commands = Dataset.from_episode(
+        kind="simulated",
+        observations=dict(log.observations),
+        infos=dict(log.infos),
+        actions=np.full(log.actions.shape, np.nan),
+        landmark_ids=log.landmark_ids,
+        landmark_positions=log.landmark_positions,
+        dt=log.dt,
+        ground_truth=log.ground_truth,
+        name="no commands",
+        info_types=log.metadata["info_types"],
+    )
+    with pytest.raises(DatasetError, match="recorded commands"):
+        replay("mrclam", no_commands, 0)
