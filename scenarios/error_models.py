@@ -32,6 +32,17 @@ FALLOFF_SHAPES = ("logistic", "linear")
 #: the Poisson draw inverts exp(-rate), which must not underflow).
 MAX_CLUTTER_RATE = 100.0
 
+#: The error models' tables, as ``Scenario.without_error_models`` names them.
+ERROR_MODEL_TABLES = (
+    "odometry.scale",
+    "odometry.correlated",
+    "odometry.gaps",
+    "sensor.range_bias",
+    "sensor.outliers",
+    "sensor.clutter",
+    "sensor.detection_falloff",
+)
+
 _POSITIVE = Real(0.0, low_open=True)
 _NON_NEGATIVE = Real(0.0)
 _PROBABILITY = Real(0.0, 1.0)

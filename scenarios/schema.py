@@ -15,6 +15,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from scenarios.error_models import (
+    ERROR_MODEL_TABLES,
     Clutter,
     CorrelatedOdometryNoise,
     DetectionFalloff,
@@ -23,6 +24,7 @@ from scenarios.error_models import (
     Outliers,
     RangeBias,
 )
+from scenarios.errors import ScenarioError
 from scenarios.kinds import (
     Array,
     Context,
@@ -45,6 +47,7 @@ from scenarios.landmarks import Field
 from scenarios.landmarks import LandmarkTable as LandmarkTable
 from scenarios.landmarks import Pole as Pole
 from scenarios.overrides import apply_overrides
+from scenarios.toml_text import format_document
 
 #: How the robot moves: the AIBO's legged gait (forward, sideways, turn) or a differential-drive
 #: base (unicycle: forward and turn, no sideways).
@@ -400,6 +403,25 @@ class Scenario:
         header = f"Scenario {self.name!r} from {self.source} with overrides:"
         text = apply_overrides(data, overrides, header=header, source=source)
         return build_scenario(data, text=text, source=source)
+
+    def without_error_models(self, *tables: str) -> Scenario:
+        """A new validated scenario with the error models ``tables`` off (dotted names of
+        ``scenarios.error_models.ERROR_MODEL_TABLES``; none given: all of them), its ``text``
+        the whole scenario written out. Raises :class:`ScenarioError` for another name."""
+        chosen = tables or ERROR_MODEL_TABLES
+        unknown = [name for name in chosen if name not in ERROR_MODEL_TABLES]
+        if unknown:
+            raise ScenarioError(
+                f"{self.source}: {', '.join(unknown)}: not an error model; expected one of "
+                f"{', '.join(ERROR_MODEL_TABLES)}"
+            )
+        data = document(self)
+        for name in chosen:
+            section, table = name.split(".")
+            data[section].pop(table, None)
+        source = f"{self.source} (without {', '.join(chosen)})"
+        header = f"# Scenario {self.name!r} from {self.source} without {', '.join(chosen)}\n"
+        return build_scenario(data, text=header + format_document(data), source=source)
 
     def check(self, key: str, context: Context) -> None:
         frames = 1.0 / (self.sensor.frame_rate * self.substep)

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 import scenarios
+from scenarios.error_models import ERROR_MODEL_TABLES
 from slam_env.errors import ExperimentError
 from slam_env.evaluation import finite_mean
 from slam_env.experiments.montecarlo import monte_carlo
@@ -31,16 +32,8 @@ DEFAULT_ESTIMATORS = ("ekf", "fastslam1", "fastslam2", "dead_reckoning")
 QUANTITIES = ("robot_error", "landmark_error", "nees_median", "nis_mean")
 """What is compared: mean robot position error over the run [m] and final landmark error [m]
 (both trajectory-aligned), the median of the pose NEES over the steps, the mean NIS."""
-ERROR_MODELS = {
-    "odometry.scale": ("odometry", "scale"),
-    "odometry.correlated": ("odometry", "correlated"),
-    "odometry.gaps": ("odometry", "gaps"),
-    "sensor.range_bias": ("sensor", "range_bias"),
-    "sensor.outliers": ("sensor", "outliers"),
-    "sensor.clutter": ("sensor", "clutter"),
-    "sensor.detection_falloff": ("sensor", "detection_falloff"),
-}
-"""The error models that :func:`without_model` can switch off: table name -> (section, key)."""
+ERROR_MODELS = ERROR_MODEL_TABLES
+"""The error models that :func:`without_model` can switch off, by table name."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,18 +102,15 @@ class Transfer:
 
 
 def without_model(scenario: scenarios.Scenario, model: str) -> scenarios.Scenario:
-    """``scenario`` with the error model ``model`` (a key of :data:`ERROR_MODELS`) off."""
+    """``scenario`` with the error model ``model`` (one of :data:`ERROR_MODELS`) off."""
     if model not in ERROR_MODELS:
         raise ExperimentError(f"error model {model!r}: expected one of {', '.join(ERROR_MODELS)}")
-    section, key = ERROR_MODELS[model]
-    table = getattr(scenario, section)
-    changed = dataclasses.replace(scenario, **{section: dataclasses.replace(table, **{key: None})})
-    return scenarios.loads(scenarios.dumps(changed), source=f"{scenario.source} without {model}")
+    return scenario.without_error_models(model)
 
 
 def has_model(scenario: scenarios.Scenario, model: str) -> bool:
-    """Whether the error model ``model`` (a key of :data:`ERROR_MODELS`) is on."""
-    section, key = ERROR_MODELS[model]
+    """Whether the error model ``model`` (one of :data:`ERROR_MODELS`) is on."""
+    section, key = model.split(".")
     return getattr(getattr(scenario, section), key) is not None
 
 

@@ -44,12 +44,23 @@ def _model(scenario: scenarios.Scenario, key: str):
     return getattr(getattr(scenario, table), name)
 
 
-@pytest.mark.parametrize("name", scenarios.names())
-def test_shipped_scenarios_have_no_error_model(name):
+#: The shipped scenarios of a real robot, whose error models are calibrated from its logs.
+CALIBRATED_SCENARIOS = ("mrclam",)
+
+
+@pytest.mark.parametrize("name", [n for n in scenarios.names() if n not in CALIBRATED_SCENARIOS])
+def test_shipped_aibo_scenarios_have_no_error_model(name):
     scenario = scenarios.load(name)
     for key in TABLES:
         assert _model(scenario, key) is None
     assert "scale" not in scenarios.dumps(scenario).split("[odometry]")[1].split("[")[0]
+
+
+@pytest.mark.parametrize("name", CALIBRATED_SCENARIOS)
+def test_calibrated_scenarios_have_every_error_model(name):
+    scenario = scenarios.load(name)
+    for key in TABLES:
+        assert isinstance(_model(scenario, key), CLASSES[key])
 
 
 @pytest.mark.parametrize("key", sorted(TABLES))

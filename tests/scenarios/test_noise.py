@@ -14,7 +14,8 @@ from tests.slam_env.sim_episodes import scenario_episode
 
 @pytest.mark.parametrize("name", scenarios.names())
 def test_matched_noise_is_the_scenarios_own_sensor_and_odometry_noise(name):
-    scenario = scenarios.load(name)
+    # The white models' own noise; with error models it adds their equivalents (tested below).
+    scenario = scenarios.load(name).without_error_models()
     noise = matched_noise(scenario)
     assert noise["motion_noise"] == scenario.odometry.translation_std_fraction
     assert noise["turn_noise"] == scenario.odometry.rotation_std_fraction

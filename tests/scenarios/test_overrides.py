@@ -12,16 +12,17 @@ from scenarios import ScenarioError
 @pytest.mark.parametrize("name", scenarios.names())
 def test_overrides_give_a_new_validated_scenario_that_round_trips(name):
     scenario = scenarios.load(name)
+    radius_key = "field.poles.0.radius" if scenario.field.poles else "field.landmarks.radius"
     changed = scenario.with_overrides(
         {
             "sensor.misidentification_rate": 0.1,
-            "field.poles.0.radius": np.float64(0.04),
+            radius_key: np.float64(0.04),
             "sensor.max_detections": np.int64(40),
             "robot.start_position": (0.1, -0.2) if name == "gutmann" else [0.0, -0.75],
         }
     )
     assert changed.sensor.misidentification_rate == 0.1
-    assert changed.field.poles[0].radius == 0.04
+    assert changed.field.all_landmarks[0].radius == 0.04
     assert changed.sensor.max_detections == 40 and isinstance(changed.sensor.max_detections, int)
     assert changed != scenario and scenario.sensor.max_detections != 40
     assert scenarios.loads(changed.text) == changed

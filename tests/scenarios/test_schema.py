@@ -32,7 +32,10 @@ def test_shipped_scenario_is_typed_and_frozen(name):
     assert isinstance(scenario.dt, float) and scenario.dt > 0
     assert isinstance(scenario.max_episode_steps, int)
     assert isinstance(scenario.sensor.max_detections, int)
-    assert [pole.id for pole in scenario.field.poles] == list(range(6))
+    ids = [pole.id for pole in scenario.field.all_landmarks]
+    assert ids == sorted(set(ids)) and all(isinstance(i, int) for i in ids)
+    if scenario.robot.kind == "legged":  # the AIBO's six poles
+        assert [pole.id for pole in scenario.field.poles] == list(range(6))
     with pytest.raises(dataclasses.FrozenInstanceError):
         scenario.dt = 1.0  # type: ignore[misc]
     assert hash(scenario) == hash(scenarios.load(name))

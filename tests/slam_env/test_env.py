@@ -36,7 +36,7 @@ def test_make_applies_the_scenarios_own_time_limit(name):
     assert isinstance(env.unwrapped, AiboFieldEnv)
     short = gym.make(slam_env.ENV_ID, scenario=name, overrides={"max_episode_steps": 3})
     short.reset(seed=0)
-    flags = [short.step(np.zeros(3))[3] for _ in range(3)]
+    flags = [short.step(np.zeros(short.action_space.shape))[3] for _ in range(3)]
     assert flags == [False, False, True]
     assert short.spec.max_episode_steps == 3
 
@@ -84,7 +84,7 @@ def test_observation_and_info_follow_the_contract(name):
             ("valid", np.int8),
         ):
             assert observation[key].shape == (capacity,) and observation[key].dtype == dtype
-        assert set(info) == {
+        assert set(info) - set(ERROR_MODEL_INFO) == {
             "pose",
             "time",
             "marker",

@@ -17,12 +17,13 @@ def test_log_colour_codes():
 def test_geometry_arrays_follow_the_scenario(name):
     scenario = scenarios.load(name)
     geometry = FieldGeometry(scenario)
-    assert geometry.pole_positions.shape == (6, 2)
+    landmarks = scenario.field.all_landmarks
+    assert geometry.pole_positions.shape == (len(landmarks), 2)
     assert geometry.pole_ids.dtype == np.int64
-    np.testing.assert_array_equal(geometry.pole_twins, [pole.twin for pole in scenario.field.poles])
+    np.testing.assert_array_equal(geometry.pole_twins, [pole.twin for pole in landmarks])
     assert geometry.marked_points.shape == (len(scenario.field.marked_points), 2)
     assert geometry.contains(0.0, 0.0, margin=0.9)
-    assert not geometry.contains(1.6, 0.0)
+    assert not geometry.contains(scenario.field.length / 2 + 0.1, 0.0)
 
 
 def test_marker_is_reported_once_per_visit():

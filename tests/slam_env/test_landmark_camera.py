@@ -25,10 +25,12 @@ from tests.slam_env.sim_episodes import episode, scenario_episode
 
 #: Digests of the first 600 steps of seed 3 of each shipped scenario (every observation, info
 #: and action array), taken from the datasets ``slam-env generate`` wrote before the error
-#: models and landmark worlds existed: the shipped scenarios keep their bytes.
+#: models and landmark worlds existed (``mrclam``: when it was added): the shipped scenarios
+#: keep their bytes.
 SHIPPED_DIGESTS = {
     "gutmann": "206b5e0eab10b7cc7000cb3211a08c3ed8f57969ae2545e1cad8f5dd1740c883",
     "thesis_synthetic": "33784dd6d6d02e8ffed5532e79503c89881ebba4bac9a50f70e2886e3e51f2cb",
+    "mrclam": "3c50674e3929f56028d97170bced912b95f347e27cbcacbbec484d0dedb3ff6d",
 }
 DIGEST_STEPS = 600
 LANDMARKS = 1000
@@ -41,7 +43,7 @@ def _digest(steps: dict[str, np.ndarray]) -> str:
         for key in sorted(name[len(prefix) :] for name in steps if name.startswith(prefix)):
             digest.update(f"{group}/{key}".encode())
             digest.update(np.ascontiguousarray(steps[prefix + key]).tobytes())
-    actions = np.vstack([np.full((1, 3), np.nan), steps["action"]])
+    actions = np.vstack([np.full((1, steps["action"].shape[1]), np.nan), steps["action"]])
     digest.update(np.ascontiguousarray(actions).tobytes())
     return digest.hexdigest()
 
@@ -51,7 +53,8 @@ def test_shipped_scenarios_keep_their_streams(name):
     assert _digest(episode(name, 3, DIGEST_STEPS)) == SHIPPED_DIGESTS[name]
     scenario = scenarios.load(name)
     world = World(scenario)
-    assert type(make_camera(scenario, slam_env.field.FieldGeometry(scenario), world)) is Camera
+    camera = make_camera(scenario, slam_env.field.FieldGeometry(scenario), world)
+    assert type(camera) is (LandmarkCamera if scenario.sensor.outliers else Camera)
 
 
 def _stream(scenario: scenarios.Scenario, camera: str, steps: int) -> list[np.ndarray]:

@@ -13,7 +13,7 @@ import pytest
 
 import scenarios
 from scenarios.error_models import MOTION_KINDS
-from slam_env.odometry_errors import make_odometer
+from slam_env.odometry_errors import ModelledOdometer, make_odometer
 from slam_env.sensors import Odometer
 from tests.slam_env.sim_episodes import scenario_episode
 
@@ -42,9 +42,13 @@ def _run(base: str, overrides: dict, seed: int = 0, steps: int | None = None) ->
     return scenario_episode(scenario, seed, steps)
 
 
-def test_shipped_scenarios_have_the_plain_odometer():
+def test_shipped_scenarios_have_the_plain_odometer_unless_calibrated():
     for name in scenarios.names():
-        assert type(make_odometer(scenarios.load(name))) is Odometer
+        scenario = scenarios.load(name)
+        modelled = scenario.odometry.scale is not None  # mrclam: calibrated error models
+        expected = ModelledOdometer if modelled else Odometer
+        assert type(make_odometer(scenario)) is expected
+        assert type(make_odometer(scenario.without_error_models())) is Odometer
 
 
 SCALE = {

@@ -36,7 +36,7 @@ def test_render_draws_field_poles_and_robot_where_they_are(name):
     x, y, _ = info["pose"]
     row, column = render.to_pixel(geometry, x, y)
     assert abs(rows.mean() - row) < 3 and abs(columns.mean() - column) < 3
-    area = robot.sum() / render.SCALE**2
+    area = robot.sum() / render.pixels_per_metre(geometry) ** 2
     robot_spec = scenario.robot
     assert area == pytest.approx(robot_spec.length * robot_spec.width, rel=0.25)
     assert np.any(np.all(frame == np.array(render.FIELD_OF_VIEW), axis=2))

@@ -19,7 +19,7 @@ from slam_env.sensors import (
     gait_step_motion,
     twist_motion,
 )
-from tests.slam_env.sim_episodes import episode
+from tests.slam_env.sim_episodes import episode, scenario_episode
 
 
 def _wrap(angles: np.ndarray) -> np.ndarray:
@@ -27,7 +27,20 @@ def _wrap(angles: np.ndarray) -> np.ndarray:
 
 
 def _poles(scenario) -> dict[int, tuple[tuple[float, float], float, int]]:
-    return {pole.id: (pole.position, pole.radius, pole.twin) for pole in scenario.field.poles}
+    return {
+        pole.id: (pole.position, pole.radius, pole.twin) for pole in scenario.field.all_landmarks
+    }
+
+
+def white_episode(name: str) -> tuple[scenarios.Scenario, dict[str, np.ndarray]]:
+    """Scenario ``name`` with its error models off (the white models these tests check; the
+    error models have tests of their own) and its autopilot episode, the actions as body
+    twists (forward, sideways, turn) also for a differential-drive robot."""
+    scenario = scenarios.load(name).without_error_models()
+    steps = dict(scenario_episode(scenario))
+    if steps["action"].shape[1] == 2:
+        steps["action"] = np.insert(steps["action"], 1, 0.0, axis=1)
+    return scenario, steps
 
 
 def _segment_hits_circle(start, end, center, radius) -> bool:
@@ -54,9 +67,13 @@ def test_head_schedule_stays_within_the_ers210_limits(name):
     pans = np.array([head.pan(t) for t in times])
     assert np.abs(pans).max() <= math.radians(89.6) + 1e-12
     assert np.abs(np.diff(pans) / np.diff(times)).max() <= 3.011
-    # Head swing plus half the field of view: the camera covers about -120..120 deg.
+    # The AIBO's head swing plus half the field of view: the camera covers about -120..120
+    # deg; a wheeled base's camera is fixed.
     coverage = math.degrees(np.abs(pans).max() + scenario.sensor.fov / 2)
-    assert 115.0 <= coverage <= 120.0
+    if scenario.robot.kind == "legged":
+        assert 115.0 <= coverage <= 120.0
+    else:
+        assert np.abs(pans).max() == 0.0
 
 
 def _arc(actions: np.ndarray, durations: np.ndarray) -> np.ndarray:
@@ -131,24 +148,25 @@ def _turn_correlation(z: np.ndarray, detections: dict[str, np.ndarray]) -> float
 
 @pytest.mark.parametrize("name", scenarios.names())
 def test_every_detection_agrees_with_an_independent_computation(name):
-    scenario = scenarios.load(name)
+    scenario, steps = white_episode(name)
     assert scenario.sensor.motion_compensation
-    steps = episode(name)
     found = _detections(steps)
     count = len(found["range"])
     assert count > 0
     poses, pans, truth = found["frame_pose"], found["pan"], found["truth"]
     poles = _poles(scenario)
+    solid = {pole.id: pole.solid for pole in scenario.field.all_landmarks}
     true_range, true_bearing = _geometry(poles, truth, poses)
 
     # Inside the head's field of view at that frame, within range.
     assert np.all(np.abs(_wrap(true_bearing - pans)) <= scenario.sensor.fov / 2 + 1e-9)
     assert np.all(true_range <= scenario.sensor.max_range + 1e-12)
+    assert np.all(true_range >= scenario.sensor.min_range - 1e-12)
     assert np.all(np.abs(pans) <= scenario.head.pan_amplitude + 1e-12)
     # Not occluded: no other pole's circle crosses the line of sight (no occluders here).
     for pose, target in zip(poses[:3000], truth[:3000], strict=True):
         for other, (center, radius, _) in poles.items():
-            if other != target:
+            if other != target and solid[other]:
                 assert not _segment_hits_circle(pose[:2], poles[target][0], center, radius)
     # Frames lie inside their step, on the camera's frame grid.
     assert np.all((found["remaining"] >= -1e-9) & (found["remaining"] < scenario.dt - 1e-9))
@@ -306,8 +324,7 @@ def test_unidentified_detections_and_detection_probability():
 
 @pytest.mark.parametrize("name", scenarios.names())
 def test_odometry_is_the_executed_gait_motion_with_the_configured_slip_noise(name):
-    scenario = scenarios.load(name)
-    steps = episode(name)
+    scenario, steps = white_episode(name)
     actions = steps["action"]
     previous = np.vstack([np.zeros((1, 3)), actions[:-1]])
     lag = np.full(len(actions), scenario.substep)

@@ -69,9 +69,11 @@ def test_contents(recorded):
     assert ds.kind == "simulated" and ds.seed == 5 and ds.dt == scenario.dt
     assert ds.scenario == scenario
     assert ds.max_detections == scenario.sensor.max_detections
-    np.testing.assert_array_equal(ds.landmark_ids, [p.id for p in scenario.field.poles])
-    np.testing.assert_array_equal(ds.landmark_positions, [p.position for p in scenario.field.poles])
-    assert ds.actions.shape == (STEPS + 1, 3) and np.isnan(ds.actions[0]).all()
+    landmarks = scenario.field.all_landmarks
+    np.testing.assert_array_equal(ds.landmark_ids, [p.id for p in landmarks])
+    np.testing.assert_array_equal(ds.landmark_positions, [p.position for p in landmarks])
+    width = 2 if scenario.robot.kind == "differential" else 3
+    assert ds.actions.shape == (STEPS + 1, width) and np.isnan(ds.actions[0]).all()
     assert np.isfinite(ds.actions[1:]).all()
     assert ds.estimator_defaults == scenario.estimators
     assert ds.ground_truth["pose"] == "dense" and ds.ground_truth["landmarks"] is True
