@@ -42,8 +42,6 @@ RANGE_BINS = 12
 """Bins of the true range between the range limits for the detection probability."""
 MIN_BIN_VIEWS = 50
 """Fewest steps with a landmark in view a range bin is fitted from."""
-GAP_INTERVAL = 0.1
-"""[s] An interval between odometry records longer than this is a gap (the importer's)."""
 
 
 @dataclass(frozen=True)
@@ -113,6 +111,7 @@ def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> Simu
     beyond = normalised > OUTLIER_SIGMAS
     median_range = float(np.median(found.true_ranges[real]))
     growth, tau, stds = _correlated(calibration.dt, datasets)
+    gap_rate, gap_length = _gaps(datasets)
     return SimulatorFit(
         fov=float(fov),
         min_range=float(min_range),
@@ -130,8 +129,8 @@ def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> Simu
         correlated_std=stds,
         growth=growth,
         scales=_scales(calibration),
-        gap_rate=_gap_rate(datasets),
-        gap_length=_gap_length(datasets),
+        gap_rate=gap_rate,
+        gap_length=gap_length,
     )
 
 
@@ -324,21 +323,24 @@ def _scales(calibration: Calibration) -> dict[str, tuple[float, float, float]]:
     return scales
 
 
-def _gap_rate(datasets: Sequence[Dataset]) -> float:
-    """Gaps per second of recorded steps (the importer's ``source.gaps``; 0 without)."""
-    count = sum(int(d.source.get("gaps", {}).get("count", 0)) for d in datasets)
-    seconds = sum(float(len(d) - 1) * float(d.dt) for d in datasets)
-    gap_seconds = sum(float(d.source.get("gaps", {}).get("seconds", 0.0)) for d in datasets)
-    return count / max(seconds - gap_seconds, 1e-9)
-
-
-def _gap_length(datasets: Sequence[Dataset]) -> float:
-    """The mean gap length [steps], at least 1."""
-    count = sum(int(d.source.get("gaps", {}).get("count", 0)) for d in datasets)
-    gap_seconds = sum(float(d.source.get("gaps", {}).get("seconds", 0.0)) for d in datasets)
+def _gaps(datasets: Sequence[Dataset]) -> tuple[float, float]:
+    """Gaps per second of recorded steps and their mean length [steps, at least 1]: from the
+    importer's ``source.gaps`` (MRCLAM), or from a simulation's ``infos/odometry_gap``."""
+    count, gap_seconds, seconds = 0, 0.0, 0.0
+    for dataset in datasets:
+        seconds += float(len(dataset) - 1) * float(dataset.dt)
+        if "odometry_gap" in dataset.infos:
+            in_gap = np.asarray(dataset.infos["odometry_gap"], dtype=bool)
+            count += int(np.count_nonzero(in_gap[1:] & ~in_gap[:-1]))
+            gap_seconds += float(in_gap.sum()) * float(dataset.dt)
+        else:
+            gaps = dataset.source.get("gaps", {})
+            count += int(gaps.get("count", 0))
+            gap_seconds += float(gaps.get("seconds", 0.0))
     if not count:
-        return 1.0
-    return max(gap_seconds / count / float(datasets[0].dt), 1.0)
+        return 0.0, 1.0
+    rate = count / max(seconds - gap_seconds, 1e-9)
+    return rate, max(gap_seconds / count / float(datasets[0].dt), 1.0)
 
 
 def _rms(values: np.ndarray) -> float:

@@ -182,9 +182,12 @@ def _figures(run: RunResult) -> list[float]:
 
 
 def _spreads(values: np.ndarray) -> list[float]:
-    if values.shape[0] < 2:
-        return [math.nan] * values.shape[1]
-    return [float(np.nanstd(column, ddof=1)) for column in values.T]
+    """The sample standard deviation of each column over its finite values (NaN below two)."""
+    spreads = []
+    for column in values.T:
+        finite = column[np.isfinite(column)]
+        spreads.append(float(np.std(finite, ddof=1)) if finite.size >= 2 else math.nan)
+    return spreads
 
 
 def _rankings(rows: Sequence[TransferRow]) -> list[Ranking]:
@@ -245,7 +248,8 @@ def format_ablation(full: Transfer, ablations: dict[str, Transfer]) -> str:
     def summary(result: Transfer, quantity: str) -> tuple[float, float]:
         simulated = np.array([row.simulated[quantity] for row in result.rows])
         ratios = np.array([row.ratio(quantity) for row in result.rows])
-        return finite_mean(simulated), float(np.nanmedian(ratios))
+        ratios = ratios[np.isfinite(ratios)]
+        return finite_mean(simulated), float(np.median(ratios)) if ratios.size else math.nan
 
     lines = [
         "error models switched off one at a time (mean over logs and estimators; ratio: "

@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from slam_env.dataset import Dataset
+import scenarios
+from slam_env.dataset import Dataset, record
+from slam_env.dataset.importers.kinematics import unicycle_arc
 
 FIXTURES = Path(__file__).parent / "fixtures"
 MRCLAM_FIXTURE = FIXTURES / "mrclam_small"
@@ -99,3 +101,31 @@ def assert_same_arrays(a: Dataset, b: Dataset) -> None:
         assert arrays_a[name].dtype == arrays_b[name].dtype, name
         assert arrays_a[name].shape == arrays_b[name].shape, name
         assert arrays_a[name].tobytes() == arrays_b[name].tobytes(), name
+
+
+def command_log(steps: int = 300) -> Dataset:
+    """A log of smoothly varying differential-drive commands from rest whose odometry is their
+    exact integration (one arc per step), on the arrays of a short ``mrclam`` recording (its
+    truth, landmarks and detections): a command file that always exists."""
+    base = record(scenarios.load("mrclam").with_overrides({"max_episode_steps": steps}), 0)
+    t = np.arange(steps + 1) * base.dt
+    # From rest, as a real run starts.
+    commands = np.column_stack((0.07 * np.sin(0.1 * t) ** 2, 0.4 * np.sin(0.15 * t)))
+    commands[0] = np.nan
+    odometry = np.zeros((steps + 1, 3))
+    dx, dy = unicycle_arc(0.0, commands[1:, 0], commands[1:, 1], base.dt)
+    odometry[1:] = np.column_stack((dx, dy, commands[1:, 1] * base.dt))
+    observations = dict(base.observations) | {"odometry": odometry}
+    return Dataset.from_episode(
+        kind="simulated",
+        observations=observations,
+        infos=dict(base.infos),
+        actions=commands,
+        landmark_ids=base.landmark_ids,
+        landmark_positions=base.landmark_positions,
+        dt=base.dt,
+        ground_truth=base.ground_truth,
+        name="synthetic commands",
+        seed=0,
+        info_types=base.metadata["info_types"],
+    )

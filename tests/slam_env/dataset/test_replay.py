@@ -11,13 +11,12 @@ import numpy as np
 import pytest
 
 import scenarios
-from slam_env.dataset import Dataset, import_mrclam, record
-from slam_env.dataset.importers.kinematics import unicycle_arc
+from slam_env.dataset import Dataset, import_mrclam
 from slam_env.dataset.replay import log_frame, log_scenario, replay
 from slam_env.errors import DatasetError
 from slam_env.pilot import CommandPilot
 from slam_env.se2 import integrate_odometry, wrap_angles
-from tests.slam_env.dataset.dataset_helpers import SHARED_MRCLAM
+from tests.slam_env.dataset.dataset_helpers import SHARED_MRCLAM, command_log
 
 NOISE_OFF = {
     "odometry.translation_std_fraction": 0.0,
@@ -31,33 +30,6 @@ def without_error_models(name: str = "mrclam") -> scenarios.Scenario:
     scenario = scenarios.load(name)
     odometry = dataclasses.replace(scenario.odometry, scale=None, correlated=None, gaps=None)
     return scenarios.loads(scenarios.dumps(dataclasses.replace(scenario, odometry=odometry)))
-
-
-def synthetic_log(steps: int = STEPS) -> Dataset:
-    """A log of smoothly varying commands whose odometry is their exact integration (one arc
-    per step), built on a short mrclam recording's arrays."""
-    base = record(scenarios.load("mrclam").with_overrides({"max_episode_steps": steps}), 0)
-    t = np.arange(steps + 1) * base.dt
-    # From rest, as a real run starts: the first command is walked a substep late.
-    commands = np.column_stack((0.07 * np.sin(0.1 * t) ** 2, 0.4 * np.sin(0.15 * t)))
-    commands[0] = np.nan
-    odometry = np.zeros((steps + 1, 3))
-    dx, dy = unicycle_arc(0.0, commands[1:, 0], commands[1:, 1], base.dt)
-    odometry[1:] = np.column_stack((dx, dy, commands[1:, 1] * base.dt))
-    observations = dict(base.observations) | {"odometry": odometry}
-    return Dataset.from_episode(
-        kind="simulated",
-        observations=observations,
-        infos=dict(base.infos),
-        actions=commands,
-        landmark_ids=base.landmark_ids,
-        landmark_positions=base.landmark_positions,
-        dt=base.dt,
-        ground_truth=base.ground_truth,
-        name="synthetic commands",
-        seed=0,
-        info_types=base.metadata["info_types"],
-    )
 
 
 def replay_error(log: Dataset, steps: int) -> float:
@@ -75,7 +47,7 @@ def replay_error(log: Dataset, steps: int) -> float:
 
 
 def test_replay_follows_synthetic_commands_to_a_millimetre():
-    log = synthetic_log()
+    log = command_log()
     assert replay_error(log, STEPS) < 1e-3
 
 
@@ -104,7 +76,7 @@ def test_replay_follows_a_real_log_prefix_to_a_millimetre():
 
 
 def test_replay_is_deterministic_and_uses_the_log_arena():
-    log = synthetic_log(60)
+    log = command_log(60)
     first = replay("mrclam", log, 3)
     second = replay("mrclam", log, 3)
     assert first.arrays().keys() == second.arrays().keys()
@@ -121,7 +93,7 @@ def test_replay_is_deterministic_and_uses_the_log_arena():
 
 
 def test_replay_refuses_a_legged_scenario_and_logs_without_commands():
-    log = synthetic_log(20)
+    log = command_log(20)
     with pytest.raises(DatasetError, match="differential"):
         log_scenario("gutmann", log)
     no_commands = Dataset.from_episode(

@@ -1,0 +1,109 @@
+"""The simulator's tables fitted back from simulations of ``mrclam`` with known settings: the
+camera's field of view, range limits and frame rate, the detection probability against range,
+the clutter and outlier rates, the range bias, the Gauss-Markov odometry error and the gaps come
+out near the scenario's; the tables load as a scenario; and on the shared MRCLAM 6 recording
+(where present) the shipped ``mrclam.toml`` is exactly what the documented procedure writes."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+import scenarios
+from slam_env.calibration import calibrate
+from slam_env.calibration.simulator import fit_simulator, format_fit, scenario_tables
+from slam_env.dataset import import_mrclam, record
+from tests.slam_env.dataset.dataset_helpers import SHARED_MRCLAM
+
+SETTINGS = {
+    "max_episode_steps": 4000,
+    "sensor.clutter.rate": 0.05,
+    "sensor.outliers.rate": 0.02,
+    "sensor.outliers.range_std_fraction": 0.2,
+    "sensor.outliers.bearing_std_deg": 10.0,
+    "odometry.gaps.rate": 0.2,
+}
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    scenario = scenarios.load("mrclam").with_overrides(SETTINGS)
+    datasets = [record(scenario, seed) for seed in range(2)]
+    result = calibrate(datasets)
+    return scenario, result, fit_simulator(datasets, result)
+
+
+def test_camera_limits_and_frame_rate(fitted):
+    scenario, _, fit = fitted
+    sensor = scenario.sensor
+    assert math.degrees(fit.fov) == pytest.approx(sensor.fov_deg, rel=0.03)
+    assert fit.min_range == pytest.approx(sensor.min_range, rel=0.08)
+    assert fit.max_range == pytest.approx(sensor.max_range, rel=0.04)
+    assert fit.frame_interval == pytest.approx(1.0 / sensor.frame_rate, abs=1e-9)
+
+
+def test_detection_probability_against_range(fitted):
+    scenario, _, fit = fitted
+    probability, midpoint, width = fit.falloff
+    centres, measured, views = fit.bins.T
+    truth = np.array([scenario.sensor.detection_falloff.factor(r) for r in centres])
+    truth *= scenario.sensor.detection_probability
+    fitted_curve = probability / (1.0 + np.exp((centres - midpoint) / width))
+    used = views >= 200
+    assert np.abs(measured[used] - truth[used]).max() < 0.04
+    assert np.abs(fitted_curve[used] - truth[used]).max() < 0.03
+
+
+def test_clutter_outliers_and_range_bias(fitted):
+    scenario, _, fit = fitted
+    assert fit.clutter_rate == pytest.approx(SETTINGS["sensor.clutter.rate"], rel=0.25)
+    assert fit.outlier_rate == pytest.approx(SETTINGS["sensor.outliers.rate"], rel=0.4)
+    # Two episodes draw 2 x 15 biases: their spread is known to about 15%.
+    assert fit.range_bias_std == pytest.approx(scenario.sensor.range_bias.std, rel=0.35)
+
+
+def test_correlated_odometry_error_and_gaps(fitted):
+    scenario, _, fit = fitted
+    correlated = scenario.odometry.correlated
+    forward, _, turn = fit.correlated_std
+    assert forward == pytest.approx(correlated.std[0], rel=0.3)
+    assert turn == pytest.approx(correlated.std[2], rel=0.3)
+    assert 1.0 <= fit.correlation_time <= 30.0  # at most the longest window, 30 s
+    assert fit.gap_rate == pytest.approx(SETTINGS["odometry.gaps.rate"], rel=0.3)
+    assert fit.gap_length == pytest.approx(scenario.odometry.gaps.mean_length, rel=0.3)
+
+
+def test_tables_are_a_valid_scenario_and_the_report_prints(fitted):
+    scenario, result, fit = fitted
+    tables = scenario_tables(fit, result)
+    overrides = {
+        f"{table}.{key}": value
+        for table, values in tables.items()
+        for key, value in values.items()
+        if key != "frame_rate"  # a whole number of substeps: the scenario rounds it
+    }
+    rebuilt = scenario.with_overrides(overrides)
+    assert rebuilt.sensor.fov_deg == tables["sensor"]["fov_deg"]
+    assert "field of view" in format_fit(fit)
+
+
+@pytest.mark.skipif(not SHARED_MRCLAM.is_dir(), reason=f"{SHARED_MRCLAM} is not present")
+def test_the_shipped_mrclam_scenario_is_the_documented_procedure():
+    datasets = [import_mrclam(SHARED_MRCLAM, robot) for robot in (1, 2, 3)]
+    result = calibrate(datasets)
+    tables = scenario_tables(fit_simulator(datasets, result), result)
+    path = scenarios.loader._DIRECTORY / "mrclam.toml"
+    shipped = tomllib.loads(path.read_text(encoding="utf-8"))
+    for name, values in tables.items():
+        section, *rest = name.split(".")
+        table = shipped[section][rest[0]] if rest else shipped[section]
+        for key, value in values.items():
+            if key == "frame_rate":  # rounded to a whole number of physics substeps
+                assert abs(1 / value - 1 / table[key]) < 0.5 * scenarios.load("mrclam").substep
+                continue
+            assert table[key] == value, f"{name}.{key}"
+    for name, table in result.estimator_tables().items():
+        assert shipped["estimators"][name] == table, name

@@ -1,0 +1,86 @@
+"""The transfer test on a short simulated log (a stand-in for a real one that always exists):
+rows for every estimator with real and simulated figures and their ratios, the rankings rule,
+the error models switched off one at a time, the printed table."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+import scenarios
+from slam_env.dataset import record
+from slam_env.errors import ExperimentError
+from slam_env.experiments import transfer as experiment
+from slam_env.experiments.transfer import QUANTITIES, Transfer, TransferRow
+
+STEPS = 120
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    scenario = scenarios.load("mrclam").with_overrides({"max_episode_steps": STEPS})
+    return record(scenario, 7).save(tmp_path_factory.mktemp("transfer") / "log.npz")
+
+
+def test_transfer_compares_every_estimator_on_the_log_and_its_simulations(log):
+    result = experiment.transfer(
+        [log], "mrclam", seeds=2, estimators=["ekf", "dead_reckoning"], workers=1, progress=False
+    )
+    assert [row.estimator for row in result.rows] == ["ekf", "dead_reckoning"]
+    ekf, dead_reckoning = result.rows
+    for quantity in ("robot_error", "nees_median", "nis_mean"):
+        assert math.isfinite(ekf.real[quantity]) and math.isfinite(ekf.simulated[quantity])
+        assert ekf.ratio(quantity) == pytest.approx(ekf.simulated[quantity] / ekf.real[quantity])
+        assert math.isfinite(ekf.spread[quantity])
+    assert math.isnan(dead_reckoning.real["landmark_error"])  # it makes no map
+    assert math.isnan(dead_reckoning.ratio("landmark_error"))
+    record_ = json.loads(json.dumps(result.to_dict()))
+    assert record_["rows"][0]["ratio"]["robot_error"] == pytest.approx(ekf.ratio("robot_error"))
+    text = experiment.format_transfer(result)
+    assert "robot_error within 1.3x" in text and "dead_reckoning" in text
+
+
+def _row(estimator: str, real: float, simulated: float, spread: float) -> TransferRow:
+    values = dict.fromkeys(QUANTITIES, math.nan)
+    return TransferRow(
+        log="r.npz",
+        estimator=estimator,
+        real=values | {"robot_error": real},
+        simulated=values | {"robot_error": simulated},
+        spread=values | {"robot_error": spread},
+    )
+
+
+def test_rankings_count_only_differences_beyond_the_seed_spread():
+    rows = [_row("a", 0.10, 0.12, 0.01), _row("b", 0.30, 0.11, 0.01), _row("c", 0.105, 0.5, 0.01)]
+    rankings = experiment._rankings(rows)
+    pairs = {(r.better, r.worse): r.agrees for r in rankings}
+    # a and c differ by less than the spread: no ranking. b is worse than a and c on the log,
+    # but the simulations put b below both: two rankings, both disagreeing.
+    assert pairs == {("a", "b"): False, ("c", "b"): False}
+    result = Transfer("mrclam", 2, tuple(rows), tuple(rankings))
+    assert result.within("robot_error", 1.3) == (1, 3)
+
+
+def test_error_models_switch_off_one_at_a_time():
+    scenario = scenarios.load("mrclam")
+    for model in experiment.ERROR_MODELS:
+        assert experiment.has_model(scenario, model)
+        reduced = experiment.without_model(scenario, model)
+        assert not experiment.has_model(reduced, model)
+        others = [m for m in experiment.ERROR_MODELS if m != model]
+        assert all(experiment.has_model(reduced, other) for other in others)
+        assert scenarios.loads(reduced.text) == reduced
+    with pytest.raises(ExperimentError, match=r"error model 'sensor\.noise'"):
+        experiment.without_model(scenario, "sensor.noise")
+    with pytest.raises(scenarios.ScenarioError, match="not an error model"):
+        scenario.without_error_models("sensor.fov")
+
+
+def test_ablation_table_lists_every_model():
+    rows = (_row("ekf", 0.1, 0.2, 0.01),)
+    full = Transfer("mrclam", 2, rows, ())
+    text = experiment.format_ablation(full, {"odometry.gaps": full})
+    assert "(none: all on)" in text and "odometry.gaps" in text and "2.00" in text
