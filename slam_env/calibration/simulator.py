@@ -145,53 +145,53 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
     one_step = next(m for m in calibration.motion if m.steps == white_steps).values
     probability, midpoint, width = fit.falloff
 
-    def r(value: float) -> float:
+    def rounded(value: float) -> float:
         return float(f"{value:.4g}")
 
     return {
         "sensor": {
-            "max_range": r(fit.max_range),
-            "min_range": r(fit.min_range),
-            "fov_deg": r(math.degrees(fit.fov)),
-            "frame_rate": r(1.0 / fit.frame_interval),
-            "detection_probability": r(probability),
-            "range_std_fraction": r(
+            "max_range": rounded(fit.max_range),
+            "min_range": rounded(fit.min_range),
+            "fov_deg": rounded(math.degrees(fit.fov)),
+            "frame_rate": rounded(1.0 / fit.frame_interval),
+            "detection_probability": rounded(probability),
+            "range_std_fraction": rounded(
                 math.hypot(white.range_noise, white.min_range_noise / fit.max_range)
             ),
-            "bearing_std_deg": r(math.degrees(white.bearing_noise)),
+            "bearing_std_deg": rounded(math.degrees(white.bearing_noise)),
         },
-        "sensor.range_bias": {"mean": 0.0, "std": r(fit.range_bias_std)},
+        "sensor.range_bias": {"mean": 0.0, "std": rounded(fit.range_bias_std)},
         "sensor.outliers": {
-            "rate": r(fit.outlier_rate),
+            "rate": rounded(fit.outlier_rate),
             "distribution": "gaussian",
-            "range_std_fraction": r(fit.outlier_range),
-            "bearing_std_deg": r(math.degrees(fit.outlier_bearing)),
+            "range_std_fraction": rounded(fit.outlier_range),
+            "bearing_std_deg": rounded(math.degrees(fit.outlier_bearing)),
         },
         "sensor.clutter": {
-            "rate": r(fit.clutter_rate),
-            "min_range": r(fit.min_range),
+            "rate": rounded(fit.clutter_rate),
+            "min_range": rounded(fit.min_range),
             "identified_fraction": 1.0,
         },
         "sensor.detection_falloff": {
             "shape": "logistic",
-            "midpoint": r(midpoint),
-            "width": r(width),
+            "midpoint": rounded(midpoint),
+            "width": rounded(width),
         },
         "odometry": {
-            "translation_std_fraction": r(one_step["motion_noise"]),
-            "rotation_std_fraction": r(one_step["turn_noise"]),
-            "rotation_std_per_meter": r(one_step["drift_noise"]),
+            "translation_std_fraction": rounded(one_step["motion_noise"]),
+            "rotation_std_fraction": rounded(one_step["turn_noise"]),
+            "rotation_std_per_meter": rounded(one_step["drift_noise"]),
         },
-        "odometry.scale": {kind: [r(v) for v in fit.scales[kind]] for kind in fit.scales}
+        "odometry.scale": {kind: [rounded(v) for v in fit.scales[kind]] for kind in fit.scales}
         | {"turn_rate": odo.TURNING_RATE},
         "odometry.correlated": {
-            "correlation_time": r(fit.correlation_time),
-            "std": [r(v) for v in fit.correlated_std],
+            "correlation_time": rounded(fit.correlation_time),
+            "std": [rounded(v) for v in fit.correlated_std],
         },
         "odometry.gaps": {
-            "rate": r(fit.gap_rate),
+            "rate": rounded(fit.gap_rate),
             "mode": "held",
-            "mean_length": r(fit.gap_length),
+            "mean_length": rounded(fit.gap_length),
         },
     }
 

@@ -15,6 +15,8 @@ replay that left its real path by a few decimetres must not bump into them.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -122,7 +124,7 @@ def replay(
     log: Dataset,
     seed: int,
     *,
-    overrides: dict | None = None,
+    overrides: Mapping[str, Any] | None = None,
     progress: bool | None = False,
 ) -> Dataset:
     """Simulate ``log`` with ``scenario`` (:func:`log_scenario`, then ``overrides``: e.g.

@@ -134,19 +134,19 @@ def transfer(
         EstimatorSpec(name, params=dict(chosen.estimators.get(name, {}))) for name in estimators
     ]
     options = RunOptions(alignment="trajectory", max_steps=max_steps)
+    run_options = dict(scheduler=scheduler, workers=workers, progress=progress, options=options)
     rows: list[TransferRow] = []
     rankings: list[Ranking] = []
-    for log in logs:
-        log = str(log)
-        run_options = dict(scheduler=scheduler, workers=workers, progress=progress, options=options)
-        real = monte_carlo(
-            DatasetSource(log), specs, [0], description=f"real {Path(log).name}", **run_options
-        )
+    for path in logs:
+        log = DatasetSource(str(path))
+        _check_same_parameters(specs, log, chosen)
+        name = Path(log.path).name
+        real = monte_carlo(log, specs, [0], description=f"real {name}", **run_options)
         simulated = monte_carlo(
-            ReplaySource(text, chosen.source, log, max_steps),
+            ReplaySource(text, chosen.source, log.path, max_steps),
             specs,
             seeds,
-            description=f"simulated {Path(log).name}",
+            description=f"simulated {name}",
             **run_options,
         )
         log_rows = []
@@ -156,7 +156,7 @@ def transfer(
             values = np.array([_figures(r) for r in sim_runs])
             log_rows.append(
                 TransferRow(
-                    log=Path(log).name,
+                    log=name,
                     estimator=spec.title,
                     real=dict(zip(QUANTITIES, _figures(real_runs[0]), strict=True)),
                     simulated=dict(
@@ -168,6 +168,24 @@ def transfer(
         rows += log_rows
         rankings += _rankings(log_rows)
     return Transfer(chosen.name, int(seeds), tuple(rows), tuple(rankings))
+
+
+def _check_same_parameters(
+    specs: Sequence[EstimatorSpec], log: DatasetSource, scenario: scenarios.Scenario
+) -> None:
+    """The real runs take the log's estimator defaults updated with the scenario's tables; the
+    simulations the tables alone. Refuse a log whose defaults set a parameter the tables do
+    not: real and simulated runs would then differ in more than their data."""
+    for spec in specs:
+        real = spec.resolve(log.estimator_defaults())
+        simulated = spec.resolve(scenario.estimators)
+        if real != simulated:
+            extra = sorted(key for key in real if real[key] != simulated.get(key))
+            raise ExperimentError(
+                f"{log.path}: its estimator defaults for {spec.title} set {', '.join(extra)}, "
+                f"which scenario {scenario.name!r}'s [estimators.{spec.name}] table does not: "
+                "the real and simulated runs would not share one set of parameters"
+            )
 
 
 def _figures(run: RunResult) -> list[float]:

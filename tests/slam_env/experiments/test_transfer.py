@@ -42,6 +42,15 @@ def test_transfer_compares_every_estimator_on_the_log_and_its_simulations(log):
     assert "robot_error within 1.3x" in text and "dead_reckoning" in text
 
 
+def test_real_and_simulated_runs_share_one_set_of_parameters(tmp_path):
+    scenario = scenarios.load("mrclam").with_overrides(
+        {"max_episode_steps": 20, "estimators.ekf.association": "gated"}
+    )
+    other = record(scenario, 0).save(tmp_path / "other.npz")
+    with pytest.raises(ExperimentError, match="association"):
+        experiment.transfer([other], "mrclam", seeds=1, estimators=["ekf"], workers=1)
+
+
 def _row(estimator: str, real: float, simulated: float, spread: float) -> TransferRow:
     values = dict.fromkeys(QUANTITIES, math.nan)
     return TransferRow(
