@@ -136,6 +136,11 @@ class AiboActiveEnv(gym.Env):
             overrides["head.mode"] = "commanded"
         self.world = AiboFieldEnv(scenario, overrides=overrides, render_mode=render_mode)
         self.scenario = scenario = self.world.scenario
+        if scenario.robot.kind != "legged":
+            raise EnvArgumentError(
+                f"scenario {scenario.name!r}: the active task commands the AIBO's head and "
+                f'legged gait; robot.kind = "legged" expected, got {scenario.robot.kind!r}'
+            )
         self.render_mode = render_mode
         self.metadata = self.world.metadata
         self.estimator_parameters = configured_parameters(config, scenario)
@@ -149,7 +154,7 @@ class AiboActiveEnv(gym.Env):
         self._observer = BeliefObserver(scenario, config.seen_horizon, config.privileged)
         self.observation_space = self._observation_space()
         self._pilot = autopilot(self.world) if config.control in ("head", "head_grid") else None
-        self._pole_positions = np.array([pole.position for pole in scenario.field.poles])
+        self._pole_positions = np.array([pole.position for pole in scenario.field.all_landmarks])
         self._estimate: SlamEstimate | None = None
         self._info: dict[str, Any] = {}
         self._command = (0.0, 0.0, 0.0)
@@ -169,7 +174,7 @@ class AiboActiveEnv(gym.Env):
             return self._observer.space()
         raw = dict(self.world.observation_space.spaces)
         if self.config.privileged:
-            raw["truth"] = truth_space(len(self.scenario.field.poles))
+            raw["truth"] = truth_space(len(self.scenario.field.all_landmarks))
         return spaces.Dict(raw)
 
     @property

@@ -25,6 +25,7 @@ from slam_env.bench import Figure
 from slam_env.experiments.executors import process_pool
 
 CONTROLLERS = ("sweep", "fixed", "random", "greedy", "lookahead")
+
 COMPARE_CONTROLLERS = ("sweep", "random", "greedy", "lookahead")
 
 
@@ -42,10 +43,16 @@ def _steps_per_second(name: str, steps: int, repeats: int) -> float:
     return steps / best
 
 
+def active_scenarios() -> list[str]:
+    """The shipped scenarios the active task runs on: the legged ones (it commands the AIBO's
+    head and gait)."""
+    return [name for name in scenarios.names() if scenarios.load(name).robot.kind == "legged"]
+
+
 def run(quick: bool = False) -> Iterator[Figure]:
     repeats = 2 if quick else 5
     steps = 500 if quick else 3000
-    for name in scenarios.names():
+    for name in active_scenarios():
         target = " (target >= 4000)" if name == "thesis_synthetic" else ""
         yield Figure(
             f"active {name} env + ekf steps/s (belief_vector, head control){target}",
@@ -53,7 +60,7 @@ def run(quick: bool = False) -> Iterator[Figure]:
             "steps/s",
         )
     episode_steps = 200 if quick else 1000
-    for name in scenarios.names():
+    for name in active_scenarios():
         for spec in CONTROLLERS:
             best = min(
                 run_episode(name, spec, seed, max_steps=episode_steps)[0].controller_ms_per_step

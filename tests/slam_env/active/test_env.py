@@ -251,3 +251,8 @@ def test_bumps_are_counted_where_an_obstacle_holds_the_body():
     free = AiboActiveEnv("thesis_synthetic", control="head")
     free.reset(seed=0)
     assert not any(free.step(np.zeros(1, np.float32))[4]["bumped"] for _ in range(100))
+
+
+def test_the_active_task_refuses_a_wheeled_robot():
+    with pytest.raises(EnvArgumentError, match=r'robot\.kind = "legged" expected'):
+        gym.make(slam_env.ACTIVE_ENV_ID, scenario="mrclam", control="head")
