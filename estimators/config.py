@@ -23,7 +23,12 @@ from typing import Any
 import numpy as np
 
 from estimators import validation
-from estimators.association import MODE_CODES, Association, chi_square_threshold
+from estimators.association import (
+    LABELLING_MODES,
+    MODE_CODES,
+    Association,
+    chi_square_threshold,
+)
 from estimators.errors import ParameterError
 from estimators.models import (
     NOISE_READINGS,
@@ -90,9 +95,12 @@ class MeasurementConfig:
     """The measurement noise Q (5.4): ``coefficients`` (4,) of
     ``models.measurement_variances_kernel``, with the range noise and the range bias noise
     added in quadrature (as variances: ``noise_reading = "std"``: sigma_r^2 = (range_noise^2 +
-    range_bias_noise^2) r^2 + min_range_noise^2)."""
+    range_bias_noise^2) r^2 + min_range_noise^2); ``white_coefficients`` the same without the
+    range bias noise: the noise of a re-observation of a landmark, whose own bias its estimate
+    already carries (``jcbb``'s joint compatibility)."""
 
     coefficients: np.ndarray
+    white_coefficients: np.ndarray
 
     @classmethod
     def build(cls, parameters: MapParameters) -> MeasurementConfig:
@@ -101,13 +109,11 @@ class MeasurementConfig:
         range_noise = validation.non_negative("range_noise", parameters.range_noise)
         bias = validation.non_negative("range_bias_noise", parameters.range_bias_noise)
         combined = math.hypot(range_noise, bias) if reading == "std" else range_noise + bias
+        bearing = validation.positive("bearing_noise", parameters.bearing_noise)
+        floor = validation.positive("min_range_noise", parameters.min_range_noise)
         return cls(
-            measurement_coefficients(
-                combined,
-                validation.positive("bearing_noise", parameters.bearing_noise),
-                validation.positive("min_range_noise", parameters.min_range_noise),
-                reading,
-            )
+            measurement_coefficients(combined, bearing, floor, reading),
+            measurement_coefficients(range_noise, bearing, floor, reading),
         )
 
 
@@ -116,12 +122,18 @@ class AssociationConfig:
     """Data association (``estimators.association``).
 
     Attributes:
-        mode: ``"known"``, ``"gated"`` or ``"unknown"``; ``code`` its kernel integer.
+        mode: ``"known"``, ``"gated"``, ``"unknown"`` or ``"jcbb"``; ``code`` its kernel
+            integer.
         gate: chi-square threshold on d^2 of the validation gate (from ``gate_probability``).
         new_threshold: d^2 beyond which ``unknown`` association starts a new landmark (from
             ``new_landmark_probability``); at least ``gate``.
         replace_after: ``gated``: consecutive gate failures after which a landmark that failed
             more often than it passed is re-initialised (0: never).
+        ambiguity: ``jcbb``: the margin of joint d^2 by which a pairing must beat every
+            alternative (``ambiguity_margin``).
+        repeated: ``jcbb``: whether a step may hold several detections of one landmark
+            (``repeated_detections``).
+        probability: ``gate_probability`` itself, for ``jcbb``'s joint gates.
     """
 
     mode: str
@@ -129,11 +141,21 @@ class AssociationConfig:
     gate: float
     new_threshold: float
     replace_after: int
+    ambiguity: float
+    repeated: bool
+    probability: float
 
     @property
     def rule(self) -> Association:
         """The rule as the compiled steps take it."""
-        return Association(self.code, self.gate, self.new_threshold, self.replace_after)
+        return Association(
+            self.code,
+            self.gate,
+            self.new_threshold,
+            self.replace_after,
+            self.ambiguity,
+            self.repeated,
+        )
 
     @classmethod
     def build(cls, parameters: MapParameters) -> AssociationConfig:
@@ -153,6 +175,9 @@ class AssociationConfig:
             chi_square_threshold(gate),
             chi_square_threshold(new),
             validation.non_negative_int("replace_after", parameters.replace_after),
+            validation.non_negative("ambiguity_margin", parameters.ambiguity_margin),
+            validation.boolean("repeated_detections", parameters.repeated_detections),
+            gate,
         )
 
 
@@ -187,11 +212,11 @@ class LandmarkLabels:
     """The map slot of each signature under ``known`` and ``gated`` association.
 
     Slots are assigned in order of first sight; ``ids[slot]`` is the signature of that slot.
-    Under ``unknown`` association signatures are ignored and slots are the labels.
+    Under ``unknown`` and ``jcbb`` association signatures are ignored and slots are the labels.
     """
 
     def __init__(self, mode: str) -> None:
-        self.by_signature = mode != "unknown"
+        self.by_signature = mode not in LABELLING_MODES
         self._slot_of: dict[int, int] = {}
         self.ids: list[int] = []
 
@@ -251,8 +276,8 @@ class MapParameters(MotionParameters):
     mapping estimators (``ekf``, ``fastslam1``, ``fastslam2``).
 
     Attributes:
-        association: ``"known"``, ``"gated"`` (default) or ``"unknown"``
-            (``estimators.association``).
+        association: ``"known"``, ``"gated"`` (default), ``"unknown"`` or ``"jcbb"`` (EKF-SLAM
+            only) (``estimators.association``).
         range_noise: sigma_r as a fraction of the range (sigma_r = range_noise * r, r the
             predicted range in updates and gates, the measured one when a landmark starts).
         range_bias_noise: the spread of the range errors a landmark's measurements share
@@ -269,6 +294,12 @@ class MapParameters(MotionParameters):
         replace_after: ``gated`` association: re-initialise a landmark after this many
             consecutive gate failures if it failed more often than it passed (it was started
             from a misidentified detection); 0 never does.
+        ambiguity_margin: ``jcbb`` association: a pairing is used only if every other jointly
+            compatible hypothesis with as many pairings that treats its measurement differently
+            has a joint d^2 larger by more than this (0: always used).
+        repeated_detections: ``jcbb`` association: whether one step may hold several
+            detections of one landmark (several camera frames per step, as the AIBO's head
+            sweep gives); without, every two detections of a step are of distinct landmarks.
 
     Construction adds ``measurement_config`` (:class:`MeasurementConfig`) and
     ``association_config`` (:class:`AssociationConfig`).
@@ -282,6 +313,8 @@ class MapParameters(MotionParameters):
     gate_probability: float = 0.99
     new_landmark_probability: float = 0.99999
     replace_after: int = 3
+    ambiguity_margin: float = 1.0
+    repeated_detections: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -307,6 +340,12 @@ class ParticleParameters(MapParameters):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.association_config.mode == "jcbb":
+            raise ParameterError(
+                "association: 'jcbb' is EKF-SLAM's (joint compatibility over one Gaussian's "
+                "correlated state); FastSLAM associates per particle: use 'unknown' "
+                "(per-particle maximum likelihood, every particle its own hypothesis)"
+            )
         self.n_particles = validation.positive_int("n_particles", self.n_particles)
         self.resample_threshold = validation.fraction("resample_threshold", self.resample_threshold)
         self.resampling = validation.choice("resampling", self.resampling, tuple(SCHEMES))
@@ -316,16 +355,17 @@ class ParticleParameters(MapParameters):
 class GraphParameters(MapParameters):
     """:class:`MapParameters` of the factor-graph estimators (``isam2``, ``smoother``): the same
     motion and measurement noise as the filters; ``association`` ``known`` or ``gated`` (a
-    factor graph has no per-particle or per-step hypothesis to associate ``unknown`` landmarks
-    with, so ``unknown`` is refused). ``new_landmark_probability`` has no effect."""
+    factor graph has no per-particle or per-step hypothesis to associate ``unknown`` or
+    ``jcbb`` landmarks with, so both are refused). ``new_landmark_probability`` has no effect."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.association_config.mode == "unknown":
+        mode = self.association_config.mode
+        if mode in LABELLING_MODES:
             raise ParameterError(
                 "association: expected 'known' or 'gated' for a factor-graph estimator "
-                "('unknown' needs a per-hypothesis data association, which the graph does not "
-                "have), got 'unknown'"
+                f"({mode!r} needs a per-hypothesis data association, which the graph does not "
+                f"have), got {mode!r}"
             )
 
 
