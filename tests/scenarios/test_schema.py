@@ -95,6 +95,10 @@ BAD_FILES = {
         _edit(r"^pan_period = .*$", "pan_period = 2.0"),
         r"head\.pan_period: expected a period >= 3\.26",
     ),
+    "minimum range beyond the maximum": (
+        _edit(r"^max_range = .*$", "max_range = 3.6\nmin_range = 4.0"),
+        r"sensor\.min_range: expected a range < max_range = 3\.6, got 4",
+    ),
     "frames off the substep grid": (
         _edit(r"^frame_rate = .*$", "frame_rate = 24.0"),
         r"sensor\.frame_rate: expected a rate whose frame interval",
