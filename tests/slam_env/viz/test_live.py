@@ -133,9 +133,13 @@ def test_buffered_rows_go_out_within_the_interval_while_the_loop_pauses(tmp_path
     for _ in range(3):
         _, _, _, _, info = env.step(pilot(info))
     deadline = time.monotonic() + 30.0
+    rows: dict = {}
     while time.monotonic() < deadline:
         recording.flush()
-        rows, _ = read_rrd(tmp_path / "live.rrd")
+        try:
+            rows, _ = read_rrd(tmp_path / "live.rrd")
+        except RuntimeError:  # caught mid-write: a frame's payload not all on disk yet
+            rows = {}
         if len(rows.get("/field/truth/head", [])) == 4:
             break
         time.sleep(0.05)
