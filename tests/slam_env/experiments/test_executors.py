@@ -101,8 +101,11 @@ def test_stop_pool_terminates_busy_workers_without_waiting_for_their_tasks():
     assert wait_for(lambda: sum(f.running() for f in futures) >= 2, timeout=60)
     assert wait_for(lambda: len(pool._processes) == 2, timeout=60)
     workers = list(pool._processes.values())
+    start = time.monotonic()
     stop_pool(pool)
-    assert not any(worker.is_alive() for worker in workers)
+    # the tasks sleep a minute: stopping must not wait for them
+    assert time.monotonic() - start < 30
+    assert wait_for(lambda: not any(worker.is_alive() for worker in workers), timeout=10)
     assert futures[-1].cancelled()
 
 
