@@ -11,6 +11,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from scenarios.kinds import (
     Array,
     Context,
@@ -106,7 +108,10 @@ class OdometryGaps:
     of recorded steps (a recorded step is followed by one with probability ``1 - exp(-rate
     dt)``) and last a whole number of steps, geometric with mean ``mean_length`` or drawn from
     ``length_weights`` (weights of the lengths 1, 2, ...); during a gap the odometry reports
-    zero motion (``lost``) or its last reading before the gap (``held``)."""
+    zero motion (``lost``) or its last reading before the gap (``held``). Each gap step reports
+    its extra odometry uncertainty, :func:`gap_extra_variance` of the last recorded reading's
+    distance and turn with ``distance_noise`` and ``turn_noise`` (the default 1: nothing is
+    known of the motion across a gap but the size of the last reading)."""
 
     rate: float = option(_NON_NEGATIVE, doc="gaps starting per second of recorded steps [1/s]")
     mode: str = option(Text(GAP_MODES), doc='"lost" (zero motion) or "held" (last reading)')
@@ -118,6 +123,17 @@ class OdometryGaps:
         None,
         doc="weights of the gap lengths 1, 2, ... steps (normalised)",
     )
+    distance_noise: float = option(
+        _NON_NEGATIVE,
+        1.0,
+        doc="standard deviation of the motion across a gap step, as a fraction of the last "
+        "recorded reading's distance (reported as odometry_extra_variance)",
+    )
+    turn_noise: float = option(
+        _NON_NEGATIVE,
+        1.0,
+        doc="the same for the turn, as a fraction of the last recorded reading's turn",
+    )
 
     def check(self, key: str, context: Context) -> None:
         if (self.mean_length is None) == (self.length_weights is None):
@@ -128,6 +144,29 @@ class OdometryGaps:
             raise context.fail(
                 join(key, "length_weights"), "weights with a positive sum", self.length_weights
             )
+
+
+def gap_extra_variance(
+    distance: np.ndarray | float,
+    turn: np.ndarray | float,
+    distance_noise: float,
+    turn_noise: float,
+) -> np.ndarray:
+    """(..., 3) the extra odometry variance (dx, dy, dtheta) [m^2, m^2, rad^2] of steps across a
+    gap in the odometry records, the ``odometry_extra_variance`` of their observations:
+    ``(distance_noise * distance)^2`` on dx and on dy (the estimators' translation noise is
+    isotropic) and ``(turn_noise * turn)^2`` on dtheta.
+
+    Args:
+        distance: (...) [m] the motion the odometry holds across the gap in each step (the
+            held command's distance in a real log, the last recorded reading's in the
+            simulator); turn: (...) [rad] its turn.
+        distance_noise, turn_noise: the standard deviation of the true motion across the gap
+            as a fraction of the held distance and turn.
+    """
+    translation = (distance_noise * np.asarray(distance, dtype=np.float64)) ** 2
+    rotation = (turn_noise * np.asarray(turn, dtype=np.float64)) ** 2
+    return np.stack((translation, translation, rotation), axis=-1)
 
 
 @_frozen

@@ -13,6 +13,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers import TimeLimit
 
+import estimators
 import scenarios
 from scenarios import Scenario
 from scenarios.schema import PAN_LIMIT_DEG
@@ -82,10 +83,13 @@ class AiboFieldEnv(gym.Env):
     | ``signature`` | (K,) int64 | the pole id the vision system reports, -1 = unidentified |
     | ``valid`` | (K,) int8 | 1 where the slot holds a detection |
     | ``head_pan`` | (1,) float64 | head pan angle [rad] at the end of the step |
+    | ``odometry_extra_variance`` | (3,) float64 | gaps only: extra variance [m^2, m^2, rad^2] |
 
     Bearings are wrapped to (-pi, pi], head angle accounted for. Slots fill in camera-frame
     order; empty slots hold range 0, bearing 0, signature -1, valid 0. The reset observation has
-    zero odometry and the detections of the camera frame at time 0.
+    zero odometry and the detections of the camera frame at time 0. ``odometry_extra_variance``
+    (``estimators.ODOMETRY_EXTRA_VARIANCE``, which the estimators honour) is nonzero on the
+    steps in a gap of the odometry records only.
 
     Motion compensation: where a step holds several camera frames, each detection is
     re-expressed from its frame's pose to the step's end pose with the commanded gait motion,
@@ -189,6 +193,7 @@ class AiboFieldEnv(gym.Env):
         self._substeps_per_frame = scenario.substeps_per_frame
         self._compensate = scenario.sensor.motion_compensation
         self._has_extra_info = bool(self._camera.extra_info() or self._odometer.extra_info())
+        self._has_extra_variance = self._odometer.extra_variance() is not None
         self._limits = scenario.action_limits
         self._slack_limits = tuple(limit * (1.0 + _ACTION_SLACK) for limit in self._limits)
 
@@ -200,18 +205,19 @@ class AiboFieldEnv(gym.Env):
         self._unicycle = scenario.robot.kind == "differential"
         action_limits = np.array(self._limits)[[0, 2] if self._unicycle else [0, 1, 2]]
         self.action_space = spaces.Box(low=-action_limits, high=action_limits, dtype=np.float64)
-        self.observation_space = spaces.Dict(
-            {
-                "odometry": spaces.Box(-odometry_limits, odometry_limits, dtype=np.float64),
-                "range": spaces.Box(0.0, self._camera.range_limit, (capacity,), np.float64),
-                "bearing": spaces.Box(-math.pi, math.pi, (capacity,), np.float64),
-                "signature": spaces.Box(
-                    -1, int(self.geometry.pole_ids.max()), (capacity,), np.int64
-                ),
-                "valid": spaces.MultiBinary(capacity),
-                "head_pan": spaces.Box(-pan_limit, pan_limit, (1,), np.float64),
-            }
-        )
+        observation_spaces = {
+            "odometry": spaces.Box(-odometry_limits, odometry_limits, dtype=np.float64),
+            "range": spaces.Box(0.0, self._camera.range_limit, (capacity,), np.float64),
+            "bearing": spaces.Box(-math.pi, math.pi, (capacity,), np.float64),
+            "signature": spaces.Box(-1, int(self.geometry.pole_ids.max()), (capacity,), np.int64),
+            "valid": spaces.MultiBinary(capacity),
+            "head_pan": spaces.Box(-pan_limit, pan_limit, (1,), np.float64),
+        }
+        if self._has_extra_variance:
+            observation_spaces[estimators.ODOMETRY_EXTRA_VARIANCE] = spaces.Box(
+                0.0, np.inf, (3,), np.float64
+            )
+        self.observation_space = spaces.Dict(observation_spaces)
         self._noise: NoiseSource | None = None
         self._step_index = 0
         self._substep_index = 0
@@ -371,6 +377,8 @@ class AiboFieldEnv(gym.Env):
             "valid": detections.valid,
             "head_pan": np.array((self._pan,)),
         }
+        if self._has_extra_variance:
+            observation[estimators.ODOMETRY_EXTRA_VARIANCE] = self._odometer.extra_variance()
         info = {
             "pose": np.array((x, y, wrap_angle(theta))),
             "time": self._step_index * self._dt,

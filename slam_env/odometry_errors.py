@@ -21,6 +21,7 @@ from scenarios.error_models import (
     CorrelatedOdometryNoise,
     OdometryGaps,
     OdometryScale,
+    gap_extra_variance,
 )
 from slam_env.sensors import BOUND_SIGMAS, NoiseSource, Odometer, gait_step_motion
 
@@ -33,6 +34,7 @@ Motion = tuple[float, float, float]
 _STOPPED, _DRIVING, _TURNING = (
     MOTION_KINDS.index(kind) for kind in ("stopped", "driving", "turning")
 )
+_NO_EXTRA_VARIANCE = np.zeros(3)
 
 
 def make_odometer(scenario: Scenario) -> Odometer:
@@ -109,11 +111,17 @@ class GapProcess:
     ``1 - exp(-rate dt)`` (one uniform); its length is drawn then (one uniform), geometric
     with the given mean or from the length weights; during the gap the reading is zero
     (``lost``) or the last reading before the gap (``held``). Every gap lies between two
-    recorded steps, so the gaps seen in the data have exactly the drawn lengths."""
+    recorded steps, so the gaps seen in the data have exactly the drawn lengths.
+
+    :attr:`gap_variance` (3,) is the extra odometry variance of the current gap's steps,
+    ``gap_extra_variance`` of the last recorded reading's distance and turn, the formula the
+    MRCLAM importer reports a real gap's steps by."""
 
     def __init__(self, model: OdometryGaps, dt: float) -> None:
         self._start = -math.expm1(-model.rate * dt)
         self._held = model.mode == "held"
+        self._distance_noise = model.distance_noise
+        self._turn_noise = model.turn_noise
         if model.mean_length is not None:
             self._continue = 1.0 - 1.0 / model.mean_length
             self._cumulative = None
@@ -126,6 +134,7 @@ class GapProcess:
     def reset(self) -> None:
         self._remaining = 0
         self._last: Motion = (0.0, 0.0, 0.0)
+        self.gap_variance = _NO_EXTRA_VARIANCE
 
     def _length(self, noise: NoiseSource) -> int:
         draw = noise.uniform()
@@ -148,6 +157,10 @@ class GapProcess:
         self._last = reading
         if noise.uniform() < self._start:
             self._remaining = self._length(noise)
+            dx, dy, dtheta = reading
+            self.gap_variance = gap_extra_variance(
+                math.hypot(dx, dy), dtheta, self._distance_noise, self._turn_noise
+            )
         return reading, False
 
 
@@ -157,7 +170,8 @@ class ModelledOdometer(Odometer):
     ``odometry_motion_kind`` (int: 0 stopped, 1 driving, 2 turning), ``odometry_correlated``
     (3,) the Gauss-Markov error added this step (``e_k dt``: dx [m], dy [m], dtheta [rad]),
     ``odometry_gap`` (bool, the step's record is missing) and ``odometry_ungapped`` (3,) the
-    reading the gap replaced (the reported one outside gaps).
+    reading the gap replaced (the reported one outside gaps). With the gap model on, the
+    observation carries each step's ``odometry_extra_variance`` (:meth:`extra_variance`).
 
     The bounds (:attr:`limits`) grow by the largest scale and by ``BOUND_SIGMAS`` stationary
     standard deviations of the Gauss-Markov error over a step."""
@@ -181,6 +195,7 @@ class ModelledOdometer(Odometer):
             limit_theta += BOUND_SIGMAS * std_turn * dt
         self.limits = (limit_xy, limit_xy, min(limit_theta, math.pi))
         self._info: dict[str, Any] = {}
+        self._extra_variance = _NO_EXTRA_VARIANCE
 
     def start_episode(self, noise: NoiseSource) -> None:
         """Start the Gauss-Markov process (stationary) and leave any gap."""
@@ -189,6 +204,7 @@ class ModelledOdometer(Odometer):
         if self._gaps is not None:
             self._gaps.reset()
         self._info = {}
+        self._extra_variance = _NO_EXTRA_VARIANCE
 
     def measure(
         self,
@@ -215,8 +231,14 @@ class ModelledOdometer(Odometer):
             info["odometry_ungapped"] = np.array(reading)
             reading, in_gap = self._gaps.apply(reading, noise)
             info["odometry_gap"] = in_gap
+            self._extra_variance = self._gaps.gap_variance if in_gap else _NO_EXTRA_VARIANCE
         self._info = info
         return np.array(reading)
+
+    def extra_variance(self) -> np.ndarray | None:
+        """(3,) the last step's extra odometry variance (dx, dy, dtheta) [m^2, m^2, rad^2]: the
+        gap's on a gap step, zero on the others; None without the gap model."""
+        return None if self._gaps is None else self._extra_variance.copy()
 
     def extra_info(self) -> dict[str, Any]:
         """The models' ground truth of the last step (the class docstring); at the reset,

@@ -484,6 +484,12 @@ class Odometer:
         """Draw the state an episode starts with (none here; see
         ``slam_env.odometry_errors``), at the reset."""
 
+    def extra_variance(self) -> np.ndarray | None:
+        """The step's odometry variance beyond the slip noise, the observation's
+        ``odometry_extra_variance`` (3,), or None for an odometer without such a model (this
+        one; see ``slam_env.odometry_errors``)."""
+        return None
+
     def extra_info(self) -> dict[str, Any]:
         """The step's info beyond the contract's keys (none here; see
         ``slam_env.odometry_errors``)."""

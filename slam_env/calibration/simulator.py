@@ -148,6 +148,18 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
     def rounded(value: float) -> float:
         return float(f"{value:.4g}")
 
+    # The spread of the motion across the records' gaps, as the importer's gap model has it
+    # (the simulator's gap steps report their extra variance by the same formula).
+    gaps = calibration.gaps
+    gap_noise = (
+        {}
+        if gaps is None
+        else {
+            "distance_noise": rounded(gaps.distance_noise),
+            "turn_noise": rounded(gaps.turn_noise),
+        }
+    )
+
     return {
         "sensor": {
             "max_range": rounded(fit.max_range),
@@ -192,7 +204,8 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
             "rate": rounded(fit.gap_rate),
             "mode": "held",
             "mean_length": rounded(fit.gap_length),
-        },
+        }
+        | gap_noise,
     }
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from scenarios.error_models import gap_extra_variance
 from slam_env.dataset.importers.kinematics import integrate_commands
 from slam_env.errors import DatasetError
 from slam_env.files import read_input
@@ -105,8 +106,9 @@ class CommandMotion:
         gap: (T, 3) per step, the held command's forward distance [m] and turn [rad] inside
             gaps (before ``gap_scale``), and the seconds of gap; row 0 zero.
         extra_variance: (T, 3) the gaps' extra odometry variance (dx, dy, dtheta) per step
-            [m^2, m^2, rad^2]: (gap_distance_noise x distance)^2 on dx and dy (the estimators'
-            translation noise is isotropic) and (gap_turn_noise x turn)^2 on dtheta.
+            [m^2, m^2, rad^2]: ``scenarios.error_models.gap_extra_variance`` of the held
+            distance and turn with ``gap_distance_noise`` and ``gap_turn_noise`` (the
+            simulator's gap model reports its gap steps' by the same function).
     """
 
     poses: np.ndarray
@@ -156,9 +158,8 @@ class CommandIntegrator:
         gap[1:, 0] = np.diff(gap_distance)
         gap[1:, 1] = np.diff(gap_poses[:, 2])
         gap[1:, 2] = np.diff(gap_seconds)
-        translation = (self.model.gap_distance_noise * gap[:, 0]) ** 2
-        extra = np.stack(
-            (translation, translation, (self.model.gap_turn_noise * gap[:, 1]) ** 2), axis=1
+        extra = gap_extra_variance(
+            gap[:, 0], gap[:, 1], self.model.gap_distance_noise, self.model.gap_turn_noise
         )
         return CommandMotion(poses, travelled, gap, extra)
 
