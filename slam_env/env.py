@@ -193,7 +193,8 @@ class AiboFieldEnv(gym.Env):
         self._substeps_per_frame = scenario.substeps_per_frame
         self._compensate = scenario.sensor.motion_compensation
         self._has_extra_info = bool(self._camera.extra_info() or self._odometer.extra_info())
-        self._has_extra_variance = self._odometer.extra_variance() is not None
+        extra_variance_limit = self._odometer.extra_variance_limit
+        self._has_extra_variance = extra_variance_limit is not None
         self._limits = scenario.action_limits
         self._slack_limits = tuple(limit * (1.0 + _ACTION_SLACK) for limit in self._limits)
 
@@ -215,7 +216,7 @@ class AiboFieldEnv(gym.Env):
         }
         if self._has_extra_variance:
             observation_spaces[estimators.ODOMETRY_EXTRA_VARIANCE] = spaces.Box(
-                0.0, np.inf, (3,), np.float64
+                np.zeros(3), extra_variance_limit, dtype=np.float64
             )
         self.observation_space = spaces.Dict(observation_spaces)
         self._noise: NoiseSource | None = None

@@ -174,7 +174,8 @@ class ModelledOdometer(Odometer):
     observation carries each step's ``odometry_extra_variance`` (:meth:`extra_variance`).
 
     The bounds (:attr:`limits`) grow by the largest scale and by ``BOUND_SIGMAS`` stationary
-    standard deviations of the Gauss-Markov error over a step."""
+    standard deviations of the Gauss-Markov error over a step; :attr:`extra_variance_limit`
+    is the gap variance of a last reading at the bounds."""
 
     def __init__(self, scenario: Scenario) -> None:
         super().__init__(scenario)
@@ -194,6 +195,14 @@ class ModelledOdometer(Odometer):
             limit_xy += BOUND_SIGMAS * max(std_forward, std_sideways) * dt
             limit_theta += BOUND_SIGMAS * std_turn * dt
         self.limits = (limit_xy, limit_xy, min(limit_theta, math.pi))
+        if odometry.gaps is not None:
+            # the last reading lies within the bounds, and so does the variance it gives
+            self.extra_variance_limit = gap_extra_variance(
+                math.hypot(limit_xy, limit_xy),
+                self.limits[2],
+                odometry.gaps.distance_noise,
+                odometry.gaps.turn_noise,
+            )
         self._info: dict[str, Any] = {}
         self._extra_variance = _NO_EXTRA_VARIANCE
 

@@ -484,10 +484,13 @@ class Odometer:
         """Draw the state an episode starts with (none here; see
         ``slam_env.odometry_errors``), at the reset."""
 
+    #: (3,) the largest ``odometry_extra_variance`` the odometer reports, or None where it
+    #: reports none (this one; see ``slam_env.odometry_errors``).
+    extra_variance_limit: np.ndarray | None = None
+
     def extra_variance(self) -> np.ndarray | None:
         """The step's odometry variance beyond the slip noise, the observation's
-        ``odometry_extra_variance`` (3,), or None for an odometer without such a model (this
-        one; see ``slam_env.odometry_errors``)."""
+        ``odometry_extra_variance`` (3,), or None for an odometer without such a model."""
         return None
 
     def extra_info(self) -> dict[str, Any]:

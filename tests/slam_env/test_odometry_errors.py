@@ -6,13 +6,17 @@ noise is off where a model is measured alone."""
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
 import pytest
 
+import estimators
 import scenarios
+from estimators import Measurements
 from scenarios.error_models import MOTION_KINDS
+from slam_env.env import make_env
 from slam_env.odometry_errors import ModelledOdometer, make_odometer
 from slam_env.sensors import Odometer
 from tests.slam_env.sim_episodes import scenario_episode
@@ -189,3 +193,79 @@ def test_error_models_widen_the_odometry_bounds():
         )
     )
     assert modelled.limits[0] > plain.limits[0] and modelled.limits[2] > 2 * plain.limits[2]
+
+
+GAP_NOISE = {"distance_noise": 0.4, "turn_noise": 0.25}
+
+
+@pytest.mark.parametrize("mode", ["lost", "held"])
+def test_gap_steps_report_the_documented_extra_variance(mode):
+    """On a gap step, ``odometry_extra_variance`` is (distance_noise d)^2 on dx and dy and
+    (turn_noise dtheta)^2 on dtheta of the last recorded reading (d its translation's length),
+    computed here from the info's gap truth; zero on every other step."""
+    table = {"rate": 1.0, "mode": mode, "mean_length": 3.0, **GAP_NOISE}
+    steps = _run("thesis_synthetic", {"odometry.gaps": table}, seed=2, steps=1500)
+    missing = steps["info/odometry_gap"].astype(bool)
+    ungapped = steps["info/odometry_ungapped"]
+    last_recorded = np.maximum.accumulate(np.where(~missing, np.arange(len(missing)), 0))
+    held = ungapped[last_recorded]
+    distance = np.hypot(held[:, 0], held[:, 1])
+    expected = np.stack(
+        [
+            (GAP_NOISE["distance_noise"] * distance) ** 2,
+            (GAP_NOISE["distance_noise"] * distance) ** 2,
+            (GAP_NOISE["turn_noise"] * held[:, 2]) ** 2,
+        ],
+        axis=1,
+    )
+    expected[~missing] = 0.0
+    reported = steps["obs/odometry_extra_variance"]
+    assert missing.sum() > 100 and np.all(reported[missing, 0] > 0)
+    np.testing.assert_allclose(reported, expected, rtol=1e-12, atol=0)
+
+
+def test_only_the_gap_model_adds_the_extra_variance_to_the_observation():
+    base = scenarios.load("thesis_synthetic")
+    gapped = base.with_overrides({"odometry.gaps": {"rate": 1.0, "mode": "held", "mean_length": 2}})
+    key = estimators.ODOMETRY_EXTRA_VARIANCE
+    assert key not in make_env(base).observation_space.spaces
+    assert key not in make_env(base.with_overrides(SCALE)).observation_space.spaces
+    space = make_env(gapped).observation_space.spaces[key]
+    assert space.shape == (3,) and space.low.min() == 0.0 and np.isfinite(space.high).all()
+
+
+def _observation(steps: dict, index: int) -> dict:
+    return {key[4:]: value[index] for key, value in steps.items() if key.startswith("obs/")}
+
+
+TAKING_EXTRA = [
+    name
+    for name in estimators.names()
+    if "extra_variance" in inspect.signature(estimators.registry.factory(name).predict).parameters
+]
+
+
+@pytest.mark.parametrize("name", TAKING_EXTRA)
+def test_estimators_widen_their_pose_covariance_on_simulated_gap_steps(name):
+    """Two runs of an estimator over the same simulated steps, one told the first gap step's
+    extra variance and one not: the step's pose covariance (its predict alone: no
+    detections) is wider by about the extra variance."""
+    table = {"rate": 2.0, "mode": "held", "mean_length": 2.0, "distance_noise": 1.0}
+    steps = _run("thesis_synthetic", {"odometry.gaps": table}, seed=4, steps=200)
+    gap = int(np.flatnonzero(steps["info/odometry_gap"])[0])
+    particles = {"n_particles": 2000} if "n_particles" in estimators.parameters(name) else {}
+    told, untold = (estimators.make(name, **particles) for _ in range(2))
+    for estimator in (told, untold):
+        estimator.reset(seed=1)
+    for index in range(gap):
+        observation = _observation(steps, index)
+        measurements = Measurements.from_observation(observation)
+        odometry = observation["odometry"] if index else None
+        for estimator in (told, untold):
+            estimators.step(estimator, odometry, measurements)
+    odometry = steps["obs/odometry"][gap]
+    extra = steps["obs/odometry_extra_variance"][gap]
+    widened = estimators.step(told, odometry, Measurements.empty(), extra).pose_cov
+    plain = estimators.step(untold, odometry, Measurements.empty()).pose_cov
+    added = np.trace(widened[:2, :2]) - np.trace(plain[:2, :2])
+    assert extra[0] > 0 and added == pytest.approx(2 * extra[0], rel=0.3)
