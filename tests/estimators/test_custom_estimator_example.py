@@ -16,10 +16,16 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "custom_estimator.p
 
 @pytest.fixture(scope="module")
 def example():
+    """The example, run; its registration is undone afterwards, so that later tests see the
+    built-in registry (calibrate writes a table for every registered estimator)."""
+    estimators.names()  # the entry-point plug-ins load first, so that they stay registered
+    registered = dict(estimators.registry._factories)
     spec = importlib.util.spec_from_file_location("custom_estimator_example", EXAMPLE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module
+    yield module
+    estimators.registry._factories.clear()
+    estimators.registry._factories.update(registered)
 
 
 def test_the_example_registers_a_working_estimator(example):
