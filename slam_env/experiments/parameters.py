@@ -38,6 +38,7 @@ from scenarios.kinds import Context, EstimatorTables
 from scenarios.noise import PROFILES, matched_noise
 from slam_env import files
 from slam_env.errors import ExperimentError, UnknownParameterError
+from slam_env.experiments.sources import Source
 
 IMPORTER = "importer"
 """The recorded noise profile of data that was not simulated: its own defaults (a real log's
@@ -182,7 +183,7 @@ class ParameterSettings:
         return cls(noise, tables, dict(params or {}))
 
 
-def generating_scenario(source: Any) -> scenarios.Scenario | None:
+def generating_scenario(source: Source) -> scenarios.Scenario | None:
     """The scenario whose models generated ``source``'s data, or None where the data was not
     simulated (a real log, or a source without ``kind`` and ``generating_scenario()``)."""
     find = getattr(source, "generating_scenario", None)
@@ -190,7 +191,7 @@ def generating_scenario(source: Any) -> scenarios.Scenario | None:
 
 
 def _profile_noise(
-    source: Any, profile: str | None, label: str
+    source: Source, profile: str | None, label: str
 ) -> tuple[str, dict[str, Any] | None]:
     """(the recorded profile, the noise values it puts on the data's defaults or None)."""
     scenario = generating_scenario(source)
@@ -211,7 +212,7 @@ def _profile_noise(
 
 
 def resolve_parameters(
-    specs: Sequence[EstimatorSpec], source: Any, settings: ParameterSettings
+    specs: Sequence[EstimatorSpec], source: Source, settings: ParameterSettings
 ) -> list[tuple[EstimatorSpec, dict[str, Any]]]:
     """Each spec with its resolved parameters (the layers of the module docstring), its
     ``noise`` set to the profile it got and its ``params`` to the user's values it got (layers
