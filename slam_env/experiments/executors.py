@@ -21,6 +21,7 @@ import contextlib
 import multiprocessing
 import os
 import signal
+import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -30,7 +31,7 @@ from slam_env.errors import ExperimentError
 from slam_env.processes import exit_with_parent
 from slam_env.progress import use_thread_lock
 
-TERMINATE_GRACE_S = 5.0  # a worker's time to act on SIGTERM before it is killed
+TERMINATE_GRACE_S = 2.0  # the workers' time to act on SIGTERM before they are killed
 
 
 class InProcessExecutor(concurrent.futures.Executor):
@@ -124,8 +125,9 @@ def stop_pool(pool: concurrent.futures.ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
     for worker in workers:
         worker.terminate()
+    deadline = time.monotonic() + TERMINATE_GRACE_S
     for worker in workers:
-        worker.join(timeout=TERMINATE_GRACE_S)
+        worker.join(timeout=max(0.0, deadline - time.monotonic()))
     # SIGTERM runs the worker's handler, which a loaded machine may not schedule in time
     for worker in workers:
         if worker.is_alive():

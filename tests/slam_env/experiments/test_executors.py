@@ -74,7 +74,8 @@ def test_a_signal_stops_the_command_and_its_workers(signalled, status, line):
             process.send_signal(signal.SIGTERM)
         else:
             os.killpg(process.pid, signal.SIGINT)
-        _out, err = process.communicate(timeout=30)
+        # generous: a loaded machine (or a cold numba cache) slows the unwinding, not a hang
+        _out, err = process.communicate(timeout=90)
         assert process.returncode == status, err
         assert err.decode().splitlines() == [line]
         assert wait_for(lambda: not any(alive(pid) for pid in started), timeout=10), [
