@@ -39,7 +39,14 @@ COMPARE = [
 def _started_compare() -> tuple[subprocess.Popen, list[int]]:
     """``compare --workers 2`` in a session of its own, once its two workers run."""
     process = subprocess.Popen(
-        COMPARE, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+        COMPARE,
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        # a command started in the background by a shell without job control inherits SIGINT
+        # ignored (POSIX), and so would this one: Ctrl-C is the default here, as in a terminal
+        preexec_fn=_default_sigint,
     )
 
     def workers() -> list[int]:
@@ -50,6 +57,10 @@ def _started_compare() -> tuple[subprocess.Popen, list[int]]:
         pytest.fail(f"the workers did not start: {process.communicate()}")
     time.sleep(0.5)  # let them reach their first task
     return process, children(process.pid)
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _command(pid: int) -> bytes:
