@@ -47,8 +47,44 @@ class DataSize:
         return cls(len(data) - 1, data.max_detections, len(data.landmark_ids), copies * arrays)
 
 
+class _Simulations:
+    """What the simulated sources share: a ``scenario`` (which their dataclass fields define)
+    whose models generate a new recording per seed, made once in a process
+    (:func:`_cached_dataset` calls ``_build``), and pickling of the fields alone (the cached
+    scenario and recordings stay behind)."""
+
+    scenario: scenarios.Scenario
+
+    @property
+    def varies_with_seed(self) -> bool:
+        return True
+
+    def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
+        """The scenario's ``[estimators.<name>]`` parameter values."""
+        return self.scenario.estimators
+
+    @property
+    def kind(self) -> str:
+        return "simulated"
+
+    def generating_scenario(self) -> scenarios.Scenario:
+        """The scenario whose models generate the data (its noise is the ``matched``
+        profile's)."""
+        return self.scenario
+
+    def dataset(self, seed: int) -> Dataset:
+        return _cached_dataset(self, seed)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+
+
 @dataclasses.dataclass(frozen=True)
-class ScenarioSource:
+class ScenarioSource(_Simulations):
     """Simulated data: ``slam_env.dataset.record(scenario, seed)`` per seed.
 
     Attributes:
@@ -77,26 +113,6 @@ class ScenarioSource:
     def label(self) -> str:
         return self.scenario.name
 
-    @property
-    def varies_with_seed(self) -> bool:
-        return True
-
-    def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
-        """The scenario's thesis-tuned ``[estimators.<name>]`` parameter values."""
-        return self.scenario.estimators
-
-    @property
-    def kind(self) -> str:
-        return "simulated"
-
-    def generating_scenario(self) -> scenarios.Scenario:
-        """The scenario whose models generate the data (its noise is the ``matched``
-        profile's)."""
-        return self.scenario
-
-    def dataset(self, seed: int) -> Dataset:
-        return _cached_dataset(self, seed)
-
     def size(self) -> DataSize:
         """The sizes of a recording, from the scenario alone."""
         scenario = self.scenario
@@ -105,13 +121,6 @@ class ScenarioSource:
 
     def _build(self, seed: int) -> Dataset:
         return record(self.scenario, seed)
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        for name, value in state.items():
-            object.__setattr__(self, name, value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -197,7 +206,7 @@ def _generating_scenario(dataset: Dataset) -> scenarios.Scenario | None:
 
 
 @dataclasses.dataclass(frozen=True)
-class ReplaySource:
+class ReplaySource(_Simulations):
     """Simulations of a real log: ``slam_env.dataset.replay.replay(scenario, log, seed)`` per
     seed (the scenario in the log's arena with its landmarks, driven by its commands).
 
@@ -220,36 +229,10 @@ class ReplaySource:
     def label(self) -> str:
         return f"{self.scenario.name} replay of {Path(self.log).name}"
 
-    @property
-    def varies_with_seed(self) -> bool:
-        return True
-
-    def estimator_defaults(self) -> Mapping[str, Mapping[str, Any]]:
-        """The scenario's ``[estimators.<name>]`` tables."""
-        return self.scenario.estimators
-
-    @property
-    def kind(self) -> str:
-        return "simulated"
-
-    def generating_scenario(self) -> scenarios.Scenario:
-        """The scenario whose models generate the simulations (in the log's arena)."""
-        return self.scenario
-
-    def dataset(self, seed: int) -> Dataset:
-        return _cached_dataset(self, seed)
-
     def _build(self, seed: int) -> Dataset:
         log = _cached_dataset(DatasetSource(self.log), None)
         steps = {"max_episode_steps": self.max_steps} if self.max_steps else None
         return replay(self.scenario, log, seed, overrides=steps)
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        for name, value in state.items():
-            object.__setattr__(self, name, value)
 
 
 Source = ScenarioSource | DatasetSource | InMemorySource | ReplaySource
