@@ -26,8 +26,9 @@ from scenarios.kinds import (
 
 #: The motion kinds of a step, in the order of their codes (``info["odometry_motion_kind"]``).
 MOTION_KINDS = ("stopped", "driving", "turning")
-#: What the odometry reports during a gap: nothing (zero motion) or its last reading again.
-GAP_MODES = ("lost", "held")
+#: What the odometry reports during a gap: nothing (zero motion), its last reading again, or
+#: (``command``) the held command's motion, the robot executing that command meanwhile.
+GAP_MODES = ("lost", "held", "command")
 OUTLIER_DISTRIBUTIONS = ("student_t", "gaussian")
 FALLOFF_SHAPES = ("logistic", "linear")
 #: The largest mean number of false detections per frame (each is a Python-level detection, and
@@ -107,14 +108,24 @@ class OdometryGaps:
     """Gaps in the odometry records: gaps start as a Poisson process of ``rate`` per second
     of recorded steps (a recorded step is followed by one with probability ``1 - exp(-rate
     dt)``) and last a whole number of steps, geometric with mean ``mean_length`` or drawn from
-    ``length_weights`` (weights of the lengths 1, 2, ...); during a gap the odometry reports
-    zero motion (``lost``) or its last reading before the gap (``held``). Each gap step reports
-    its extra odometry uncertainty, :func:`gap_extra_variance` of the last recorded reading's
-    distance and turn with ``distance_noise`` and ``turn_noise`` (the default 1: nothing is
-    known of the motion across a gap but the size of the last reading)."""
+    ``length_weights`` (weights of the lengths 1, 2, ...). During a gap the odometry reports
+    zero motion (``lost``), its last reading before the gap (``held``), or, as a real log's gap
+    arises (``command``; the MRCLAM importer's gap model), the motion of the last recorded
+    step's command held across the gap times ``recorded_scale`` while the robot executes that
+    held command with its forward and sideways speed times a fraction drawn once per gap,
+    normal with mean ``covered_scale`` and standard deviation ``distance_noise``, and its turn
+    rate times one of standard deviation ``turn_noise``. Each gap step reports its extra
+    odometry uncertainty, :func:`gap_extra_variance` with ``distance_noise`` and
+    ``turn_noise`` of the last recorded reading's distance and turn (``lost``, ``held``) or of
+    the held command's distance and turn over the step (``command``, as the importer reports
+    a real gap's steps); the default noises 1: nothing is known of the motion across a gap but
+    the size of what is held."""
 
     rate: float = option(_NON_NEGATIVE, doc="gaps starting per second of recorded steps [1/s]")
-    mode: str = option(Text(GAP_MODES), doc='"lost" (zero motion) or "held" (last reading)')
+    mode: str = option(
+        Text(GAP_MODES),
+        doc='"lost" (zero motion), "held" (last reading) or "command" (held command)',
+    )
     mean_length: float | None = option(
         OptionalValue(Real(1.0)), None, doc="mean of a geometric gap length [steps]"
     )
@@ -127,12 +138,24 @@ class OdometryGaps:
         _NON_NEGATIVE,
         1.0,
         doc="standard deviation of the motion across a gap step, as a fraction of the last "
-        "recorded reading's distance (reported as odometry_extra_variance)",
+        "recorded reading's distance (\"command\": of the held command's, the spread of the "
+        "fraction the robot covers; reported as odometry_extra_variance)",
     )
     turn_noise: float = option(
         _NON_NEGATIVE,
         1.0,
         doc="the same for the turn, as a fraction of the last recorded reading's turn",
+    )
+    recorded_scale: float = option(
+        _NON_NEGATIVE,
+        1.0,
+        doc='"command" mode: the fraction of the held command\'s motion the odometry reports '
+        "(the importer's gap_scale)",
+    )
+    covered_scale: float = option(
+        _NON_NEGATIVE,
+        1.0,
+        doc='"command" mode: the mean fraction of the held command the robot executes',
     )
 
     def check(self, key: str, context: Context) -> None:
@@ -159,8 +182,9 @@ def gap_extra_variance(
 
     Args:
         distance: (...) [m] the motion the odometry holds across the gap in each step (the
-            held command's distance in a real log, the last recorded reading's in the
-            simulator); turn: (...) [rad] its turn.
+            held command's distance in a real log and in the simulator's ``command`` gaps,
+            the last recorded reading's in its ``held`` and ``lost`` ones); turn: (...)
+            [rad] its turn.
         distance_noise, turn_noise: the standard deviation of the true motion across the gap
             as a fraction of the held distance and turn.
     """

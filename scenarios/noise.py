@@ -14,7 +14,9 @@ form; ``matched`` adds their white-noise equivalent at the scenario's nominal st
 pilot's cruise step, :func:`nominal_step`) in quadrature, as docs/simulator.md ("The matched
 noise of the error models") derives: a scale error ``s`` as the fraction ``|s - 1|``; the
 Gauss-Markov error by its variance over one step, ``(std dt)^2``, as a fraction of the
-nominal step; lost gaps by the fraction of steps in gaps; a range bias by its mean square on
+nominal step; lost gaps by the fraction of steps in gaps; command gaps by that fraction times
+``|recorded_scale - covered_scale|`` (their spread is reported per step as
+``odometry_extra_variance``, as held gaps' is); a range bias by its mean square on
 the range floor; outliers by the mixture's variance (a robust equivalent where the Student-t
 has none). Clutter and the detection fall-off are no noise and change nothing.
 """
@@ -68,6 +70,11 @@ def matched_noise(scenario: Scenario) -> dict[str, float | str]:
         _add(extra, "drift_noise", rotation)
     if odometry.gaps is not None and odometry.gaps.mode == "lost":
         share = math.sqrt(gap_share(odometry.gaps, scenario.dt))
+        _add(extra, "motion_noise", share)
+        _add(extra, "turn_noise", share)
+    if odometry.gaps is not None and odometry.gaps.mode == "command":
+        bias = abs(odometry.gaps.recorded_scale - odometry.gaps.covered_scale)
+        share = math.sqrt(gap_share(odometry.gaps, scenario.dt)) * bias
         _add(extra, "motion_noise", share)
         _add(extra, "turn_noise", share)
     if sensor.range_bias is not None:

@@ -254,7 +254,7 @@ class AiboFieldEnv(gym.Env):
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if self._noise is None:
             raise EnvArgumentError("step: call reset() before the first step")
-        command = self._gait_command(action)
+        command = self._odometer.executed_command(self._gait_command(action))
         forward, sideways, turn = command
         world, camera, head, noise = self._world, self._camera, self._head, self._noise
         world.command(forward, sideways, turn)

@@ -23,10 +23,22 @@ from scenarios.error_models import (
     OdometryScale,
     gap_extra_variance,
 )
-from slam_env.sensors import BOUND_SIGMAS, NoiseSource, Odometer, gait_step_motion
+from slam_env.sensors import (
+    BOUND_SIGMAS,
+    NoiseSource,
+    Odometer,
+    gait_step_motion,
+    twist_motion,
+)
 
 #: The info keys of the odometry error models' ground truth (each only where its model is on).
-TRUTH_KEYS = ("odometry_motion_kind", "odometry_correlated", "odometry_gap", "odometry_ungapped")
+TRUTH_KEYS = (
+    "odometry_motion_kind",
+    "odometry_correlated",
+    "odometry_gap",
+    "odometry_ungapped",
+    "odometry_gap_fraction",
+)
 
 Motion = tuple[float, float, float]
 """(dx [m], dy [m], dtheta [rad]) in the frame of the step's start pose."""
@@ -44,6 +56,10 @@ def make_odometer(scenario: Scenario) -> Odometer:
     if odometry.scale is None and odometry.correlated is None and odometry.gaps is None:
         return Odometer(scenario)
     return ModelledOdometer(scenario)
+
+
+def _plus(motion: Motion, error: Motion) -> Motion:
+    return motion[0] + error[0], motion[1] + error[1], motion[2] + error[2]
 
 
 class MotionKindScale:
@@ -110,18 +126,27 @@ class GapProcess:
     """Gaps in the odometry records: after each recorded step a gap follows with probability
     ``1 - exp(-rate dt)`` (one uniform); its length is drawn then (one uniform), geometric
     with the given mean or from the length weights; during the gap the reading is zero
-    (``lost``) or the last reading before the gap (``held``). Every gap lies between two
-    recorded steps, so the gaps seen in the data have exactly the drawn lengths.
+    (``lost``), the last reading before the gap (``held``), or (``command``) the held
+    command's motion over the step times ``recorded_scale`` (what the MRCLAM importer records
+    across a gap) while the robot executes the held command scaled by the gap's fractions
+    (two normals drawn at its start: forward and sideways speed, turn rate;
+    :meth:`executed_command`). Every gap lies between two recorded steps, so the gaps seen in
+    the data have exactly the drawn lengths.
 
     :attr:`gap_variance` (3,) is the extra odometry variance of the current gap's steps,
-    ``gap_extra_variance`` of the last recorded reading's distance and turn, the formula the
-    MRCLAM importer reports a real gap's steps by."""
+    ``gap_extra_variance`` of the last recorded reading's distance and turn (``command``: of
+    the held command's over a step), the formula the MRCLAM importer reports a real gap's
+    steps by."""
 
     def __init__(self, model: OdometryGaps, dt: float) -> None:
+        self._dt = dt
         self._start = -math.expm1(-model.rate * dt)
         self._held = model.mode == "held"
+        self.holds_command = model.mode == "command"
         self._distance_noise = model.distance_noise
         self._turn_noise = model.turn_noise
+        self._recorded_scale = model.recorded_scale
+        self._covered_scale = model.covered_scale
         if model.mean_length is not None:
             self._continue = 1.0 - 1.0 / model.mean_length
             self._cumulative = None
@@ -134,7 +159,32 @@ class GapProcess:
     def reset(self) -> None:
         self._remaining = 0
         self._last: Motion = (0.0, 0.0, 0.0)
+        self._command: Motion = (0.0, 0.0, 0.0)
+        self.fractions = (1.0, 1.0)
+        """(distance, turn) the fractions of the held command the robot executes in the
+        current ``command`` gap."""
         self.gap_variance = _NO_EXTRA_VARIANCE
+
+    @property
+    def in_gap(self) -> bool:
+        """Whether the coming step lies in a gap."""
+        return self._remaining > 0
+
+    def executed_command(self, command: Motion) -> Motion:
+        """The command the robot executes in the coming step when it was given ``command``:
+        in a ``command`` gap the held one times the gap's fractions, else ``command``."""
+        if not (self.holds_command and self._remaining > 0):
+            return command
+        forward, sideways, turn = self._command
+        distance, turned = self.fractions
+        return distance * forward, distance * sideways, turned * turn
+
+    def recorded_motion(self) -> Motion:
+        """``command`` mode: the odometry of a gap step, ``recorded_scale`` times the held
+        command's motion over the step (the command constant, integrated exactly)."""
+        scale = self._recorded_scale
+        dx, dy, dtheta = twist_motion(*self._command, self._dt)
+        return scale * dx, scale * dy, scale * dtheta
 
     def _length(self, noise: NoiseSource) -> int:
         draw = noise.uniform()
@@ -148,18 +198,32 @@ class GapProcess:
         # Inversion of the geometric law P(L > k) = continue^k.
         return 1 + int(math.log1p(-draw) / math.log(self._continue))
 
-    def apply(self, reading: Motion, noise: NoiseSource) -> tuple[Motion, bool]:
-        """The reading reported for a step whose odometry measured ``reading``, and whether
-        the step lies in a gap."""
+    def apply(self, reading: Motion, command: Motion, noise: NoiseSource) -> tuple[Motion, bool]:
+        """The reading reported for a step of ``command`` whose odometry measured ``reading``
+        (``command`` mode: already the gap's on a gap step), and whether the step lies in a
+        gap."""
         if self._remaining > 0:
             self._remaining -= 1
+            if self.holds_command:
+                return reading, True
             return (self._last if self._held else (0.0, 0.0, 0.0)), True
         self._last = reading
+        self._command = command
         if noise.uniform() < self._start:
             self._remaining = self._length(noise)
-            dx, dy, dtheta = reading
+            if self.holds_command:
+                self.fractions = (
+                    self._covered_scale + self._distance_noise * noise.normal(),
+                    self._covered_scale + self._turn_noise * noise.normal(),
+                )
+                forward, sideways, turn = command
+                # the importer's held distance: the path length of the held command
+                distance, turned = math.hypot(forward, sideways) * self._dt, turn * self._dt
+            else:
+                dx, dy, turned = reading
+                distance = math.hypot(dx, dy)
             self.gap_variance = gap_extra_variance(
-                math.hypot(dx, dy), dtheta, self._distance_noise, self._turn_noise
+                distance, turned, self._distance_noise, self._turn_noise
             )
         return reading, False
 
@@ -169,9 +233,12 @@ class ModelledOdometer(Odometer):
     their ground truth goes to the info (keys only for the models that are on):
     ``odometry_motion_kind`` (int: 0 stopped, 1 driving, 2 turning), ``odometry_correlated``
     (3,) the Gauss-Markov error added this step (``e_k dt``: dx [m], dy [m], dtheta [rad]),
-    ``odometry_gap`` (bool, the step's record is missing) and ``odometry_ungapped`` (3,) the
-    reading the gap replaced (the reported one outside gaps). With the gap model on, the
-    observation carries each step's ``odometry_extra_variance`` (:meth:`extra_variance`).
+    ``odometry_gap`` (bool, the step's record is missing), ``odometry_ungapped`` (3,) the
+    reading the gap replaced (the reported one outside gaps; ``command`` mode: the reading of
+    the executed motion with the same noise) and, in ``command`` mode,
+    ``odometry_gap_fraction`` (2,) the fractions of the held command's speed and turn rate the
+    robot executed (1 outside gaps). With the gap model on, the observation carries each
+    step's ``odometry_extra_variance`` (:meth:`extra_variance`).
 
     The bounds (:attr:`limits`) grow by the largest scale and by ``BOUND_SIGMAS`` stationary
     standard deviations of the Gauss-Markov error over a step; :attr:`extra_variance_limit`
@@ -185,6 +252,7 @@ class ModelledOdometer(Odometer):
             None if odometry.correlated is None else GaussMarkovError(odometry.correlated, dt)
         )
         self._gaps = None if odometry.gaps is None else GapProcess(odometry.gaps, dt)
+        self._action_limits = tuple(scenario.action_limits)
         limit_xy, _, limit_theta = self.limits
         if self._scale is not None:
             translation_scale, rotation_scale = self._scale.largest
@@ -225,24 +293,52 @@ class ModelledOdometer(Odometer):
         (module docstring)."""
         executed = gait_step_motion(previous, command, self._dt, self._lag)
         info: dict[str, Any] = {}
-        reported = executed
+        gaps = self._gaps
+        # a command gap's odometry is the held command's motion, not the executed one
+        recorded = (
+            gaps.recorded_motion()
+            if gaps is not None and gaps.holds_command and gaps.in_gap
+            else None
+        )
+        nominal = executed if recorded is None else recorded
+        reported, ungapped = nominal, executed
         if self._scale is not None:
             kind = self._scale.kind(executed)
-            reported = self._scale.scaled(executed, kind)
+            reported = self._scale.scaled(nominal, kind)
+            ungapped = self._scale.scaled(executed, kind)
             info["odometry_motion_kind"] = kind
-        dx, dy, dtheta = self.slip(executed, reported, noise)
+        slip = self.slip(executed, (0.0, 0.0, 0.0), noise)
+        reported, ungapped = _plus(reported, slip), _plus(ungapped, slip)
         if self._correlated is not None:
             error = self._correlated.advance(noise)
-            dx, dy, dtheta = dx + error[0], dy + error[1], dtheta + error[2]
+            reported, ungapped = _plus(reported, error), _plus(ungapped, error)
             info["odometry_correlated"] = np.array(error)
-        reading = self.clip((dx, dy, dtheta))
-        if self._gaps is not None:
-            info["odometry_ungapped"] = np.array(reading)
-            reading, in_gap = self._gaps.apply(reading, noise)
+        reading = self.clip(reported)
+        if gaps is not None:
+            info["odometry_ungapped"] = np.array(
+                reading if recorded is None else self.clip(ungapped)
+            )
+            reading, in_gap = gaps.apply(reading, command, noise)
             info["odometry_gap"] = in_gap
-            self._extra_variance = self._gaps.gap_variance if in_gap else _NO_EXTRA_VARIANCE
+            if gaps.holds_command:
+                info["odometry_gap_fraction"] = np.array(gaps.fractions if in_gap else (1.0, 1.0))
+            self._extra_variance = gaps.gap_variance if in_gap else _NO_EXTRA_VARIANCE
         self._info = info
         return np.array(reading)
+
+    def executed_command(self, command: tuple[float, float, float]) -> tuple[float, float, float]:
+        """The command the robot executes in the coming step when given ``command``: in a gap
+        of the ``command`` mode the held command times the gap's fractions (clipped to the
+        gait's limits), else ``command``."""
+        if self._gaps is None:
+            return command
+        executed = self._gaps.executed_command(command)
+        if executed is command:
+            return command
+        return tuple(
+            min(max(value, -limit), limit)
+            for value, limit in zip(executed, self._action_limits, strict=True)
+        )
 
     def extra_variance(self) -> np.ndarray | None:
         """(3,) the last step's extra odometry variance (dx, dy, dtheta) [m^2, m^2, rad^2]: the
@@ -262,4 +358,6 @@ class ModelledOdometer(Odometer):
         if self._gaps is not None:
             info["odometry_ungapped"] = np.zeros(3)
             info["odometry_gap"] = False
+            if self._gaps.holds_command:
+                info["odometry_gap_fraction"] = np.ones(2)
         return info

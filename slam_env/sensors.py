@@ -435,6 +435,11 @@ class Odometer:
         turn_limit += BOUND_SIGMAS * self._rotation_per_meter * largest_step
         self.limits = (translation_limit, translation_limit, min(turn_limit, math.pi))
 
+    def executed_command(self, command: tuple[float, float, float]) -> tuple[float, float, float]:
+        """The command the robot executes in the coming step when given ``command``: the
+        same (an odometry gap model may hold an earlier one, ``slam_env.odometry_errors``)."""
+        return command
+
     def executed(
         self, previous: tuple[float, float, float], command: tuple[float, float, float]
     ) -> tuple[float, float, float]:

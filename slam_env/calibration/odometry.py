@@ -339,6 +339,8 @@ class GapFit:
             pooled): the importer's ``gap_scale`` that would leave no bias.
         distance_noise, turn_noise: the standard deviation of that fraction beyond the
             odometry noise of the windows, for the distance and the turn.
+        applied_scale: the ``gap_scale`` the importer applied (the fraction of the held
+            command its odometry records across a gap).
     """
 
     windows: int
@@ -346,6 +348,7 @@ class GapFit:
     scale: float
     distance_noise: float
     turn_noise: float
+    applied_scale: float
 
 
 def fit_gaps(data: Windows, noise: MotionNoise, applied_scale: float) -> GapFit | None:
@@ -391,6 +394,7 @@ def fit_gaps(data: Windows, noise: MotionNoise, applied_scale: float) -> GapFit 
         scale=float(applied_scale + slope),
         distance_noise=distance_noise,
         turn_noise=turn_noise,
+        applied_scale=float(applied_scale),
     )
 
 

@@ -148,15 +148,20 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
     def rounded(value: float) -> float:
         return float(f"{value:.4g}")
 
-    # The spread of the motion across the records' gaps, as the importer's gap model has it
-    # (the simulator's gap steps report their extra variance by the same formula).
+    # A gap as the records show it: the odometry holds the command at the importer's scale
+    # while the robot covers the fitted fraction of it, with the fitted spread (the simulator's
+    # gap steps report their extra variance by the importer's formula); without a gap fit, the
+    # last reading held.
     gaps = calibration.gaps
-    gap_noise = (
-        {}
+    gap_model = (
+        {"mode": "held"}
         if gaps is None
         else {
+            "mode": "command",
             "distance_noise": rounded(gaps.distance_noise),
             "turn_noise": rounded(gaps.turn_noise),
+            "recorded_scale": rounded(gaps.applied_scale),
+            "covered_scale": rounded(gaps.scale),
         }
     )
 
@@ -200,12 +205,8 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
             "correlation_time": rounded(fit.correlation_time),
             "std": [rounded(v) for v in fit.correlated_std],
         },
-        "odometry.gaps": {
-            "rate": rounded(fit.gap_rate),
-            "mode": "held",
-            "mean_length": rounded(fit.gap_length),
-        }
-        | gap_noise,
+        "odometry.gaps": {"rate": rounded(fit.gap_rate), "mean_length": rounded(fit.gap_length)}
+        | gap_model,
     }
 
 

@@ -113,7 +113,7 @@ BAD = {
     ),
     "unknown gap mode": (
         {"odometry.gaps": {"rate": 0.1, "mode": "repeated", "mean_length": 2.0}},
-        r'odometry\.gaps\.mode: expected one of "lost", "held"',
+        r'odometry\.gaps\.mode: expected one of "lost", "held", "command"',
     ),
     "bias of an unknown landmark": (
         {"sensor.range_bias": {"ids": [9], "values": [0.1]}},

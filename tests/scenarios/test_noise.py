@@ -69,6 +69,16 @@ def test_matched_noise_of_lost_gaps_is_their_share_of_the_steps():
     assert implied == pytest.approx(share, abs=0.02)
     held = scenario.with_overrides({"odometry.gaps.mode": "held"})
     assert matched_noise(held)["motion_noise"] == 0.1
+    # command gaps: their share times the bias of the recorded against the covered fraction
+    command = scenario.with_overrides(
+        {
+            "odometry.gaps.mode": "command",
+            "odometry.gaps.recorded_scale": 0.9,
+            "odometry.gaps.covered_scale": 0.6,
+        }
+    )
+    noise = matched_noise(command)
+    assert noise["motion_noise"] ** 2 - 0.1**2 == pytest.approx(share * 0.3**2, abs=0.002)
 
 
 @pytest.mark.parametrize(

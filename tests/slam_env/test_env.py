@@ -267,7 +267,7 @@ ALL_ERROR_MODELS = {
     "sensor.detection_falloff": {"shape": "linear", "start": 1.0, "end": 3.0},
     "odometry.scale": {"turning": [1.0, 1.0, 1.3]},
     "odometry.correlated": {"correlation_time": 5.0, "std": [0.002, 0.001, 0.01]},
-    "odometry.gaps": {"rate": 0.05, "mode": "held", "mean_length": 3.0},
+    "odometry.gaps": {"rate": 0.05, "mode": "command", "mean_length": 3.0},
 }
 ERROR_MODEL_INFO = {
     "detection_range_bias": ((8,), np.float64),
@@ -276,6 +276,7 @@ ERROR_MODEL_INFO = {
     "odometry_correlated": ((3,), np.float64),
     "odometry_gap": ((), bool),
     "odometry_ungapped": ((3,), np.float64),
+    "odometry_gap_fraction": ((2,), np.float64),
 }
 
 

@@ -269,3 +269,98 @@ def test_estimators_widen_their_pose_covariance_on_simulated_gap_steps(name):
     plain = estimators.step(untold, odometry, Measurements.empty()).pose_cov
     added = np.trace(widened[:2, :2]) - np.trace(plain[:2, :2])
     assert extra[0] > 0 and added == pytest.approx(2 * extra[0], rel=0.3)
+
+
+def _twist(command: np.ndarray, duration: float) -> np.ndarray:
+    """(N, 3) the exact motion of constant commands (N, 3) (forward, sideways [m/s], turn
+    [rad/s]) over ``duration`` [s], in the start frame."""
+    forward, sideways, turn = command.T
+    angle = turn * duration
+    safe = np.where(angle == 0.0, 1.0, angle)
+    along = np.where(angle == 0.0, 1.0, np.sin(safe) / safe) * duration
+    across = np.where(angle == 0.0, 0.0, (1.0 - np.cos(safe)) / safe) * duration
+    return np.stack(
+        [along * forward - across * sideways, across * forward + along * sideways, angle], axis=1
+    )
+
+
+def _compose(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """(N, 3) ``first`` then ``second`` (each (N, 3) in its own start frame)."""
+    cos, sin = np.cos(first[:, 2]), np.sin(first[:, 2])
+    return np.stack(
+        [
+            first[:, 0] + cos * second[:, 0] - sin * second[:, 1],
+            first[:, 1] + sin * second[:, 0] + cos * second[:, 1],
+            first[:, 2] + second[:, 2],
+        ],
+        axis=1,
+    )
+
+
+COMMAND_GAPS = {
+    "rate": 1.5,
+    "mode": "command",
+    "mean_length": 3.0,
+    "recorded_scale": 0.9,
+    "covered_scale": 0.8,
+    "distance_noise": 0.3,
+    "turn_noise": 0.2,
+}
+
+
+def test_command_gaps_record_the_held_command_while_the_robot_executes_it_scaled():
+    """``command`` gaps as a real log's arise: a gap step's odometry is ``recorded_scale``
+    times the motion of the last recorded step's command held for the step, the robot's true
+    motion (from the poses) is that command times the gap's fractions (after the body's lag
+    of one substep), the fractions are normal with mean ``covered_scale`` and the noises'
+    spreads, and the extra variance is the importer's, of the held command's path and turn;
+    all computed here from the info's truth and the commands given."""
+    scenario = scenarios.load("thesis_synthetic")
+    dt, lag = scenario.dt, scenario.substep
+    fractions = []
+    for seed in range(2):
+        steps = _run("thesis_synthetic", {"odometry.gaps": COMMAND_GAPS}, seed=seed, steps=2500)
+        missing = steps["info/odometry_gap"][1:].astype(bool)
+        actions = steps["action"].astype(np.float64)
+        last_recorded = np.maximum.accumulate(np.where(~missing, np.arange(len(missing)), 0))
+        held = actions[last_recorded[missing]]
+        reported = steps["obs/odometry"][1:]
+        truth = _true_motion(steps["info/pose"])
+        # pymunk's solver leaves up to 2e-6 m where the command jumps (a gap's start and end)
+        np.testing.assert_allclose(reported[~missing], truth[~missing], atol=1e-5)
+        np.testing.assert_allclose(
+            reported[missing],
+            COMMAND_GAPS["recorded_scale"] * _twist(held, dt),
+            rtol=1e-6,
+            atol=1e-9,
+        )
+        fraction = steps["info/odometry_gap_fraction"][1:]
+        assert np.all(fraction[~missing] == 1.0)
+        executed = actions.copy()
+        # the robot executes the scaled held command within the gait's limits
+        limits = np.array(scenario.action_limits)
+        executed[missing] = np.clip(held * fraction[missing][:, [0, 0, 1]], -limits, limits)
+        previous = np.vstack([np.zeros(3), executed[:-1]])
+        expected = _compose(_twist(previous, lag), _twist(executed, dt - lag))
+        np.testing.assert_allclose(truth, expected, atol=1e-5)
+        distance = np.hypot(held[:, 0], held[:, 1]) * dt
+        variance = np.zeros_like(reported)
+        variance[missing] = np.stack(
+            [
+                (COMMAND_GAPS["distance_noise"] * distance) ** 2,
+                (COMMAND_GAPS["distance_noise"] * distance) ** 2,
+                (COMMAND_GAPS["turn_noise"] * held[:, 2] * dt) ** 2,
+            ],
+            axis=1,
+        )
+        np.testing.assert_allclose(steps["obs/odometry_extra_variance"][1:], variance, rtol=1e-6)
+        starts = np.flatnonzero(missing & ~np.concatenate([[False], missing[:-1]]))
+        fractions.append(fraction[starts])
+    fractions = np.concatenate(fractions)
+    count = len(fractions)
+    assert count > 300
+    for column, noise in enumerate((COMMAND_GAPS["distance_noise"], COMMAND_GAPS["turn_noise"])):
+        assert abs(
+            fractions[:, column].mean() - COMMAND_GAPS["covered_scale"]
+        ) < 5 * noise / math.sqrt(count)
+        assert fractions[:, column].std() == pytest.approx(noise, rel=5 / math.sqrt(2 * count))

@@ -25,6 +25,10 @@ SETTINGS = {
     "sensor.outliers.range_std_fraction": 0.2,
     "sensor.outliers.bearing_std_deg": 10.0,
     "odometry.gaps.rate": 0.2,
+    # A simulation keeps no held motion (the importer's GAP_EXTRA), so its gap windows stay in
+    # the correlated error's fit: held gaps (the last reading, the loop's steady motion) add
+    # little error there; command gaps, the shipped mode, would add their spread.
+    "odometry.gaps.mode": "held",
 }
 
 
