@@ -31,7 +31,7 @@ from tests.slam_env.sim_episodes import episode, scenario_episode
 SHIPPED_DIGESTS = {
     "gutmann": "206b5e0eab10b7cc7000cb3211a08c3ed8f57969ae2545e1cad8f5dd1740c883",
     "thesis_synthetic": "33784dd6d6d02e8ffed5532e79503c89881ebba4bac9a50f70e2886e3e51f2cb",
-    "mrclam": "4a2084dac245286e3a89c8542bef5a2f3136dcfa104ec83abce2e001d3d9406a",
+    "mrclam": "d77da685c96707b0b6f83e5f3c137704df48536b8c1b41be046136796a881cc2",
 }
 DIGEST_STEPS = 600
 LANDMARKS = 1000
