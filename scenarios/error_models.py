@@ -41,6 +41,7 @@ ERROR_MODEL_TABLES = (
     "odometry.correlated",
     "odometry.gaps",
     "sensor.range_bias",
+    "sensor.correlated_bearing",
     "sensor.outliers",
     "sensor.clutter",
     "sensor.detection_falloff",
@@ -214,6 +215,26 @@ class RangeBias:
         for index, landmark in enumerate(self.ids):
             if landmark in self.ids[:index]:
                 raise context.fail(join(join(key, "ids"), index), "an id given once", landmark)
+
+
+@_frozen
+class CorrelatedBearing:
+    """A bearing error shared by every landmark detection of a camera frame and correlated in
+    time (the real cameras' heading against the truth wanders: on MRCLAM two landmarks seen in
+    one frame have bearing errors correlated by 0.7-0.9): a first-order Gauss-Markov process,
+    stationary with standard deviation ``std_deg`` and correlation time ``correlation_time``,
+    advanced at each frame by the time since the last (exactly discretised: ``e = a e' +
+    sqrt(1 - a^2) std w``, ``a = exp(-elapsed / correlation_time)``, one normal per frame,
+    started stationary) and added to each landmark detection's bearing of the frame."""
+
+    correlation_time: float = option(_POSITIVE, doc="correlation time tau of the process [s]")
+    std_deg: float = option(
+        _NON_NEGATIVE, doc="stationary standard deviation of the shared bearing error [deg]"
+    )
+
+    @property
+    def std(self) -> float:
+        return math.radians(self.std_deg)
 
 
 @_frozen

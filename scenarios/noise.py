@@ -16,9 +16,9 @@ noise of the error models") derives: a scale error ``s`` as the fraction ``|s - 
 Gauss-Markov error by its variance over one step, ``(std dt)^2``, as a fraction of the
 nominal step; lost gaps by the fraction of steps in gaps; command gaps by that fraction times
 ``|recorded_scale - covered_scale|`` (their spread is reported per step as
-``odometry_extra_variance``, as held gaps' is); a range bias by its mean square on
-the range floor; outliers by the mixture's variance (a robust equivalent where the Student-t
-has none). Clutter and the detection fall-off are no noise and change nothing.
+``odometry_extra_variance``, as held gaps' is); a range bias by its mean square on the range
+floor; a correlated bearing error by its stationary variance on the bearing noise; outliers
+by the mixture's variance (a robust equivalent where the Student-t has none). Clutter and the detection fall-off are no noise and change nothing.
 """
 
 from __future__ import annotations
@@ -79,6 +79,8 @@ def matched_noise(scenario: Scenario) -> dict[str, float | str]:
         _add(extra, "turn_noise", share)
     if sensor.range_bias is not None:
         _add(extra, "min_range_noise", math.sqrt(_mean_square_bias(scenario)))
+    if sensor.correlated_bearing is not None:
+        _add(extra, "bearing_noise", sensor.correlated_bearing.std)
     if sensor.outliers is not None:
         noise["range_noise"] = _mixture_std(sensor.outliers, sensor.range_std_fraction, "range")
         noise["bearing_noise"] = _mixture_std(sensor.outliers, sensor.bearing_std, "bearing")

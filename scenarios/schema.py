@@ -17,6 +17,7 @@ from typing import Any
 from scenarios.error_models import (
     ERROR_MODEL_TABLES,
     Clutter,
+    CorrelatedBearing,
     CorrelatedOdometryNoise,
     DetectionFalloff,
     OdometryGaps,
@@ -202,6 +203,11 @@ class Sensor:
     )
     range_bias: RangeBias | None = option(
         OptionalTable(RangeBias), None, doc="a fixed range bias per landmark"
+    )
+    correlated_bearing: CorrelatedBearing | None = option(
+        OptionalTable(CorrelatedBearing),
+        None,
+        doc="a bearing error shared by a frame's detections, correlated in time",
     )
     outliers: Outliers | None = option(
         OptionalTable(Outliers), None, doc="heavy-tailed range and bearing errors"

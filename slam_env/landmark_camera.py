@@ -35,7 +35,7 @@ from slam_env.sensors import Camera, DetectionRecord, NoiseSource, compensate
 VECTORISED_LANDMARKS = 64
 
 #: The info keys of the sensing error models' ground truth (each only where its model is on).
-TRUTH_KEYS = ("detection_range_bias", "detection_outlier")
+TRUTH_KEYS = ("detection_range_bias", "detection_outlier", "detection_bearing_drift")
 
 Candidate = tuple[int, float, float, float]
 """A landmark in view of a frame: (index, dx, dy, squared distance) with (dx, dy) its offset
@@ -51,6 +51,7 @@ def make_camera(scenario: Scenario, geometry: FieldGeometry, world: World) -> Ca
         model is not None
         for model in (
             sensor.range_bias,
+            sensor.correlated_bearing,
             sensor.outliers,
             sensor.clutter,
             sensor.detection_falloff,
@@ -67,6 +68,9 @@ class LandmarkCamera(Camera):
 
     - range bias: each landmark's bias (drawn at the episode's start) is added to its measured
       range; ``info["detection_range_bias"]`` (K,) holds the bias of each slot's detection;
+    - correlated bearing: a Gauss-Markov bearing error, advanced at each frame by the time
+      since the last (one normal) and added to every landmark detection's bearing of the
+      frame; ``info["detection_bearing_drift"]`` (K,) [rad] holds each slot's (0 for clutter);
     - outliers: a detection is an outlier with probability ``rate`` (one uniform); its range
       and bearing errors are then the outlier distribution's instead of the Gaussian noise;
       ``info["detection_outlier"]`` (K,) int8 marks them;
@@ -112,6 +116,9 @@ class LandmarkCamera(Camera):
             else LandmarkBiases(sensor.range_bias, geometry.pole_ids)
         )
         self._biases: list[float] = [0.0] * count
+        self._drift_model = sensor.correlated_bearing
+        self._drift = 0.0
+        self._frame_time = 0.0
         if self._outliers is not None:
             self.range_limit = max(
                 self.range_limit,
@@ -121,16 +128,32 @@ class LandmarkCamera(Camera):
             self.range_limit += self._bias_model.largest
         self._slot_biases: list[float] = []
         self._slot_outliers: list[int] = []
+        self._slot_drifts: list[float] = []
 
     def begin_step(self) -> None:
         super().begin_step()
         self._slot_biases = []
         self._slot_outliers = []
+        self._slot_drifts = []
 
     def start_episode(self, noise: NoiseSource) -> None:
-        """Draw the episode's range biases (when that model is on)."""
+        """Draw the episode's range biases and start the correlated bearing error, stationary
+        (when those models are on)."""
         if self._bias_model is not None:
             self._biases = self._bias_model.draw(noise)
+        if self._drift_model is not None:
+            self._drift = self._drift_model.std * noise.normal()
+            self._frame_time = 0.0
+
+    def _advance_drift(self, time: float, noise: NoiseSource) -> float:
+        """The correlated bearing error [rad] of the frame at ``time`` [s] (one normal)."""
+        model = self._drift_model
+        decay = math.exp(-(time - self._frame_time) / model.correlation_time)
+        self._drift = decay * self._drift + math.sqrt(1.0 - decay * decay) * model.std * (
+            noise.normal()
+        )
+        self._frame_time = time
+        return self._drift
 
     def capture(
         self,
@@ -152,6 +175,7 @@ class LandmarkCamera(Camera):
             else self._in_view(x, y, cos_axis, sin_axis)
         )
         falloff, outliers = self._falloff, self._outliers
+        drift = 0.0 if self._drift_model is None else self._advance_drift(time, noise)
         for index, dx, dy, squared in candidates:
             probability = self._detection_probability
             if falloff is not None:
@@ -169,6 +193,8 @@ class LandmarkCamera(Camera):
             else:
                 measured_range = true_range * (1.0 + self._range_std_fraction * noise.normal())
                 bearing = math.atan2(dy, dx) - theta + self._bearing_std * noise.normal()
+            if drift:
+                bearing += drift
             bias = self._biases[index]
             if self._bias_model is not None:
                 measured_range += bias
@@ -196,6 +222,7 @@ class LandmarkCamera(Camera):
                 ),
                 bias,
                 int(outlier),
+                drift,
             )
         if self._clutter is not None:
             self._capture_clutter((x, y, theta, pan, time), noise, motion)
@@ -230,12 +257,16 @@ class LandmarkCamera(Camera):
                 ),
                 0.0,
                 0,
+                0.0,
             )
 
-    def _keep_with_truth(self, detection: DetectionRecord, bias: float, outlier: int) -> None:
+    def _keep_with_truth(
+        self, detection: DetectionRecord, bias: float, outlier: int, drift: float
+    ) -> None:
         if self.keep(detection):
             self._slot_biases.append(bias)
             self._slot_outliers.append(outlier)
+            self._slot_drifts.append(drift)
 
     def _in_view(self, x: float, y: float, cos_axis: float, sin_axis: float) -> list[Candidate]:
         """The landmarks within the field of view and range, one by one (the plain camera's
@@ -284,7 +315,8 @@ class LandmarkCamera(Camera):
 
     def extra_info(self) -> dict[str, np.ndarray]:
         """``detection_range_bias`` (K,) [m] with the range bias model,
-        ``detection_outlier`` (K,) int8 with the outlier model (0 in empty slots)."""
+        ``detection_outlier`` (K,) int8 with the outlier model, ``detection_bearing_drift``
+        (K,) [rad] with the correlated bearing model (0 in empty slots)."""
         info = {}
         count = len(self._slot_biases)
         if self._bias_model is not None:
@@ -295,4 +327,8 @@ class LandmarkCamera(Camera):
             outliers = np.zeros(self.capacity, dtype=np.int8)
             outliers[:count] = self._slot_outliers
             info["detection_outlier"] = outliers
+        if self._drift_model is not None:
+            drifts = np.zeros(self.capacity)
+            drifts[:count] = self._slot_drifts
+            info["detection_bearing_drift"] = drifts
         return info

@@ -43,7 +43,8 @@ class Detections:
     Attributes:
         ranges, bearings: (N,) measured [m], [rad].
         true_ranges, true_bearings: (N,) from the step's true pose [m], [rad].
-        landmarks: (N,) the landmark id (signature); dataset: (N,) the dataset's index.
+        landmarks: (N,) the landmark id (signature); dataset: (N,) the dataset's index;
+        steps: (N,) the step's index in its dataset.
     """
 
     ranges: np.ndarray
@@ -52,6 +53,7 @@ class Detections:
     true_bearings: np.ndarray
     landmarks: np.ndarray
     dataset: np.ndarray
+    steps: np.ndarray
 
     def __len__(self) -> int:
         return int(self.ranges.shape[0])
@@ -95,6 +97,7 @@ def detections(datasets: Sequence[Dataset]) -> Detections:
                 true_bearing[keep],
                 signatures[keep],
                 np.full(int(keep.sum()), index),
+                steps[keep],
             )
         )
     found = (

@@ -65,6 +65,8 @@ class SimulatorFit:
             variance) per window length.
         scales: (dx, dy, dtheta) odometry / truth per motion kind.
         gap_rate: [1/s] gaps per recorded second; gap_length: their mean length [steps].
+        shared_bearing_std: [rad] the bearing error shared by the detections of a step
+            (:func:`_shared_bearing`); shared_bearing_time: [s] its correlation time.
     """
 
     fov: float
@@ -85,6 +87,14 @@ class SimulatorFit:
     scales: dict[str, tuple[float, float, float]]
     gap_rate: float
     gap_length: float
+    shared_bearing_std: float
+    shared_bearing_time: float
+
+
+SHARED_BEARING_LAGS = 30
+"""[steps] the lags the shared bearing error's autocovariance is fitted over (3 s at 0.1 s)."""
+MIN_LAG_PAIRS = 20
+"""Pairs of steps with detections a lag needs to be fitted."""
 
 
 def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> SimulatorFit:
@@ -112,6 +122,7 @@ def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> Simu
     median_range = float(np.median(found.true_ranges[real]))
     growth, tau, stds = _correlated(calibration.dt, datasets)
     gap_rate, gap_length = _gaps(datasets)
+    shared_std, shared_time = _shared_bearing(found, real & ~_beyond(real, beyond), dt)
     return SimulatorFit(
         fov=float(fov),
         min_range=float(min_range),
@@ -131,7 +142,61 @@ def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> Simu
         scales=_scales(calibration),
         gap_rate=gap_rate,
         gap_length=gap_length,
+        shared_bearing_std=shared_std,
+        shared_bearing_time=shared_time,
     )
+
+
+def _beyond(real: np.ndarray, beyond: np.ndarray) -> np.ndarray:
+    """(N,) ``beyond`` (over the ``real`` detections) over all of them."""
+    mask = np.zeros(real.shape, dtype=bool)
+    mask[np.flatnonzero(real)[beyond]] = True
+    return mask
+
+
+def _shared_bearing(found: meas.Detections, usable: np.ndarray, dt: float) -> tuple[float, float]:
+    """The bearing error shared by the detections of one step and correlated in time (std
+    [rad], correlation time [s]), from the ``usable`` detections (N,) of ``found``: its
+    variance is the mean product of the errors of two detections at one step (their white
+    errors are independent); its autocovariance at l steps the mean product of the mean
+    errors of two steps l apart, l = 1 ... ``SHARED_BEARING_LAGS``; the correlation time
+    is the weighted least-squares fit of ``variance exp(-l dt / tau)`` to those. Each
+    dataset's median error (a constant offset of its camera) is taken out first. (0, dt)
+    where no step holds two detections or their errors do not correlate."""
+    pair_sum = pair_count = 0.0
+    lagged = np.zeros(SHARED_BEARING_LAGS)
+    counts = np.zeros(SHARED_BEARING_LAGS)
+    errors, steps, owners = found.bearing_errors[usable], found.steps[usable], found.dataset[usable]
+    for owner in np.unique(owners):
+        mine = owners == owner
+        error = errors[mine] - np.median(errors[mine])
+        step = steps[mine]
+        sums = np.bincount(step, weights=error)
+        squares = np.bincount(step, weights=error * error)
+        seen = np.bincount(step)
+        pair_sum += float(((sums**2 - squares) / 2.0).sum())
+        pair_count += float((seen * (seen - 1) / 2.0).sum())
+        mean = sums / np.maximum(seen, 1)
+        for lag in range(1, SHARED_BEARING_LAGS + 1):
+            both = (seen[:-lag] > 0) & (seen[lag:] > 0)
+            lagged[lag - 1] += float((mean[:-lag] * mean[lag:])[both].sum())
+            counts[lag - 1] += float(both.sum())
+    variance = pair_sum / pair_count if pair_count else 0.0
+    if not variance > 0.0:
+        return 0.0, dt
+    used = counts >= MIN_LAG_PAIRS
+    covariance = lagged[used] / counts[used]
+    lags = np.arange(1, SHARED_BEARING_LAGS + 1)[used] * dt
+
+    def misfit(log_tau: float) -> float:
+        fitted = variance * np.exp(-lags / math.exp(log_tau))
+        return float(np.sum(counts[used] * (covariance - fitted) ** 2))
+
+    longest = 10.0 * SHARED_BEARING_LAGS * dt
+    best = optimize.minimize_scalar(
+        misfit, bounds=(math.log(dt), math.log(longest)), method="bounded"
+    )
+    return math.sqrt(variance), float(math.exp(best.x))
 
 
 def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, dict[str, Any]]:
@@ -152,6 +217,17 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
     # while the robot covers the fitted fraction of it, with the fitted spread (the simulator's
     # gap steps report their extra variance by the importer's formula); without a gap fit, the
     # last reading held.
+    shared = fit.shared_bearing_std
+    correlated_bearing = (
+        {}
+        if shared == 0.0
+        else {
+            "sensor.correlated_bearing": {
+                "correlation_time": rounded(fit.shared_bearing_time),
+                "std_deg": rounded(math.degrees(shared)),
+            }
+        }
+    )
     gaps = calibration.gaps
     gap_model = (
         {"mode": "held"}
@@ -175,7 +251,10 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
             "range_std_fraction": rounded(
                 math.hypot(white.range_noise, white.min_range_noise / fit.max_range)
             ),
-            "bearing_std_deg": rounded(math.degrees(white.bearing_noise)),
+            # the white part: the one-detection fit's spread less the shared error's
+            "bearing_std_deg": rounded(
+                math.degrees(math.sqrt(max(white.bearing_noise**2 - shared**2, 0.0)))
+            ),
         },
         "sensor.range_bias": {"mean": 0.0, "std": rounded(fit.range_bias_std)},
         "sensor.outliers": {
@@ -207,7 +286,7 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
         },
         "odometry.gaps": {"rate": rounded(fit.gap_rate), "mean_length": rounded(fit.gap_length)}
         | gap_model,
-    }
+    } | correlated_bearing
 
 
 def _frame_interval(datasets: Sequence[Dataset]) -> float:
@@ -389,5 +468,7 @@ def format_fit(fit: SimulatorFit) -> str:
         "  odometry / truth per motion kind: "
         + ", ".join(f"{k} {v[0]:.3f} / {v[2]:.3f}" for k, v in fit.scales.items()),
         f"  gaps: {fit.gap_rate:.4f} per second, mean {fit.gap_length:.2f} steps",
+        f"  bearing error shared by a step's detections: std {fit.shared_bearing_std:.4f} rad, "
+        f"correlation time {fit.shared_bearing_time:.2f} s",
     ]
     return "\n".join(lines)

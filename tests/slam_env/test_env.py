@@ -262,6 +262,7 @@ def test_scenario_reproduces_the_datasets_statistics(name):
 
 ALL_ERROR_MODELS = {
     "sensor.range_bias": {"std": 0.05},
+    "sensor.correlated_bearing": {"correlation_time": 2.0, "std_deg": 1.0},
     "sensor.outliers": {"rate": 0.1, "range_std_fraction": 0.3, "bearing_std_deg": 10.0},
     "sensor.clutter": {"rate": 0.2},
     "sensor.detection_falloff": {"shape": "linear", "start": 1.0, "end": 3.0},
@@ -272,6 +273,7 @@ ALL_ERROR_MODELS = {
 ERROR_MODEL_INFO = {
     "detection_range_bias": ((8,), np.float64),
     "detection_outlier": ((8,), np.int8),
+    "detection_bearing_drift": ((8,), np.float64),
     "odometry_motion_kind": ((), int),
     "odometry_correlated": ((3,), np.float64),
     "odometry_gap": ((), bool),

@@ -253,3 +253,46 @@ def test_outlier_draws_follow_the_student_t_law(dof):
         assert stats.kstest(component, stats.t(dof).cdf).pvalue > 1e-4
     # Other degrees of freedom are told apart at this size.
     assert stats.kstest(values[:, 0], stats.t(2 * dof).cdf).pvalue < 1e-4
+
+
+def test_correlated_bearing_is_shared_by_a_frame_and_gauss_markov_in_time():
+    """The error of each detection's bearing (computed here from the true pose) is the shared
+    error of the info plus white noise of the set spread; the shared error is one value per
+    frame, stationary with the set spread, and from frame to frame an AR(1) with coefficient
+    exp(-dt / tau); the mean product of two detections' errors in one frame (the data alone)
+    is its variance."""
+    tau, std_deg, white_deg = 1.5, 2.0, 0.5
+    scenario = _scenario(
+        {
+            "sensor.correlated_bearing": {"correlation_time": tau, "std_deg": std_deg},
+            "sensor.bearing_std_deg": white_deg,
+            "sensor.detection_probability": 1.0,
+        }
+    )
+    steps = scenario_episode(scenario, 2)
+    found = _detections(scenario, steps)
+    shared = steps["info/detection_bearing_drift"][found["slots"]]
+    error = _wrap(found["bearing"] - found["true_bearing"])
+    white = (error - shared) / math.radians(white_deg)
+    assert stats.kstest(white, "norm").pvalue > 1e-4
+    step = found["step"]
+    first = np.flatnonzero(np.diff(step, prepend=-1) > 0)
+    per_step = np.full(len(steps["obs/valid"]), np.nan)
+    per_step[step[first]] = shared[first]
+    np.testing.assert_array_equal(shared, per_step[step])  # one value per frame
+    # The data alone: products of the errors of a frame's first two detections.
+    second = first[(first + 1 < len(step)) & (np.roll(step, -1)[first] == step[first])]
+    product = np.mean(error[second] * error[second + 1])
+    std = math.radians(std_deg)
+    decay = math.exp(-scenario.dt / tau)
+    frames = int(np.isfinite(per_step).sum())
+    independent = frames * (1 - decay) / (1 + decay)  # effective samples of an AR(1)
+    assert product == pytest.approx(std**2, rel=6 / math.sqrt(independent))
+    assert np.nanstd(per_step) == pytest.approx(std, rel=5 / math.sqrt(2 * independent))
+    # Consecutive frames (one a step): d_(k+1) = a d_k + sqrt(1 - a^2) std w.
+    now, later = per_step[:-1], per_step[1:]
+    both = np.isfinite(now) & np.isfinite(later)
+    coefficient = np.sum(now[both] * later[both]) / np.sum(now[both] ** 2)
+    assert coefficient == pytest.approx(decay, abs=5 * math.sqrt((1 - decay**2) / both.sum()))
+    innovation = (later[both] - decay * now[both]) / (math.sqrt(1 - decay**2) * std)
+    assert stats.kstest(innovation, "norm").pvalue > 1e-4

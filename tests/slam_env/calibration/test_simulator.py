@@ -34,10 +34,25 @@ SETTINGS = {
 
 @pytest.fixture(scope="module")
 def fitted():
-    scenario = scenarios.load("mrclam").with_overrides(SETTINGS)
+    # the shared bearing error off: the white bearing noise alone (it has a test of its own)
+    base = scenarios.load("mrclam").without_error_models("sensor.correlated_bearing")
+    scenario = base.with_overrides(SETTINGS)
     datasets = [record(scenario, seed) for seed in range(2)]
     result = calibrate(datasets)
     return scenario, result, fit_simulator(datasets, result)
+
+
+def test_the_shared_bearing_error_is_found_where_it_is_and_not_where_it_is_not(fitted):
+    _, _, fit = fitted
+    assert fit.shared_bearing_std < 0.2 * scenarios.load("mrclam").sensor.bearing_std
+    table = {"correlation_time": 2.0, "std_deg": 1.0}
+    scenario = scenarios.load("mrclam").with_overrides(
+        {"max_episode_steps": 4000, "sensor.correlated_bearing": table}
+    )
+    datasets = [record(scenario, seed) for seed in range(2)]
+    found = fit_simulator(datasets, calibrate(datasets))
+    assert math.degrees(found.shared_bearing_std) == pytest.approx(table["std_deg"], rel=0.25)
+    assert found.shared_bearing_time == pytest.approx(table["correlation_time"], rel=0.5)
 
 
 def test_camera_limits_and_frame_rate(fitted):
