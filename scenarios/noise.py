@@ -18,7 +18,8 @@ nominal step; lost gaps by the fraction of steps in gaps; command gaps by that f
 ``|recorded_scale - covered_scale|`` (their spread is reported per step as
 ``odometry_extra_variance``, as held gaps' is); a range bias by its mean square on the range
 floor; a correlated bearing error by its stationary variance on the bearing noise; outliers
-by the mixture's variance (a robust equivalent where the Student-t has none). Clutter and the detection fall-off are no noise and change nothing.
+by the mixture's variance (a robust equivalent where the Student-t has none). Clutter and the
+detection fall-off are no noise and change nothing.
 """
 
 from __future__ import annotations
