@@ -115,8 +115,9 @@ class AiboFieldEnv(gym.Env):
     than what the camera sees in a step). A false detection of the clutter model has
     ``true_signature`` -2. The error models add their ground truth, each key only where its
     model is on: ``detection_range_bias`` (K,) [m], ``detection_outlier`` (K,) int8,
-    ``odometry_motion_kind`` (0 stopped, 1 driving, 2 turning), ``odometry_correlated`` (3,),
-    ``odometry_gap`` (bool) and ``odometry_ungapped`` (3,) (``docs/simulator.md``).
+    ``detection_bearing_drift`` (K,) [rad], ``odometry_motion_kind`` (0 stopped, 1 driving, 2
+    turning), ``odometry_correlated`` (3,), ``odometry_gap`` (bool), ``odometry_ungapped``
+    (3,) and, for command gaps, ``odometry_gap_fraction`` (2,) (``docs/simulator.md``).
 
     ## Starting State
 
