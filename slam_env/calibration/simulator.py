@@ -203,8 +203,11 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
     """The scenario tables (dotted table name -> keys) of ``fit``, with the white odometry
     noise of ``calibration``'s fit over ``SCALE_WINDOW`` steps (the one-step fit holds what the
     lag between command and motion leaves, which cancels over the next steps; the longer
-    windows' growth is the correlated part), rounded to 4 significant digits. The frame rate is the
-    fitted one; a scenario must make its interval a whole number of physics substeps."""
+    windows' growth is the correlated part), rounded to 4 significant digits. The frame rate is
+    the fitted one; a scenario must make its interval a whole number of physics substeps. The
+    shared bearing error is reported (:func:`format_fit`), not written: on MRCLAM 6 the
+    transfer test agreed less with it on (docs/transfer.md), so ``[sensor.correlated_bearing]``
+    stays an option to set by hand."""
     white = calibration.measurement
     white_steps = SCALE_WINDOW if any(m.steps == SCALE_WINDOW for m in calibration.motion) else 1
     one_step = next(m for m in calibration.motion if m.steps == white_steps).values
@@ -217,17 +220,6 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
     # while the robot covers the fitted fraction of it, with the fitted spread (the simulator's
     # gap steps report their extra variance by the importer's formula); without a gap fit, the
     # last reading held.
-    shared = fit.shared_bearing_std
-    correlated_bearing = (
-        {}
-        if shared == 0.0
-        else {
-            "sensor.correlated_bearing": {
-                "correlation_time": rounded(fit.shared_bearing_time),
-                "std_deg": rounded(math.degrees(shared)),
-            }
-        }
-    )
     gaps = calibration.gaps
     gap_model = (
         {"mode": "held"}
@@ -251,10 +243,7 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
             "range_std_fraction": rounded(
                 math.hypot(white.range_noise, white.min_range_noise / fit.max_range)
             ),
-            # the white part: the one-detection fit's spread less the shared error's
-            "bearing_std_deg": rounded(
-                math.degrees(math.sqrt(max(white.bearing_noise**2 - shared**2, 0.0)))
-            ),
+            "bearing_std_deg": rounded(math.degrees(white.bearing_noise)),
         },
         "sensor.range_bias": {"mean": 0.0, "std": rounded(fit.range_bias_std)},
         "sensor.outliers": {
@@ -286,7 +275,7 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
         },
         "odometry.gaps": {"rate": rounded(fit.gap_rate), "mean_length": rounded(fit.gap_length)}
         | gap_model,
-    } | correlated_bearing
+    }
 
 
 def _frame_interval(datasets: Sequence[Dataset]) -> float:

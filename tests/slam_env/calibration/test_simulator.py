@@ -34,9 +34,7 @@ SETTINGS = {
 
 @pytest.fixture(scope="module")
 def fitted():
-    # the shared bearing error off: the white bearing noise alone (it has a test of its own)
-    base = scenarios.load("mrclam").without_error_models("sensor.correlated_bearing")
-    scenario = base.with_overrides(SETTINGS)
+    scenario = scenarios.load("mrclam").with_overrides(SETTINGS)
     datasets = [record(scenario, seed) for seed in range(2)]
     result = calibrate(datasets)
     return scenario, result, fit_simulator(datasets, result)
