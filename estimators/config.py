@@ -117,6 +117,14 @@ class MeasurementConfig:
         )
 
 
+def _new_landmark_probability(parameters: MapParameters, name: str, gate: float) -> float:
+    """The probability parameter ``name`` of ``parameters``, validated: at least the gate's."""
+    value = validation.probability(name, getattr(parameters, name))
+    if value < gate:
+        raise ParameterError(f"{name}: expected at least gate_probability ({gate}), got {value}")
+    return value
+
+
 @dataclass(frozen=True)
 class AssociationConfig:
     """Data association (``estimators.association``).
@@ -125,8 +133,10 @@ class AssociationConfig:
         mode: ``"known"``, ``"gated"``, ``"unknown"`` or ``"jcbb"``; ``code`` its kernel
             integer.
         gate: chi-square threshold on d^2 of the validation gate (from ``gate_probability``).
-        new_threshold: d^2 beyond which ``unknown`` association starts a new landmark (from
-            ``new_landmark_probability``); at least ``gate``.
+        new_threshold: d^2 beyond which a measurement is far from a landmark, so that
+            ``unknown`` and ``jcbb`` association may start a new one (from
+            ``new_landmark_probability``, under ``jcbb`` ``jcbb_new_landmark_probability``); at
+            least ``gate``.
         replace_after: ``gated``: consecutive gate failures after which a landmark that failed
             more often than it passed is re-initialised (0: never).
         ambiguity: ``jcbb``: the margin of joint d^2 by which a pairing must beat every
@@ -162,18 +172,13 @@ class AssociationConfig:
         """Validated from an estimator's :class:`MapParameters`."""
         mode = validation.choice("association", parameters.association, tuple(MODE_CODES))
         gate = validation.probability("gate_probability", parameters.gate_probability)
-        new = validation.probability(
-            "new_landmark_probability", parameters.new_landmark_probability
-        )
-        if new < gate:
-            raise ParameterError(
-                f"new_landmark_probability: expected at least gate_probability ({gate}), got {new}"
-            )
+        new = _new_landmark_probability(parameters, "new_landmark_probability", gate)
+        jcbb_new = _new_landmark_probability(parameters, "jcbb_new_landmark_probability", gate)
         return cls(
             mode,
             MODE_CODES[mode],
             chi_square_threshold(gate),
-            chi_square_threshold(new),
+            chi_square_threshold(jcbb_new if mode == "jcbb" else new),
             validation.non_negative_int("replace_after", parameters.replace_after),
             validation.non_negative("ambiguity_margin", parameters.ambiguity_margin),
             validation.boolean("repeated_detections", parameters.repeated_detections),
@@ -291,6 +296,9 @@ class MapParameters(MotionParameters):
         gate_probability: probability mass of the chi-square validation gate (2 dof).
         new_landmark_probability: ``unknown`` association: a measurement whose d^2 to every
             landmark exceeds this chi-square quantile starts a new landmark.
+        jcbb_new_landmark_probability: ``jcbb`` association: the same quantile for its
+            new-landmark test (``docs/estimators.md``, "jcbb"); the MRCLAM importer's tables
+            set their own, from a grid on MRCLAM dataset 6 (``examples/jcbb_grid.py``).
         replace_after: ``gated`` association: re-initialise a landmark after this many
             consecutive gate failures if it failed more often than it passed (it was started
             from a misidentified detection); 0 never does.
@@ -312,6 +320,7 @@ class MapParameters(MotionParameters):
     min_range_noise: float = 0.01
     gate_probability: float = 0.99
     new_landmark_probability: float = 0.99999
+    jcbb_new_landmark_probability: float = 0.99999
     replace_after: int = 3
     ambiguity_margin: float = 1.0
     repeated_detections: bool = False

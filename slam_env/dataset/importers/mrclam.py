@@ -88,6 +88,12 @@ MOTION_NOISE_AT_DEFAULT_DT = {"motion_noise": 0.456, "turn_noise": 0.426, "drift
 the last detection is 84 steps), ``noise_reading="std"``; at another ``dt`` the coefficients
 scale by sqrt(0.1 s / dt)."""
 
+JCBB_NEW_LANDMARK_PROBABILITY = 0.9999
+"""EKF-SLAM's ``jcbb_new_landmark_probability`` on MRCLAM: with ``ambiguity_margin`` 1, the
+grid of ``examples/jcbb_grid.py`` on dataset 6, robots 1-5 (docs/estimators.md, "jcbb"), where
+it ends every robot's map with at most 1 spurious and 1 missing landmark (the class default
+0.99999, which keeps the simulated scenarios' figures, leaves 5 spurious on robot 3)."""
+
 _TIME_TOLERANCE = 1e-9  # [s] a measurement this close to a step end belongs to that step
 
 
@@ -335,14 +341,15 @@ def gap_statistics(intervals: np.ndarray, gap: np.ndarray, duration: float) -> d
 
 def defaults_for(dt: float) -> dict[str, dict[str, Any]]:
     """Parameters of the built-in estimators suited to MRCLAM's own noise (not the AIBO's) at
-    step length ``dt`` [s]: MEASUREMENT_NOISE and MOTION_NOISE_AT_DEFAULT_DT rescaled."""
+    step length ``dt`` [s]: MEASUREMENT_NOISE and MOTION_NOISE_AT_DEFAULT_DT rescaled, and
+    EKF-SLAM's JCBB_NEW_LANDMARK_PROBABILITY."""
     scale = math.sqrt(DEFAULT_DT / dt)
     motion = {name: value * scale for name, value in MOTION_NOISE_AT_DEFAULT_DT.items()}
     motion |= {"motion_model": "odometry", "noise_reading": "std"}
     slam = motion | MEASUREMENT_NOISE
     return {
         "dead_reckoning": motion,
-        "ekf": slam,
+        "ekf": slam | {"jcbb_new_landmark_probability": JCBB_NEW_LANDMARK_PROBABILITY},
         "fastslam1": dict(slam),
         "fastslam2": dict(slam),
     }

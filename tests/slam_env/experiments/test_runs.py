@@ -54,8 +54,8 @@ needs_mrclam6 = pytest.mark.skipif(
 @needs_mrclam6
 def test_mrclam6_jcbb_table():
     """jcbb (signatures ignored) against gated (with them) on robots 1-5 with the importer's
-    calibrated defaults: the maps of at least four robots end with at most 1 spurious and 1
-    missing landmark (robot 3's does not, ``docs/estimators.md``); the table is printed."""
+    calibrated defaults: the map of every robot ends with at most 1 spurious and 1 missing
+    landmark (``docs/estimators.md``); the table is printed."""
     clean = 0
     for robot in range(1, 6):
         data = import_mrclam(SHARED_MRCLAM, robot)
@@ -74,4 +74,4 @@ def test_mrclam6_jcbb_table():
         )
         assert gated["landmarks_spurious"] == gated["landmarks_missing"] == 0
         clean += jcbb["landmarks_spurious"] <= 1 and jcbb["landmarks_missing"] <= 1
-    assert clean >= 4
+    assert clean == 5
