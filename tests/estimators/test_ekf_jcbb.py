@@ -24,6 +24,7 @@ from estimators.association import (
     chi_square_threshold,
     joint_gates,
 )
+from estimators.config import MapParameters
 from estimators.errors import ParameterError
 
 COEFFICIENTS = models.measurement_coefficients(0.01, 0.005, 0.01, "std")
@@ -250,3 +251,16 @@ def test_only_ekf_takes_jcbb(name):
 def test_repeated_detections_is_a_boolean():
     with pytest.raises(ParameterError, match="repeated_detections: expected true or false"):
         estimators.make("ekf", association="jcbb", repeated_detections=1)
+
+
+def test_jcbb_has_its_own_new_landmark_quantile():
+    """``jcbb`` starts landmarks past ``jcbb_new_landmark_probability``'s quantile, ``unknown``
+    past ``new_landmark_probability``'s; each is refused below the gate, by its name."""
+    values = {"new_landmark_probability": 0.99999, "jcbb_new_landmark_probability": 0.999}
+    jcbb = MapParameters(association="jcbb", **values).association_config
+    unknown = MapParameters(association="unknown", **values).association_config
+    assert jcbb.new_threshold == pytest.approx(13.8155, abs=1e-3)
+    assert unknown.new_threshold == pytest.approx(23.0259, abs=1e-3)
+    for name in values:
+        with pytest.raises(ParameterError, match=name):
+            MapParameters(association="jcbb", gate_probability=0.99, **{name: 0.9})
