@@ -75,11 +75,13 @@ def test_rankings_count_only_differences_beyond_the_seed_spread():
 
 def test_error_models_switch_off_one_at_a_time():
     scenario = scenarios.load("mrclam")
-    for model in experiment.ERROR_MODELS:
-        assert experiment.has_model(scenario, model)
+    present = [m for m in experiment.ERROR_MODELS if experiment.has_model(scenario, m)]
+    # every model but the shared bearing error, which mrclam leaves off (docs/transfer.md)
+    assert set(experiment.ERROR_MODELS) - set(present) == {"sensor.correlated_bearing"}
+    for model in present:
         reduced = experiment.without_model(scenario, model)
         assert not experiment.has_model(reduced, model)
-        others = [m for m in experiment.ERROR_MODELS if m != model]
+        others = [m for m in present if m != model]
         assert all(experiment.has_model(reduced, other) for other in others)
         assert scenarios.loads(reduced.text) == reduced
     with pytest.raises(ExperimentError, match=r"error model 'sensor\.noise'"):
