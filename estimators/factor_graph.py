@@ -31,8 +31,11 @@ import math
 
 import gtsam  # the optional extra slam-env[gtsam]: only the factor-graph estimators import it
 import numpy as np
+import scipy.linalg
+import scipy.sparse
 
 from estimators import _ekf_kernels
+from estimators._linalg import block_tridiagonal_inverse_diagonal
 from estimators.config import GraphParameters, MotionConfig
 from estimators.models import (
     inverse_measurement_jacobians,
@@ -210,6 +213,77 @@ class PoseBelief:
         self.cov = 0.5 * (cov + cov.T)
 
 
+POSE_DIM, POINT_DIM = 3, 2
+BAND = 2 * POSE_DIM - 1
+"""The half bandwidth of the poses' information matrix: odometry links x_t to x_{t+1} only."""
+
+
+def marginal_covariances(
+    graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, steps: int, landmarks: list[int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The marginal covariances of every pose (steps, 3, 3) (x_0, fixed, zero) and of the
+    landmarks with keys ``landmarks`` (k, 2, 2), in GTSAM's tangent spaces at ``values``, for
+    ``graph`` without its x_0 constraint (x_0 fixed: its columns are left out).
+
+    Exactly what ``gtsam.Marginals`` computes, at a fraction of the cost of asking it pose by
+    pose: with the whitened Jacobian J at ``values``, the information matrix
+    Lambda = J^T J = [[A, B], [B^T, C]] has a block-tridiagonal A over the poses (odometry links
+    neighbours only) and few landmark columns, so Sigma_mm = S^-1 with the Schur complement
+    S = C - B^T A^-1 B, and each pose's block Sigma_ii = (A^-1)_ii + W_i S^-1 W_i^T with
+    W = A^-1 B (a banded solve) and (A^-1)_ii from the block-tridiagonal recursion."""
+    rows, columns, entries = graph.linearize(values).sparseJacobian_()
+    # GTSAM numbers the columns by key order (landmarks 'l' before poses 'x'), 1-based
+    keys = sorted(landmarks) + [pose_key(step) for step in range(steps)]
+    width = {key: POINT_DIM for key in landmarks}
+    ends = np.cumsum([width.get(key, POSE_DIM) for key in keys])
+    offsets = dict(zip([*keys, None], [0, *ends.tolist()], strict=True))
+    columns = columns.astype(np.int64) - 1
+    jacobian = columns < offsets[None]  # the last column holds the right-hand side
+    J = scipy.sparse.csr_matrix(
+        (entries[jacobian], (rows[jacobian].astype(np.int64) - 1, columns[jacobian])),
+        shape=(int(rows.max()), offsets[None]),
+    )
+    information = (J.T @ J).tocsc()
+    mapped = offsets[pose_key(0)]
+    first_pose = mapped + POSE_DIM  # x_0 left out
+    n = POSE_DIM * (steps - 1)
+    A = information[first_pose : first_pose + n, first_pose : first_pose + n]
+    B = information[first_pose : first_pose + n, :mapped].toarray()
+    C = information[:mapped, :mapped].toarray()
+    pose_covs = np.zeros((steps, POSE_DIM, POSE_DIM))
+    if n == 0:  # x_0 alone
+        S_inverse = np.linalg.inv(C)
+    else:
+        diagonals = [A.diagonal(k) for k in range(BAND + 1)]
+        banded = np.zeros((BAND + 1, n))
+        for k, diagonal in enumerate(diagonals):
+            banded[BAND - k, k:] = diagonal
+        W = scipy.linalg.solveh_banded(banded, B)
+        S_inverse = np.linalg.inv(C - B.T @ W)
+        W_blocks = W.reshape(steps - 1, POSE_DIM, -1)
+        pose_covs[1:] = _block_tridiagonal_inverse(diagonals, steps - 1) + (
+            W_blocks @ S_inverse
+        ) @ np.swapaxes(W_blocks, 1, 2)
+    position = [offsets[key] for key in landmarks]
+    landmark_covs = np.array(
+        [S_inverse[o : o + POINT_DIM, o : o + POINT_DIM] for o in position]
+    ).reshape(-1, POINT_DIM, POINT_DIM)
+    return pose_covs, landmark_covs
+
+
+def _block_tridiagonal_inverse(diagonals: list[np.ndarray], blocks: int) -> np.ndarray:
+    """(A^-1)_ii (blocks, 3, 3) of the poses' block-tridiagonal A given by its ``diagonals``
+    (A.diagonal(k) for k = 0 .. BAND)."""
+    first = POSE_DIM * np.arange(blocks)
+    D = np.empty((blocks, POSE_DIM, POSE_DIM))  # A[i, i]
+    E = np.empty((blocks - 1, POSE_DIM, POSE_DIM))  # A[i, i + 1]
+    for a in range(POSE_DIM):
+        for b in range(POSE_DIM):
+            D[:, a, b] = diagonals[abs(b - a)][first + min(a, b)]
+            E[:, a, b] = diagonals[POSE_DIM + b - a][first[:-1] + a]
+    return block_tridiagonal_inverse_diagonal(D, E)
+
+
 def pose_array(pose: gtsam.Pose2) -> np.ndarray:
     return np.array([pose.x(), pose.y(), pose.theta()])
 
@@ -233,8 +307,10 @@ class MeasurementLog:
 
     def add(self, step: int, slots: np.ndarray, ranges: np.ndarray, bearings: np.ndarray) -> None:
         """One step's measurements of the landmarks ``slots`` (k,) int64."""
-        unique, group = np.unique(slots, return_inverse=True)
         k = slots.size
+        if k == 0:
+            return
+        unique, group = np.unique(slots, return_inverse=True)
         while self.size + k > self._rows.shape[0]:
             self._rows = np.concatenate((self._rows, np.empty_like(self._rows)))
         while self.groups + unique.size > self._group_rows.shape[0]:

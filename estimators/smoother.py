@@ -21,7 +21,9 @@ a run):
    and an iteration lowered the error by less than :data:`RELATIVE_TOLERANCE`. Re-weighting
    between iterations rather than between solves reaches the same fixed point in a few
    iterations more than one solve takes.
-4. Marginal covariances of every pose and landmark (``gtsam.Marginals``).
+4. Marginal covariances of every pose and landmark, the ones ``gtsam.Marginals`` gives, from
+   the information matrix's structure in one pass (``factor_graph.marginal_covariances``);
+   asking ``gtsam.Marginals`` pose by pose cost as much as the whole fixed point.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from estimators.factor_graph import (
     PoseBelief,
     bearing_sigma,
     landmark_key,
+    marginal_covariances,
     mean_measurements,
     measurement_factor,
     motion_factor,
@@ -104,10 +107,15 @@ class Smoother(GraphParameters):
         self._belief = PoseBelief(self)
         self._odometry: list[np.ndarray] = [np.zeros(3)]
         self._extra: list[np.ndarray | None] = [None]  # each step's extra odometry variance
+        # the graph's odometry factors and the guess of every variable (solve, then odometry)
+        # are brought up to date when a solve needs them: a step only records
         self._motion = gtsam.NonlinearFactorGraph()
         self._motion.add(origin_factor())
-        self._values = gtsam.Values()  # the latest guess of every variable: solve, then odometry
+        self._values = gtsam.Values()
         self._values.insert(pose_key(0), gtsam.Pose2(0.0, 0.0, 0.0))
+        self._guesses: list[np.ndarray] = [np.zeros(3)]  # x_t composed from the last solve
+        self._in_graph = 0  # the last step whose odometry factor and guess are in the graph
+        self._map: SlamEstimate | None = None  # estimate()'s map, until a landmark changes
         self._log = MeasurementLog()
         self._sighted: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # slot: first sighting
         self._solved_steps = 0
@@ -124,9 +132,8 @@ class Smoother(GraphParameters):
         self._step += 1
         self._odometry.append(u)
         self._extra.append(extra)
-        self._motion.add(motion_factor(self.motion_config, self._step, u, extra))
         self._belief.predict(u, extra)
-        self._values.insert(pose_key(self._step), gtsam.Pose2(*self._belief.pose))
+        self._guesses.append(self._belief.pose.copy())
         self._smoothed = None
 
     def update(self, measurements: Measurements) -> None:
@@ -141,6 +148,7 @@ class Smoother(GraphParameters):
             slot = int(slots[index])
             if slot not in self._sighted:
                 new[index] = True
+                self._map = None
                 self._sighted[slot] = new_landmark(
                     self._belief.pose,
                     self._belief.cov,
@@ -157,20 +165,28 @@ class Smoother(GraphParameters):
     def estimate(self) -> SlamEstimate:
         """The last solve composed with the odometry since: pose (3,), pose_cov (3, 3); each
         landmark as solved, or where its first sighting put it."""
-        ids, landmarks, covs = [], [], []
-        for slot, identity in enumerate(self._labels.ids):
-            if slot not in self._sighted:
-                continue  # labelled, but only ever seen too close to use
-            position, cov = self._solved_landmarks.get(slot) or self._sighted[slot]
-            ids.append(identity)
-            landmarks.append(position)
-            covs.append(cov)
+        if self._map is None:
+            ids, landmarks, covs = [], [], []
+            for slot, identity in enumerate(self._labels.ids):
+                if slot not in self._sighted:
+                    continue  # labelled, but only ever seen too close to use
+                position, cov = self._solved_landmarks.get(slot) or self._sighted[slot]
+                ids.append(identity)
+                landmarks.append(position)
+                covs.append(cov)
+            self._map = SlamEstimate(
+                pose=np.zeros(3),
+                pose_cov=np.zeros((3, 3)),
+                landmark_ids=np.array(ids, dtype=np.int64),
+                landmarks=np.array(landmarks).reshape(-1, 2),
+                landmark_covs=np.array(covs).reshape(-1, 2, 2),
+            )
         return SlamEstimate(
             pose=self._belief.pose.copy(),
             pose_cov=self._belief.cov.copy(),
-            landmark_ids=np.array(ids, dtype=np.int64),
-            landmarks=np.array(landmarks).reshape(-1, 2),
-            landmark_covs=np.array(covs).reshape(-1, 2, 2),
+            landmark_ids=self._map.landmark_ids.copy(),
+            landmarks=self._map.landmarks.copy(),
+            landmark_covs=self._map.landmark_covs.copy(),
         )
 
     def diagnostics(self) -> UpdateDiagnostics:
@@ -191,6 +207,7 @@ class Smoother(GraphParameters):
     def _solve(self) -> None:
         steps = self._step + 1
         log = self._log
+        self._extend_graph()
         self._initialise_landmarks()
         if self._solved_steps < steps / 2:
             self._values = self._optimise(self._loose_graph(), self._values)
@@ -207,20 +224,15 @@ class Smoother(GraphParameters):
             settled = not change.members and change.largest <= SETTLED_SIGMA_CHANGE
             if settled and before - optimizer.error() <= RELATIVE_TOLERANCE * before:
                 break
-        marginals = self._marginals(graph)
+        mapped = np.unique(log.group_slots[self._used.members > 0]).tolist()
+        pose_covs, landmark_covs = self._marginals(graph, steps, mapped)
         poses = gtsam.utilities.extractPose2(self._values)
-        pose_covs = np.zeros((steps, 3, 3))
-        for step in range(1, steps):
-            pose_covs[step] = marginals.marginalCovariance(pose_key(step))
-        pose_covs = symmetric(pose_covs)
         self._solved_landmarks = {
-            slot: (
-                np.asarray(self._values.atPoint2(landmark_key(slot)), dtype=np.float64),
-                symmetric(marginals.marginalCovariance(landmark_key(slot))),
-            )
-            for slot in np.unique(log.group_slots[self._used.members > 0]).tolist()
+            slot: (np.asarray(self._values.atPoint2(landmark_key(slot)), dtype=np.float64), cov)
+            for slot, cov in zip(mapped, landmark_covs, strict=True)
         }
         self._solved_steps = steps
+        self._map = None
         self._belief.set(poses[-1], pose_covs[-1])
         order = sorted(self._solved_landmarks)
         self._smoothed = SmoothedEstimate(
@@ -230,6 +242,16 @@ class Smoother(GraphParameters):
             landmarks=np.array([self._solved_landmarks[s][0] for s in order]).reshape(-1, 2),
             landmark_covs=np.array([self._solved_landmarks[s][1] for s in order]).reshape(-1, 2, 2),
         )
+
+    def _extend_graph(self) -> None:
+        """The odometry factors and pose guesses of the steps recorded since the last solve
+        (each factor built once)."""
+        for step in range(self._in_graph + 1, self._step + 1):
+            self._motion.add(
+                motion_factor(self.motion_config, step, self._odometry[step], self._extra[step])
+            )
+            self._values.insert(pose_key(step), gtsam.Pose2(*self._guesses[step]))
+        self._in_graph = self._step
 
     def _initialise_landmarks(self) -> None:
         """Each landmark not yet in the guess at the median of the positions its measurements
@@ -381,13 +403,21 @@ class Smoother(GraphParameters):
         except RuntimeError as error:
             raise EstimatorError(f"smoother: the factor graph has no solution: {error}") from None
 
-    def _marginals(self, graph: gtsam.NonlinearFactorGraph) -> gtsam.Marginals:
+    def _marginals(
+        self, graph: gtsam.NonlinearFactorGraph, steps: int, mapped: list[int]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The marginal covariances of the poses (steps, 3, 3) and of the landmarks of slots
+        ``mapped`` (k, 2, 2) at the solution (``factor_graph.marginal_covariances``)."""
+        graph.remove(0)  # x_0's constraint: it is fixed, its columns are left out
         try:
-            return gtsam.Marginals(graph, self._values)
-        except RuntimeError as error:
+            pose_covs, landmark_covs = marginal_covariances(
+                graph, self._values, steps, [landmark_key(slot) for slot in mapped]
+            )
+        except (np.linalg.LinAlgError, RuntimeError) as error:
             raise EstimatorError(
                 f"smoother: the marginal covariances could not be computed: {error}"
             ) from None
+        return symmetric(pose_covs), symmetric(landmark_covs)
 
 
 class Reweighting(NamedTuple):

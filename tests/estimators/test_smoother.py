@@ -151,6 +151,7 @@ def test_unknown_association_is_refused():
 def test_the_looser_first_problem_floors_the_odometry():
     estimator = estimators.make("smoother", **MATCHED)
     drive(estimator, short_stream(20))
+    estimator._extend_graph()
     graph = estimator._loose_graph()
     sigmas = [graph.at(i).noiseModel().sigmas() for i in range(1, 21)]
     assert min(s.min() for s in sigmas) >= smoother.LOOSE_MOTION_FLOOR
