@@ -132,6 +132,7 @@ class Isam2(Isam2Parameters):
         self._isam = gtsam.ISAM2(parameters)
         self._labels = LandmarkLabels(self.association_config.mode)
         self._landmarks: dict[int, _Landmark] = {}  # by slot
+        self._map: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # estimate()'s
         self._next_landmark = 0
         self._step = 0
         self._belief = PoseBelief(self)
@@ -192,13 +193,20 @@ class Isam2(Isam2Parameters):
         """pose (3,) and pose_cov (3, 3): iSAM2's at the last solve composed with the odometry
         since; each landmark's mean (2,) and marginal (2, 2) of the last solve (or, started
         since, where its first measurement put it)."""
-        slots = sorted(self._landmarks)
+        if self._map is None:  # the map changes at a solve or when a landmark starts
+            slots = sorted(self._landmarks)
+            self._map = (
+                np.array([self._labels.ids[slot] for slot in slots], dtype=np.int64),
+                np.array([self._landmarks[s].mean for s in slots]).reshape(-1, 2),
+                np.array([self._landmarks[s].cov for s in slots]).reshape(-1, 2, 2),
+            )
+        ids, landmarks, covs = self._map
         return SlamEstimate(
             pose=self._belief.pose.copy(),
             pose_cov=self._belief.cov.copy(),
-            landmark_ids=np.array([self._labels.ids[slot] for slot in slots], dtype=np.int64),
-            landmarks=np.array([self._landmarks[s].mean for s in slots]).reshape(-1, 2),
-            landmark_covs=np.array([self._landmarks[s].cov for s in slots]).reshape(-1, 2, 2),
+            landmark_ids=ids.copy(),
+            landmarks=landmarks.copy(),
+            landmark_covs=covs.copy(),
         )
 
     def diagnostics(self) -> UpdateDiagnostics:
@@ -309,6 +317,7 @@ class Isam2(Isam2Parameters):
         key = landmark_key(self._next_landmark)
         self._next_landmark += 1
         self._landmarks[slot] = _Landmark(key, mean, cov)
+        self._map = None
         self._values[key] = mean
 
     def _restart(self, slot: int, distance: float, bearing: float) -> None:
@@ -452,6 +461,7 @@ class Isam2(Isam2Parameters):
     def _refresh(self) -> None:
         """The current pose and the landmarks, with their marginals, from iSAM2."""
         key = pose_key(self._step)
+        self._map = None
         self._belief.set(
             pose_array(self._isam.calculateEstimatePose2(key)),
             self._isam.marginalCovariance(key),
