@@ -34,7 +34,7 @@ import estimators
 from scenarios.noise import matched_noise
 from slam_env.errors import ExperimentError
 from slam_env.experiments.montecarlo import Comparison
-from slam_env.experiments.parameters import EstimatorSpec, generating_scenario
+from slam_env.experiments.parameters import EstimatorSpec, data_defaults, generating_scenario
 from slam_env.experiments.runs import RunResult, json_number
 from slam_env.experiments.sources import Source
 
@@ -48,13 +48,10 @@ def optimum_parameters(source: Source, name: str) -> dict[str, Any]:
     """The parameters of optimum estimator ``name`` on ``source`` (see the module docstring):
     the generating noise where it is known, those of its parameters the estimator takes."""
     scenario = generating_scenario(source)
-    if scenario is not None:
-        params = matched_noise(scenario)
-    else:
-        defaults = source.estimator_defaults()
-        params = dict(defaults.get(name) or defaults.get("ekf") or {})
+    if scenario is None:
+        return data_defaults(source.estimator_defaults(), EstimatorSpec(name))
     taken = estimators.parameters(name)
-    return {key: value for key, value in params.items() if key in taken}
+    return {key: value for key, value in matched_noise(scenario).items() if key in taken}
 
 
 def with_optima(specs: Sequence[EstimatorSpec], source: Source) -> list[EstimatorSpec]:

@@ -4,8 +4,11 @@ a configuration's parameters (:func:`resolve_parameters`), used by ``run``, ``mo
 
 A run's parameters come in layers, lowest first:
 
-1. the data's defaults (``source.estimator_defaults()``): the scenario's ``[estimators.<name>]``
-   tables for simulated data, the importer's documented choice for a real log;
+1. the data's defaults (``source.estimator_defaults()``, :func:`data_defaults`): the
+   scenario's ``[estimators.<name>]`` tables for simulated data, the importer's documented
+   choice for a real log; an estimator without a table of its own (the factor graphs on a
+   scenario, a plug-in) takes those of the EKF's table it takes: the data's noise model is
+   the same whichever estimator reads it;
 2. the noise profile (:data:`PROFILES`): ``thesis`` keeps the data's defaults; ``matched``
    replaces their noise parameters with the noise of the data's own generating sensor and
    odometry models (``scenarios.noise.matched_noise``), for simulated data only. The default
@@ -211,6 +214,19 @@ def _profile_noise(
     return "thesis", None
 
 
+REFERENCE_TABLE = "ekf"
+"""The table an estimator without one of its own on the data takes its parameters from."""
+
+
+def data_defaults(defaults: ParameterTables, spec: EstimatorSpec) -> dict[str, Any]:
+    """Layer 1 for ``spec``: its estimator's own table in the data's ``defaults``, else the
+    parameters it takes of :data:`REFERENCE_TABLE`'s."""
+    if spec.name in defaults:
+        return dict(defaults[spec.name])
+    reference = defaults.get(REFERENCE_TABLE, {})
+    return {key: value for key, value in reference.items() if spec.takes(key)}
+
+
 def resolve_parameters(
     specs: Sequence[EstimatorSpec], source: Source, settings: ParameterSettings
 ) -> list[tuple[EstimatorSpec, dict[str, Any]]]:
@@ -250,7 +266,7 @@ def resolve_parameters(
         yours = {key: value for key, value in shared.items() if spec.takes(key)}
         yours.update(own)
         yours.update(spec.params)
-        params = dict(defaults.get(spec.name, {}))
+        params = data_defaults(defaults, spec)
         if noise is not None:
             named = spec.accepted_parameters()
             params.update({key: value for key, value in noise.items() if key in named})

@@ -40,10 +40,12 @@ def resolved(names, source=None, **settings):
 @pytest.mark.parametrize("name", estimators.names())
 def test_matched_noise_replaces_the_tables_noise_of_every_estimator_that_names_it(scenario, name):
     source = ScenarioSource.load(scenario, max_steps=5)
-    table = dict(source.estimator_defaults().get(name, {}))
+    accepted = estimators.parameters(name)
+    tables = source.estimator_defaults()
+    # without a table of its own (the factor graphs), an estimator reads the EKF's
+    table = dict(tables.get(name, {k: v for k, v in tables["ekf"].items() if k in accepted}))
     profile, params = resolved([name], source)[name]  # matched: the default on simulated data
     assert profile == "matched"
-    accepted = estimators.parameters(name)
     for key, value in matched_noise(source.scenario).items():
         if key in accepted:
             assert params[key] == value
