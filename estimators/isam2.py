@@ -59,6 +59,10 @@ RELINEARIZE_THRESHOLD = 0.01
 linearisation point (checked every :data:`RELINEARIZE_SKIP` solves)."""
 RELINEARIZE_SKIP = 1
 PARTIAL_CHECK = False
+FACTORIZATION = "QR"
+"""iSAM2 eliminates by QR, not its default Cholesky: a robot standing still for seconds (MRCLAM)
+chains odometry factors at the sigma floor, and Cholesky on the squared system found them
+indeterminate (dataset 6, robots 1 and 4); QR costs about 15% more on gutmann."""
 REWEIGHT_WINDOW = 100
 REWEIGHT_TOLERANCE = 3e-3
 CORRECTION_TOLERANCE = 1e-2
@@ -129,6 +133,7 @@ class Isam2(Isam2Parameters):
         parameters.setRelinearizeThreshold(RELINEARIZE_THRESHOLD)
         parameters.relinearizeSkip = RELINEARIZE_SKIP
         parameters.enablePartialRelinearizationCheck = PARTIAL_CHECK
+        parameters.setFactorization(FACTORIZATION)
         self._isam = gtsam.ISAM2(parameters)
         self._labels = LandmarkLabels(self.association_config.mode)
         self._landmarks: dict[int, _Landmark] = {}  # by slot
