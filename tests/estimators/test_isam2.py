@@ -4,11 +4,15 @@ keeps misidentified detections out and restarts a landmark started from one."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
 import estimators
 from estimators.isam2 import _Landmark
+from slam_env.dataset import import_mrclam
+from slam_env.experiments.loop import collect
 from tests.estimators.estimator_stream import simulate
 from tests.estimators.graph_streams import (
     MATCHED,
@@ -18,6 +22,7 @@ from tests.estimators.graph_streams import (
     to_map,
     with_first_sighting_swapped,
 )
+from tests.slam_env.dataset.dataset_helpers import SHARED_MRCLAM
 
 gtsam = pytest.importorskip("gtsam")
 
@@ -159,3 +164,13 @@ def test_parameters_are_validated():
     assert estimators.parameters("isam2")["update_every"] == 20
     assert "update_every" not in estimators.parameters("smoother")
     assert set(MOTION) < set(estimators.parameters("isam2"))
+
+
+@pytest.mark.skipif(not SHARED_MRCLAM.is_dir(), reason=f"{SHARED_MRCLAM} is not present")
+def test_robot4_of_mrclam6_standing_still_is_solved():
+    # its odometry factors at the sigma floor while it stands: Cholesky found them
+    # indeterminate at step 1,499, QR solves them
+    robot4 = import_mrclam(SHARED_MRCLAM, 4)
+    isam2 = estimators.make("isam2", **robot4.estimator_defaults["isam2"])
+    history = collect(isam2, itertools.islice(robot4.steps(), 1600), seed=0)
+    assert np.isfinite(history.poses).all()
