@@ -102,9 +102,11 @@ class Planner:
     present pan at the head's speed and then held (so slewing far costs frames); the best
     target by ``criterion`` (``planning.CRITERIA``; ``information`` by default, the one that
     lowered the true error most in ``docs/active.md``) wins. Frames of later steps weigh
-    ``discount`` per step. Directions of the map frame not looked at for ``explore_s`` seconds
-    take precedence (the oldest first, all of them at the start), so that poles not yet in the
-    map are found and old ones refreshed; ``explore_s = 0`` switches that off.
+    ``discount`` per step. Directions of the map frame not looked at for a while take
+    precedence (the oldest first, all of them at the start): those holding a mapped landmark
+    after ``revisit_s`` seconds (``explore_s`` if None), so that every landmark is refreshed,
+    the others after ``explore_s``, so that poles not yet in the map are found; 0 switches
+    either off.
 
     Predictions: the robot moves on by the last odometry each step, the camera frames fall
     where the env's clock puts them, the measurement noise is the estimator's own and every
@@ -118,6 +120,7 @@ class Planner:
         self,
         criterion: str = "information",
         explore_s: float = 20.0,
+        revisit_s: float | None = None,
         horizon: int = 1,
         candidates: int = 19,
         discount: float = 1.0,
@@ -126,8 +129,10 @@ class Planner:
             raise EnvArgumentError(
                 f"criterion: expected one of {list(planning.CRITERIA)}, got {criterion!r}"
             )
-        if not (isinstance(explore_s, int | float) and explore_s >= 0):
-            raise EnvArgumentError(f"explore_s: expected a time >= 0 [s], got {explore_s!r}")
+        revisit_s = explore_s if revisit_s is None else revisit_s
+        for name, value in (("explore_s", explore_s), ("revisit_s", revisit_s)):
+            if isinstance(value, bool) or not (isinstance(value, int | float) and value >= 0):
+                raise EnvArgumentError(f"{name}: expected a time >= 0 [s], got {value!r}")
         for name, value, least in (("horizon", horizon, 1), ("candidates", candidates, 2)):
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
                 raise EnvArgumentError(f"{name}: expected an integer >= {least}, got {value!r}")
@@ -135,6 +140,7 @@ class Planner:
             raise EnvArgumentError(f"discount: expected a number in (0, 1], got {discount!r}")
         self.criterion = criterion
         self.explore_s = float(explore_s)
+        self.revisit_s = float(revisit_s)
         self.horizon = horizon
         self.candidates = candidates
         self.discount = float(discount)
@@ -179,13 +185,18 @@ class Planner:
         until the camera has looked at it (or it left the head's reach), so that the head
         does not dither between two equally old ones."""
         env = self._env
-        if not self.explore_s:
+        if not (self.explore_s or self.revisit_s):
             return None
-        heading = float(env.estimate.pose[2])
+        estimate = env.estimate
+        heading = float(estimate.pose[2])
         relative = wrap_angles(self._bins - heading)
         reachable = np.abs(relative) <= env.pan_limit + self._half_fov
         age = env.time - self._looked
-        stale = reachable & (age > self.explore_s)
+        period = np.full(EXPLORE_BINS, self.explore_s or math.inf)
+        offsets = estimate.landmarks - estimate.pose[:2]
+        bearings = np.arctan2(offsets[:, 1], offsets[:, 0])
+        period[_bin_of(bearings)] = self.revisit_s or math.inf
+        stale = reachable & (age > period)
         if not stale.any():
             self._exploring = None
             return None
@@ -232,6 +243,14 @@ class Planner:
         return np.array([target / env.pan_limit], dtype=np.float32)
 
 
+def _bin_of(directions: np.ndarray) -> np.ndarray:
+    """(k,) int the exploration bin (``EXPLORE_BINS`` from -pi) of each map-frame direction."""
+    width = 2.0 * math.pi / EXPLORE_BINS
+    return np.floor(np.mod(directions + math.pi, 2.0 * math.pi) / width).astype(np.int64) % (
+        EXPLORE_BINS
+    )
+
+
 def _extrapolate(pose: np.ndarray, odometry: np.ndarray, steps: np.ndarray) -> np.ndarray:
     """(F, 3) the pose after ``steps`` (F,) (fractional) repeats of ``odometry`` (3,), to first
     order in the motion of a step."""
@@ -242,9 +261,11 @@ def _extrapolate(pose: np.ndarray, odometry: np.ndarray, steps: np.ndarray) -> n
     return np.stack((x, y, theta), axis=1)
 
 
-def greedy(criterion: str = "information", explore_s: float = 20.0) -> Planner:
+def greedy(
+    criterion: str = "information", explore_s: float = 20.0, revisit_s: float | None = None
+) -> Planner:
     """One-step expected gain (``Planner`` with horizon 1)."""
-    return Planner(criterion, explore_s)
+    return Planner(criterion, explore_s, revisit_s)
 
 
 class Lookahead(Planner):
@@ -258,10 +279,11 @@ class Lookahead(Planner):
         criterion: str = "information",
         explore_s: float = 20.0,
         discount: float = 1.0,
+        revisit_s: float | None = None,
     ) -> None:
         if not (isinstance(horizon_s, int | float) and horizon_s > 0):
             raise EnvArgumentError(f"horizon_s: expected a time > 0 [s], got {horizon_s!r}")
-        super().__init__(criterion, explore_s, discount=discount)
+        super().__init__(criterion, explore_s, revisit_s, discount=discount)
         self.horizon_s = float(horizon_s)
 
     def reset(self, env: AiboActiveEnv, seed: int | None) -> None:

@@ -10,6 +10,7 @@ import pytest
 from slam_env.active import controllers
 from slam_env.active.env import AiboActiveEnv
 from slam_env.errors import EnvArgumentError
+from slam_env.se2 import wrap_angles
 
 SPECS = [
     "sweep",
@@ -19,6 +20,8 @@ SPECS = [
     "greedy",
     "greedy(entropy, 5)",
     "greedy(criterion=map, explore_s=0)",
+    "greedy(information, 20, 5)",
+    "lookahead(revisit_s=3)",
     "lookahead(0.3)",
     "lookahead(horizon_s=0.2, criterion=position)",
 ]
@@ -67,11 +70,43 @@ def test_exploration_looks_everywhere_it_can_first():
     assert sorted(env.estimate.landmark_ids.tolist()) == [2, 3, 4, 5]
 
 
+def test_revisit_s_sends_the_head_back_to_a_mapped_landmarks_direction_only():
+    controller = controllers.make("greedy(information, 30, 2)")
+    env = AiboActiveEnv("gutmann", control="head", observation="raw")
+    observation, info = env.reset(seed=0)
+    controller.reset(env, 0)
+    for _ in range(10):  # the start's exploration maps the poles in reach
+        observation, *_, info = env.step(controller(observation, info))
+    estimate = env.estimate
+    offsets = estimate.landmarks - estimate.pose[:2]
+    bearings = np.arctan2(offsets[:, 1], offsets[:, 0])
+    width = 2 * math.pi / controllers.EXPLORE_BINS
+    bins = {int((bearing + math.pi) // width) for bearing in bearings}
+    directions = wrap_angles(
+        np.arange(controllers.EXPLORE_BINS) * width - math.pi - estimate.pose[2]
+    )
+    empty = next(
+        k for k in range(controllers.EXPLORE_BINS) if abs(directions[k]) < 1 and k not in bins
+    )
+    holding = int(
+        (bearings[np.argmin(np.abs(wrap_angles(bearings - estimate.pose[2])))] + math.pi) // width
+    )
+    controller._looked[:] = env.time  # every direction just looked at
+    assert controller._exploration_target() is None
+    controller._looked[empty] = env.time - 10.0  # no landmark there: explore_s = 30 applies
+    assert controller._exploration_target() is None
+    controller._looked[holding] = env.time - 2.5  # a landmark's, older than revisit_s
+    assert controller._exploration_target() == pytest.approx(directions[holding])
+    controller._looked[holding] = env.time - 1.5  # not yet
+    assert controller._exploration_target() is None
+
+
 def test_bad_specs_raise_clear_errors():
     for spec, match in (
         ("wiggle", "unknown name"),
         ("greedy(happiness)", "criterion"),
         ("greedy(position, -1)", "explore_s"),
+        ("greedy(position, 20, -1)", "revisit_s"),
         ("lookahead(0)", "horizon_s"),
         ("greedy(position", "NAME"),
         ("greedy(explore_s=3, position)", "positional"),
