@@ -19,6 +19,7 @@ from scenarios.error_models import MOTION_KINDS
 from slam_env.env import make_env
 from slam_env.odometry_errors import ModelledOdometer, make_odometer
 from slam_env.sensors import Odometer
+from tests.slam_env.motion_reference import compose
 from tests.slam_env.sim_episodes import scenario_episode
 
 WITHOUT_SLIP = {
@@ -284,19 +285,6 @@ def _twist(command: np.ndarray, duration: float) -> np.ndarray:
     )
 
 
-def _compose(first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """(N, 3) ``first`` then ``second`` (each (N, 3) in its own start frame)."""
-    cos, sin = np.cos(first[:, 2]), np.sin(first[:, 2])
-    return np.stack(
-        [
-            first[:, 0] + cos * second[:, 0] - sin * second[:, 1],
-            first[:, 1] + sin * second[:, 0] + cos * second[:, 1],
-            first[:, 2] + second[:, 2],
-        ],
-        axis=1,
-    )
-
-
 COMMAND_GAPS = {
     "rate": 1.5,
     "mode": "command",
@@ -341,7 +329,7 @@ def test_command_gaps_record_the_held_command_while_the_robot_executes_it_scaled
         limits = np.array(scenario.action_limits)
         executed[missing] = np.clip(held * fraction[missing][:, [0, 0, 1]], -limits, limits)
         previous = np.vstack([np.zeros(3), executed[:-1]])
-        expected = _compose(_twist(previous, lag), _twist(executed, dt - lag))
+        expected = compose(_twist(previous, lag), _twist(executed, dt - lag))
         np.testing.assert_allclose(truth, expected, atol=1e-5)
         distance = np.hypot(held[:, 0], held[:, 1]) * dt
         variance = np.zeros_like(reported)

@@ -19,6 +19,7 @@ from slam_env.sensors import (
     gait_step_motion,
     twist_motion,
 )
+from tests.slam_env.motion_reference import compose
 from tests.slam_env.sim_episodes import episode, scenario_episode
 
 
@@ -89,19 +90,6 @@ def _arc(actions: np.ndarray, durations: np.ndarray) -> np.ndarray:
     dx = np.where(turning, (forward * sin - sideways * one_minus_cos) / safe, forward * durations)
     dy = np.where(turning, (forward * one_minus_cos + sideways * sin) / safe, sideways * durations)
     return np.stack([dx, dy, angle], axis=1)
-
-
-def _compose(first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """(N, 3) motion ``first`` followed by ``second`` (N, 3), both in their start frames."""
-    cos, sin = np.cos(first[:, 2]), np.sin(first[:, 2])
-    return np.stack(
-        [
-            first[:, 0] + cos * second[:, 0] - sin * second[:, 1],
-            first[:, 1] + sin * second[:, 0] + cos * second[:, 1],
-            first[:, 2] + second[:, 2],
-        ],
-        axis=1,
-    )
 
 
 def _detections(steps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -330,7 +318,7 @@ def test_odometry_is_the_executed_gait_motion_with_the_configured_slip_noise(nam
     lag = np.full(len(actions), scenario.substep)
     # The gait walks the previous command for one physics substep (the body's lag), then
     # the step's own command.
-    executed = _compose(_arc(previous, lag), _arc(actions, scenario.dt - lag))
+    executed = compose(_arc(previous, lag), _arc(actions, scenario.dt - lag))
     odometer = Odometer(scenario)
     by_odometer = [
         odometer.executed(tuple(p), tuple(a)) for p, a in zip(previous, actions, strict=True)
@@ -376,7 +364,7 @@ def test_twist_motion_and_gait_step_motion_in_closed_form():
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-14)
     previous = np.roll(twists, 1, axis=0)
     lag = np.full(200, 0.02)
-    expected = _compose(_arc(previous, lag), _arc(twists, durations + 0.02 - lag))
+    expected = compose(_arc(previous, lag), _arc(twists, durations + 0.02 - lag))
     got = [
         gait_step_motion(tuple(p), tuple(t), d + 0.02, 0.02)
         for p, t, d in zip(previous.tolist(), twists.tolist(), durations.tolist(), strict=True)
