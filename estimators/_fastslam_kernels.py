@@ -998,3 +998,74 @@ def landmark_mixture_parallel(mu, Sigma, n, w, bounds):
     for b in range(count):
         spreads += partial_spreads[b]
     return means, _symmetric(spreads)
+
+
+@njit(cache=True)
+def map_placement(mu, n, w):
+    """Where each particle's map lies as a whole, for landmarks that correspond across particles
+    (``known``/``gated``): the rigid displacement (d_x, d_y, d_theta) that carries the mixture
+    map sum_k w_k mu_i^[k] onto particle k's landmarks mu_i^[k] (M, C, 2), i < n (least squares:
+    the centroids' offset and the Procrustes rotation about the centroid), and the weighted
+    covariance (3, 3) of those displacements over the weights w (M,). Returns (the mixture
+    map's centroid (2,), the covariance)."""
+    m = w.shape[0]
+    means = np.zeros((n, 2))
+    _add_weighted_means(mu, n, w, 0, m, means)
+    c_x, c_y = 0.0, 0.0
+    for i in range(n):
+        c_x += means[i, 0] / n
+        c_y += means[i, 1] / n
+    displacements = np.zeros((m, 3))
+    for k in range(m):
+        k_x, k_y = 0.0, 0.0
+        for i in range(n):
+            k_x += mu[k, i, 0] / n
+            k_y += mu[k, i, 1] / n
+        cross, dot = 0.0, 0.0
+        for i in range(n):
+            a_x, a_y = means[i, 0] - c_x, means[i, 1] - c_y
+            b_x, b_y = mu[k, i, 0] - k_x, mu[k, i, 1] - k_y
+            cross += a_x * b_y - a_y * b_x
+            dot += a_x * b_x + a_y * b_y
+        displacements[k, 0] = k_x - c_x
+        displacements[k, 1] = k_y - c_y
+        displacements[k, 2] = math.atan2(cross, dot) if cross != 0.0 or dot != 0.0 else 0.0
+    mean = np.zeros(3)
+    for k in range(m):
+        for a in range(3):
+            mean[a] += w[k] * displacements[k, a]
+    cov = np.zeros((3, 3))
+    for k in range(m):
+        for a in range(3):
+            for b in range(3):
+                e_a, e_b = displacements[k, a] - mean[a], displacements[k, b] - mean[b]
+                cov[a, b] += w[k] * e_a * e_b
+    return np.array([c_x, c_y]), cov
+
+
+@njit(cache=True)
+def place_map(mu, n, w, anchor):
+    """One step of ``FastSlam``'s placement tracking: the centroid (2,) and covariance (3, 3)
+    of :func:`map_placement`, the kept covariance (3, 3) (``anchor``, or the current one where
+    its translational trace is larger) and the part of the kept one the particles no longer
+    show (3, 3): kept minus current, its negative part dropped. One compiled call."""
+    centroid, placement = map_placement(mu, n, w)
+    if placement[0, 0] + placement[1, 1] > anchor[0, 0] + anchor[1, 1]:
+        anchor = placement
+    values, vectors = np.linalg.eigh(anchor - placement)
+    forgotten = np.zeros((3, 3))
+    for j in range(3):
+        if values[j] > 0.0:
+            forgotten += values[j] * np.outer(vectors[:, j], vectors[:, j])
+    return centroid, placement, anchor, forgotten
+
+
+@njit(cache=True)
+def add_placement(cov, placement, x, y, centroid):
+    """cov (3, 3) + J P J^T: a covariance P (3, 3) of the map's rigid displacement
+    (d_x, d_y, d_theta) about its ``centroid`` (2,) carried to the pose at (x, y), which the
+    displacement moves by J = [[1, 0, -(y - c_y)], [0, 1, x - c_x], [0, 0, 1]]."""
+    J = np.eye(3)
+    J[0, 2] = -(y - centroid[1])
+    J[1, 2] = x - centroid[0]
+    return cov + J @ placement @ J.T

@@ -119,6 +119,13 @@ class ParticleSlam(ParticleParameters):
         self._diagnostics: UpdateDiagnostics | None = _NO_MEASUREMENT
         self._map: tuple | None = None  # estimate's landmarks, until the next update
         self._pose: tuple | None = None  # estimate's pose and covariance, until the next step
+        # the map's placement in the frame of the first pose (``_place_map``): the particles'
+        # covariance of it now, the largest they have shown, the difference of the two and the
+        # map's centroid
+        self._placement = np.zeros((3, 3))
+        self._anchor = np.zeros((3, 3))
+        self._forgotten = np.zeros((3, 3))
+        self._centroid = np.zeros(2)
 
     @property
     def poses(self) -> np.ndarray:
@@ -238,10 +245,30 @@ class ParticleSlam(ParticleParameters):
         self._map = self._pose = None
         if self._labels.by_signature:
             self._largest = len(self._labels.ids)  # every particle maps the same landmarks
+            self._place_map()
         else:
             self._largest = int(self.landmark_counts.max())
         self._last = (outcomes.action, outcomes.nis, weights, resampled, n_eff)
         self._diagnostics = None
+
+    def _place_map(self) -> None:
+        """Track the covariance of the map's placement, the rigid displacement of the whole map
+        in the frame of the first pose (``_fastslam_kernels.map_placement``), as the particles
+        show it now and the largest (by its translational trace) they have shown so far.
+
+        Measurements are relative (robot to landmark): once the map is laid, a common rigid
+        motion of the map and of the poses since leaves every later measurement unchanged, so
+        they cannot tell where the map lies in the first pose's frame, and the true posterior's
+        placement covariance stays at what the poses that laid it gave (the EKF's lower bound
+        on the map covariance, Dissanayake et al. 2001). The particles' spread of it shrinks
+        nonetheless, as resampling makes their paths share one ancestor (path degeneracy,
+        Bailey, Nieto & Nebot 2006); the largest one they showed is kept as its estimate."""
+        n = len(self._labels.ids)
+        if n == 0:
+            return
+        self._centroid, self._placement, self._anchor, self._forgotten = kernels.place_map(
+            self.landmark_means, n, self._weights, self._anchor
+        )
 
     def _after_resampling(
         self, observations: Observations, outcomes: Outcomes, ancestors: np.ndarray
@@ -276,13 +303,19 @@ class ParticleSlam(ParticleParameters):
         return self._weights.copy()
 
     def estimate(self) -> SlamEstimate:
-        """The pose and its covariance (:meth:`_pose_estimate`); the landmarks as the
+        """The pose and its covariance (:meth:`_pose_estimate`, plus the covariance of the map's
+        placement that the particles no longer show, :meth:`_place_map`); the landmarks as the
         moment-matched mixture over the particles (``known``/``gated``), or the map of the most
         likely particle (``unknown``, where landmark labels differ between particles). Both are
         computed once, on the first call after a step that changed the particles."""
         self._settle()
         if self._pose is None:
-            self._pose = self._pose_estimate()
+            pose, pose_cov = self._pose_estimate()
+            # the map's placement that path degeneracy hid from the particles (_place_map)
+            pose_cov = kernels.add_placement(
+                pose_cov, self._forgotten, pose[0], pose[1], self._centroid
+            )
+            self._pose = pose, pose_cov
         pose, pose_cov = self._pose
         if self._map is None:
             self._map = self._landmarks()

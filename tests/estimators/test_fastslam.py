@@ -430,3 +430,56 @@ def test_openmp_threads_wait_passively_unless_the_user_chose_otherwise(chosen, e
         [sys.executable, "-c", script], env=environment, capture_output=True, text=True, check=True
     )
     assert result.stdout.strip() == expected
+
+
+def rigid(points: np.ndarray, displacement: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """points (n, 2) rotated by displacement[2] about centre, then moved by displacement[:2]."""
+    c, s = np.cos(displacement[2]), np.sin(displacement[2])
+    return (points - centre) @ np.array([[c, s], [-s, c]]) + centre + displacement[:2]
+
+
+def test_map_placement_recovers_the_particles_rigid_displacements():
+    """Particle maps that are rigid displacements of one map: the kernel's covariance is the
+    weighted covariance of those displacements, about the mixture map's centroid."""
+    rng = np.random.default_rng(4)
+    base = rng.uniform(-2.0, 2.0, (5, 2))
+    displacements = rng.normal(0.0, [0.03, 0.02, 0.01], (50, 3))
+    displacements -= displacements.mean(0)  # the mixture map is then the base map
+    w = np.full(50, 1.0 / 50)
+    centre = base.mean(0)
+    mu = np.stack([rigid(base, d, centre) for d in displacements])
+    centroid, cov = kernels.map_placement(mu, 5, w)
+    expected = np.cov(displacements.T, bias=True)
+    assert centroid == pytest.approx(centre, abs=1e-4)
+    assert cov == pytest.approx(expected, rel=0.02, abs=1e-8)
+
+
+@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
+def test_a_placement_the_particles_no_longer_show_stays_in_the_pose_covariance(name):
+    """Once the particles' maps agree (path degeneracy), the spread of the map's placement
+    they showed before is still carried to the pose: pose_cov = the particles' own + J (P - P_now)
+    J^T."""
+    rng = np.random.default_rng(6)
+    m = 40
+    slam = estimators.make(
+        name, n_particles=m, association="known", resample_threshold=0.0, range_noise=0.1,
+        bearing_noise=0.05,
+    )  # fmt: skip
+    slam.reset(seed=5)
+    slam._labels.targets(np.array([0, 1]))
+    base = np.array([[1.2, 0.4], [0.3, 1.5]])
+    displacements = rng.normal(0.0, [0.05, 0.05, 0.02], (m, 3))
+    slam.landmark_means[:, :2] = [rigid(base, d, base.mean(0)) for d in displacements]
+    slam.landmark_covariances[:, :2] = LANDMARK_COV
+    slam.landmark_counts[:] = 2
+    slam.update(estimators.Measurements(np.array([1.3]), np.array([0.3]), np.array([0])))
+    shown = slam._placement.copy()
+    assert np.trace(shown[:2, :2]) > 1e-3
+    slam.landmark_means[:] = slam.landmark_means[0]  # every particle now holds one map
+    slam.update(estimators.Measurements(np.array([1.3]), np.array([0.3]), np.array([0])))
+    centroid, now = kernels.map_placement(slam.landmark_means, 2, slam.weights)
+    assert np.trace(now[:2, :2]) < 1e-3 * np.trace(shown[:2, :2])
+    pose, own = slam._pose_estimate()
+    J = np.eye(3)
+    J[0, 2], J[1, 2] = -(pose[1] - centroid[1]), pose[0] - centroid[0]
+    assert slam.estimate().pose_cov == pytest.approx(own + J @ (shown - now) @ J.T, rel=1e-6)
