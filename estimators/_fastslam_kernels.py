@@ -1043,29 +1043,47 @@ def map_placement(mu, n, w):
     return np.array([c_x, c_y]), cov
 
 
-@njit(cache=True)
-def place_map(mu, n, w, anchor):
-    """One step of ``FastSlam``'s placement tracking: the centroid (2,) and covariance (3, 3)
-    of :func:`map_placement`, the kept covariance (3, 3) (``anchor``, or the current one where
-    its translational trace is larger) and the part of the kept one the particles no longer
-    show (3, 3): kept minus current, its negative part dropped. One compiled call."""
-    centroid, placement = map_placement(mu, n, w)
-    if placement[0, 0] + placement[1, 1] > anchor[0, 0] + anchor[1, 1]:
-        anchor = placement
-    values, vectors = np.linalg.eigh(anchor - placement)
-    forgotten = np.zeros((3, 3))
+@njit(cache=True, inline="always")
+def _positive_part(S):
+    """The positive semidefinite part (3, 3) of a symmetric S (3, 3): its negative eigenvalues
+    dropped."""
+    values, vectors = np.linalg.eigh(S)
+    out = np.zeros((3, 3))
     for j in range(3):
         if values[j] > 0.0:
-            forgotten += values[j] * np.outer(vectors[:, j], vectors[:, j])
-    return centroid, placement, anchor, forgotten
+            out += values[j] * np.outer(vectors[:, j], vectors[:, j])
+    return out
+
+
+@njit(cache=True)
+def place_map(mu, n, w, anchor):
+    """One step of ``FastSlam``'s placement tracking, one compiled call: the centroid (2,) and
+    covariance P (3, 3) of :func:`map_placement`; the kept covariance A' = A + (P - A)_+
+    (``anchor`` A; (.)_+ the positive semidefinite part), the covariance that covers every
+    placement shown so far (A' >= A and A' >= P); and the part of it the particles no longer
+    show, (A' - P)_+."""
+    centroid, placement = map_placement(mu, n, w)
+    anchor = anchor + _positive_part(placement - anchor)
+    return centroid, placement, anchor, _positive_part(anchor - placement)
 
 
 @njit(cache=True)
 def add_placement(cov, placement, x, y, centroid):
-    """cov (3, 3) + J P J^T: a covariance P (3, 3) of the map's rigid displacement
+    """cov (3, 3) += J P J^T, in place: a covariance P (3, 3) of the map's rigid displacement
     (d_x, d_y, d_theta) about its ``centroid`` (2,) carried to the pose at (x, y), which the
     displacement moves by J = [[1, 0, -(y - c_y)], [0, 1, x - c_x], [0, 0, 1]]."""
-    J = np.eye(3)
-    J[0, 2] = -(y - centroid[1])
-    J[1, 2] = x - centroid[0]
-    return cov + J @ placement @ J.T
+    a, b = -(y - centroid[1]), x - centroid[0]  # J[0, 2], J[1, 2]
+    # rows of J P
+    r00 = placement[0, 0] + a * placement[2, 0]
+    r01 = placement[0, 1] + a * placement[2, 1]
+    r02 = placement[0, 2] + a * placement[2, 2]
+    r10 = placement[1, 0] + b * placement[2, 0]
+    r11 = placement[1, 1] + b * placement[2, 1]
+    r12 = placement[1, 2] + b * placement[2, 2]
+    cov[0, 0] += r00 + r02 * a
+    cov[0, 1] += r01 + r02 * b
+    cov[1, 1] += r11 + r12 * b
+    cov[0, 2] += r02
+    cov[1, 2] += r12
+    cov[2, 2] += placement[2, 2]
+    cov[1, 0], cov[2, 0], cov[2, 1] = cov[0, 1], cov[0, 2], cov[1, 2]

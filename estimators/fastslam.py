@@ -254,7 +254,7 @@ class ParticleSlam(ParticleParameters):
     def _place_map(self) -> None:
         """Track the covariance of the map's placement, the rigid displacement of the whole map
         in the frame of the first pose (``_fastslam_kernels.map_placement``), as the particles
-        show it now and the largest (by its translational trace) they have shown so far.
+        show it now and the covariance that covers all they have shown so far.
 
         Measurements are relative (robot to landmark): once the map is laid, a common rigid
         motion of the map and of the poses since leaves every later measurement unchanged, so
@@ -262,7 +262,8 @@ class ParticleSlam(ParticleParameters):
         placement covariance stays at what the poses that laid it gave (the EKF's lower bound
         on the map covariance, Dissanayake et al. 2001). The particles' spread of it shrinks
         nonetheless, as resampling makes their paths share one ancestor (path degeneracy,
-        Bailey, Nieto & Nebot 2006); the largest one they showed is kept as its estimate."""
+        Bailey, Nieto & Nebot 2006); the smallest growth of the kept covariance that covers every
+        placement shown (``_fastslam_kernels.place_map``) is kept as its estimate."""
         n = len(self._labels.ids)
         if n == 0:
             return
@@ -312,9 +313,7 @@ class ParticleSlam(ParticleParameters):
         if self._pose is None:
             pose, pose_cov = self._pose_estimate()
             # the map's placement that path degeneracy hid from the particles (_place_map)
-            pose_cov = kernels.add_placement(
-                pose_cov, self._forgotten, pose[0], pose[1], self._centroid
-            )
+            kernels.add_placement(pose_cov, self._forgotten, pose[0], pose[1], self._centroid)
             self._pose = pose, pose_cov
         pose, pose_cov = self._pose
         if self._map is None:
