@@ -1077,7 +1077,6 @@ def add_placement(cov, placement, x, y, centroid):
     r00 = placement[0, 0] + a * placement[2, 0]
     r01 = placement[0, 1] + a * placement[2, 1]
     r02 = placement[0, 2] + a * placement[2, 2]
-    r10 = placement[1, 0] + b * placement[2, 0]
     r11 = placement[1, 1] + b * placement[2, 1]
     r12 = placement[1, 2] + b * placement[2, 2]
     cov[0, 0] += r00 + r02 * a
