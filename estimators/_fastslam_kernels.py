@@ -1001,52 +1001,70 @@ def landmark_mixture_parallel(mu, Sigma, n, w, bounds):
 
 
 @njit(cache=True)
-def map_placement(mu, n, w):
+def map_placement(mu, n, w, means):
     """Where each particle's map lies as a whole, for landmarks that correspond across particles
     (``known``/``gated``): the rigid displacement (d_x, d_y, d_theta) that carries the mixture
     map sum_k w_k mu_i^[k] onto particle k's landmarks mu_i^[k] (M, C, 2), i < n (least squares:
     the centroids' offset and the Procrustes rotation about the centroid), and the weighted
-    covariance (3, 3) of those displacements over the weights w (M,). Returns (the mixture
-    map's centroid (2,), the covariance)."""
-    m = w.shape[0]
-    means = np.zeros((n, 2))
-    _add_weighted_means(mu, n, w, 0, m, means)
+    covariance (3, 3) of those displacements over the weights w (M,); ``means`` (n, 2) the
+    mixture map (:func:`landmark_mixture`). Returns (the mixture map's centroid (2,), the
+    covariance). One pass over the particles, accumulating the displacements' first and second
+    moments."""
     c_x, c_y = 0.0, 0.0
     for i in range(n):
-        c_x += means[i, 0] / n
-        c_y += means[i, 1] / n
-    displacements = np.zeros((m, 3))
-    for k in range(m):
+        c_x += means[i, 0]
+        c_y += means[i, 1]
+    c_x, c_y = c_x / n, c_y / n
+    first = np.zeros(3)
+    second = np.zeros((3, 3))
+    d = np.zeros(3)
+    for k in range(w.shape[0]):
         k_x, k_y = 0.0, 0.0
         for i in range(n):
-            k_x += mu[k, i, 0] / n
-            k_y += mu[k, i, 1] / n
+            k_x += mu[k, i, 0]
+            k_y += mu[k, i, 1]
+        k_x, k_y = k_x / n, k_y / n
         cross, dot = 0.0, 0.0
         for i in range(n):
             a_x, a_y = means[i, 0] - c_x, means[i, 1] - c_y
             b_x, b_y = mu[k, i, 0] - k_x, mu[k, i, 1] - k_y
             cross += a_x * b_y - a_y * b_x
             dot += a_x * b_x + a_y * b_y
-        displacements[k, 0] = k_x - c_x
-        displacements[k, 1] = k_y - c_y
-        displacements[k, 2] = math.atan2(cross, dot) if cross != 0.0 or dot != 0.0 else 0.0
-    mean = np.zeros(3)
-    for k in range(m):
+        d[0], d[1] = k_x - c_x, k_y - c_y
+        d[2] = math.atan2(cross, dot) if cross != 0.0 or dot != 0.0 else 0.0
         for a in range(3):
-            mean[a] += w[k] * displacements[k, a]
-    cov = np.zeros((3, 3))
-    for k in range(m):
-        for a in range(3):
-            for b in range(3):
-                e_a, e_b = displacements[k, a] - mean[a], displacements[k, b] - mean[b]
-                cov[a, b] += w[k] * e_a * e_b
+            first[a] += w[k] * d[a]
+            for b in range(a, 3):
+                second[a, b] += w[k] * d[a] * d[b]
+    cov = np.empty((3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            cov[a, b] = cov[b, a] = second[a, b] - first[a] * first[b]
     return np.array([c_x, c_y]), cov
+
+
+@njit(cache=True, inline="always")
+def _is_positive_semidefinite(S):
+    """Whether the symmetric S (3, 3) is positive semidefinite: every principal minor >= 0."""
+    s00, s01, s02, s11, s12, s22 = S[0, 0], S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 2]
+    if s00 < 0.0 or s11 < 0.0 or s22 < 0.0:
+        return False
+    if s00 * s11 < s01 * s01 or s00 * s22 < s02 * s02 or s11 * s22 < s12 * s12:
+        return False
+    det = (
+        s00 * (s11 * s22 - s12 * s12)
+        - s01 * (s01 * s22 - s12 * s02)
+        + s02 * (s01 * s12 - s11 * s02)
+    )
+    return det >= 0.0
 
 
 @njit(cache=True, inline="always")
 def _positive_part(S):
     """The positive semidefinite part (3, 3) of a symmetric S (3, 3): its negative eigenvalues
-    dropped."""
+    dropped (S itself where it has none, without the eigendecomposition)."""
+    if _is_positive_semidefinite(S):
+        return S
     values, vectors = np.linalg.eigh(S)
     out = np.zeros((3, 3))
     for j in range(3):
@@ -1056,14 +1074,15 @@ def _positive_part(S):
 
 
 @njit(cache=True)
-def place_map(mu, n, w, anchor):
+def place_map(mu, n, w, means, anchor):
     """One step of ``FastSlam``'s placement tracking, one compiled call: the centroid (2,) and
     covariance P (3, 3) of :func:`map_placement`; the kept covariance A' = A + (P - A)_+
     (``anchor`` A; (.)_+ the positive semidefinite part), the covariance that covers every
     placement shown so far (A' >= A and A' >= P); and the part of it the particles no longer
     show, (A' - P)_+."""
-    centroid, placement = map_placement(mu, n, w)
-    anchor = anchor + _positive_part(placement - anchor)
+    centroid, placement = map_placement(mu, n, w, means)
+    if not _is_positive_semidefinite(anchor - placement):
+        anchor = anchor + _positive_part(placement - anchor)
     return centroid, placement, anchor, _positive_part(anchor - placement)
 
 

@@ -267,8 +267,9 @@ class ParticleSlam(ParticleParameters):
         n = len(self._labels.ids)
         if n == 0:
             return
+        self._map = self._landmarks()  # the mixture map, which estimate() then reuses
         self._centroid, self._placement, self._anchor, self._forgotten = kernels.place_map(
-            self.landmark_means, n, self._weights, self._anchor
+            self.landmark_means, n, self._weights, self._map[1], self._anchor
         )
 
     def _after_resampling(

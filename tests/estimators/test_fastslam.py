@@ -448,7 +448,8 @@ def test_map_placement_recovers_the_particles_rigid_displacements():
     w = np.full(50, 1.0 / 50)
     centre = base.mean(0)
     mu = np.stack([rigid(base, d, centre) for d in displacements])
-    centroid, cov = kernels.map_placement(mu, 5, w)
+    means, _ = kernels.landmark_mixture(mu, np.zeros((50, 5, 2, 2)), 5, w)
+    centroid, cov = kernels.map_placement(mu, 5, w, means)
     expected = np.cov(displacements.T, bias=True)
     assert centroid == pytest.approx(centre, abs=1e-4)
     assert cov == pytest.approx(expected, rel=0.02, abs=1e-8)
@@ -477,7 +478,8 @@ def test_a_placement_the_particles_no_longer_show_stays_in_the_pose_covariance(n
     assert np.trace(shown[:2, :2]) > 1e-3
     slam.landmark_means[:] = slam.landmark_means[0]  # every particle now holds one map
     slam.update(estimators.Measurements(np.array([1.3]), np.array([0.3]), np.array([0])))
-    centroid, now = kernels.map_placement(slam.landmark_means, 2, slam.weights)
+    means = slam.estimate().landmarks
+    centroid, now = kernels.map_placement(slam.landmark_means, 2, slam.weights, means)
     assert np.trace(now[:2, :2]) < 1e-3 * np.trace(shown[:2, :2])
     pose, own = slam._pose_estimate()
     J = np.eye(3)
