@@ -14,9 +14,12 @@ form; ``matched`` adds their white-noise equivalent at the scenario's nominal st
 pilot's cruise step, :func:`nominal_step`) in quadrature, as docs/simulator.md ("The matched
 noise of the error models") derives: a scale error ``s`` as the fraction ``|s - 1|``; the
 Gauss-Markov error by its variance over one step, ``(std dt)^2``, as a fraction of the
-nominal step; lost gaps by the fraction of steps in gaps; a range bias by its mean square on
-the range floor; outliers by the mixture's variance (a robust equivalent where the Student-t
-has none). Clutter and the detection fall-off are no noise and change nothing.
+nominal step; lost gaps by the fraction of steps in gaps; command gaps by that fraction times
+``|recorded_scale - covered_scale|`` (their spread is reported per step as
+``odometry_extra_variance``, as held gaps' is); a range bias by its mean square on the range
+floor; a correlated bearing error by its stationary variance on the bearing noise; outliers
+by the mixture's variance (a robust equivalent where the Student-t has none). Clutter and the
+detection fall-off are no noise and change nothing.
 """
 
 from __future__ import annotations
@@ -70,8 +73,15 @@ def matched_noise(scenario: Scenario) -> dict[str, float | str]:
         share = math.sqrt(gap_share(odometry.gaps, scenario.dt))
         _add(extra, "motion_noise", share)
         _add(extra, "turn_noise", share)
+    if odometry.gaps is not None and odometry.gaps.mode == "command":
+        bias = abs(odometry.gaps.recorded_scale - odometry.gaps.covered_scale)
+        share = math.sqrt(gap_share(odometry.gaps, scenario.dt)) * bias
+        _add(extra, "motion_noise", share)
+        _add(extra, "turn_noise", share)
     if sensor.range_bias is not None:
         _add(extra, "min_range_noise", math.sqrt(_mean_square_bias(scenario)))
+    if sensor.correlated_bearing is not None:
+        _add(extra, "bearing_noise", sensor.correlated_bearing.std)
     if sensor.outliers is not None:
         noise["range_noise"] = _mixture_std(sensor.outliers, sensor.range_std_fraction, "range")
         noise["bearing_noise"] = _mixture_std(sensor.outliers, sensor.bearing_std, "bearing")
