@@ -13,6 +13,7 @@ import estimators
 from estimators.isam2 import _Landmark
 from slam_env.dataset import import_mrclam
 from slam_env.experiments.loop import collect
+from slam_env.experiments.parameters import EstimatorSpec, data_defaults
 from tests.estimators.estimator_stream import simulate
 from tests.estimators.graph_streams import (
     MATCHED,
@@ -171,6 +172,7 @@ def test_robot4_of_mrclam6_standing_still_is_solved():
     # its odometry factors at the sigma floor while it stands: Cholesky found them
     # indeterminate at step 1,499, QR solves them
     robot4 = import_mrclam(SHARED_MRCLAM, 4)
-    isam2 = estimators.make("isam2", **robot4.estimator_defaults["isam2"])
+    noise = data_defaults(robot4.estimator_defaults, EstimatorSpec("isam2"))
+    isam2 = estimators.make("isam2", **noise)
     history = collect(isam2, itertools.islice(robot4.steps(), 1600), seed=0)
     assert np.isfinite(history.poses).all()

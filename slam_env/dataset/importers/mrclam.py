@@ -340,10 +340,10 @@ def gap_statistics(intervals: np.ndarray, gap: np.ndarray, duration: float) -> d
 
 
 def defaults_for(dt: float) -> dict[str, dict[str, Any]]:
-    """Parameters of the built-in estimators (the filters and the factor graphs, which take the
-    same noise) suited to MRCLAM's own noise (not the AIBO's) at
-    step length ``dt`` [s]: MEASUREMENT_NOISE and MOTION_NOISE_AT_DEFAULT_DT rescaled, and
-    EKF-SLAM's JCBB_NEW_LANDMARK_PROBABILITY."""
+    """Parameters of the built-in filters suited to MRCLAM's own noise (not the AIBO's) at step
+    length ``dt`` [s]: MEASUREMENT_NOISE and MOTION_NOISE_AT_DEFAULT_DT rescaled, and EKF-SLAM's
+    JCBB_NEW_LANDMARK_PROBABILITY (the factor graphs read the EKF's table,
+    ``experiments.parameters.data_defaults``)."""
     scale = math.sqrt(DEFAULT_DT / dt)
     motion = {name: value * scale for name, value in MOTION_NOISE_AT_DEFAULT_DT.items()}
     motion |= {"motion_model": "odometry", "noise_reading": "std"}
@@ -353,8 +353,6 @@ def defaults_for(dt: float) -> dict[str, dict[str, Any]]:
         "ekf": slam | {"jcbb_new_landmark_probability": JCBB_NEW_LANDMARK_PROBABILITY},
         "fastslam1": dict(slam),
         "fastslam2": dict(slam),
-        "isam2": dict(slam),
-        "smoother": dict(slam),
     }
 
 

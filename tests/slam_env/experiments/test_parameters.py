@@ -122,6 +122,16 @@ def test_data_that_was_not_simulated_keeps_its_defaults_and_refuses_matched_nois
         resolved(["ekf"], source, noise="matched")
 
 
+def test_an_estimator_without_a_table_of_its_own_reads_the_ekfs():
+    source = CircleSource()  # its data has an EKF table only
+    ekf = source.estimator_defaults()["ekf"]
+    got = resolved(["isam2", "smoother", "dead_reckoning"], source)
+    assert got["isam2"] == got["smoother"] == (IMPORTER, dict(ekf))
+    taken = estimators.parameters("dead_reckoning")
+    assert got["dead_reckoning"] == (IMPORTER, {k: v for k, v in ekf.items() if k in taken})
+    assert "range_noise" not in got["dead_reckoning"][1]
+
+
 def test_a_recorded_simulation_matches_its_scenario_and_a_real_log_refuses(tmp_path):
     simulated = record(scenarios.load("gutmann").with_overrides({"max_episode_steps": 3}), 0)
     profile, params = resolved(["ekf"], InMemorySource(simulated))["ekf"]

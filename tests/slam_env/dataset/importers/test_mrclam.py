@@ -12,7 +12,6 @@ import time
 import numpy as np
 import pytest
 
-import estimators
 from slam_env.dataset import import_mrclam, load
 from slam_env.dataset.importers.mrclam_models import NO_RANGE_BIAS, RAW_COMMANDS
 from slam_env.errors import DatasetError, LogParseError, ResourceLimitError
@@ -191,18 +190,6 @@ def test_landmark_truth(imported):
     np.testing.assert_array_equal(
         imported.extras["landmark_position_std"][:2], [[0.001, 0.002], [0.003, 0.004]]
     )
-
-
-def test_every_built_in_estimator_gets_the_importers_noise(imported):
-    defaults = imported.estimator_defaults
-    built_in = {"dead_reckoning", "ekf", "fastslam1", "fastslam2", "isam2", "smoother"}
-    assert set(defaults) == built_in  # the graphs take the filters' noise too
-    motion = ("motion_noise", "turn_noise", "drift_noise", "motion_model", "noise_reading")
-    for name, table in defaults.items():
-        assert set(table) <= set(estimators.parameters(name)), name
-        assert all(table[key] == defaults["dead_reckoning"][key] for key in motion), name
-        if name != "dead_reckoning":
-            assert table["range_noise"] == defaults["ekf"]["range_noise"], name
 
 
 def test_round_trip_and_deterministic(imported, tmp_path):
