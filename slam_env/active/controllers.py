@@ -18,7 +18,9 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any, Protocol
 
+import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 
 from slam_env.active import learned, planning
 from slam_env.active.env import AiboActiveEnv
@@ -231,6 +233,14 @@ class Planner:
             return self._targets, mutual_information
         return self._targets, planning.scores(self.criterion, belief.covariance, after, count)
 
+    def plan(self) -> tuple[float | None, np.ndarray]:
+        """What the planner decides on at this step: (the pan of the direction to explore [rad]
+        or None, the expected gain of every candidate target (C,)). It marks the directions
+        looked at since the last call, as :meth:`__call__` does: call one of them once per
+        step."""
+        self._mark_looked(float(self._env.estimate.pose[2]) + self._env.pan)
+        return self._exploration_target(), self.expected_gains()[1]
+
     def __call__(self, observation: Any, info: Mapping[str, Any]) -> np.ndarray:
         env = self._env
         self._mark_looked(float(env.estimate.pose[2]) + env.pan)
@@ -291,6 +301,63 @@ class Lookahead(Planner):
         super().reset(env, seed)
 
 
+PLAN_PLANNER = "lookahead"
+"""The planner whose scores :func:`plan_features` exposes (the best shipped controller)."""
+
+
+def plan_features(planner: Planner) -> np.ndarray:
+    """(C + 2,) float32 what ``planner`` decides on at this step (:meth:`Planner.plan`), as an
+    observation term: the expected gain of each of its C candidate targets over the largest
+    one's magnitude (zeros where all are 0), then 1 and the pan fraction of the direction to
+    explore where one takes precedence, else 0 and 0."""
+    explore, gains = planner.plan()
+    largest = float(np.abs(gains).max()) if gains.size else 0.0
+    scaled = gains / largest if largest > 0.0 else np.zeros_like(gains)
+    precedence = (0.0, 0.0) if explore is None else (1.0, explore / planner._env.pan_limit)
+    return np.concatenate((scaled, precedence)).astype(np.float32)
+
+
+class PlanObservation(gym.Wrapper):
+    """``AiboActive-v0`` whose observation is a Dict of the env's own (``belief``) and
+    :func:`plan_features` of :data:`PLAN_PLANNER` (``plan``), the planner run beside the agent
+    on the env's belief at every step (it reads no truth). The features are those the
+    controller computes, so a policy can learn from what the planner weighs; ``ppo:`` policies
+    trained on it get the same features in ``active compare``."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self._planner = make(PLAN_PLANNER)
+        plan = spaces.Box(-1.0, 1.0, (self._planner.candidates + 2,), np.float32)
+        self.observation_space = spaces.Dict({"belief": env.observation_space, "plan": plan})
+
+    def reset(self, **kwargs: Any) -> tuple[dict[str, Any], dict[str, Any]]:
+        observation, info = self.env.reset(**kwargs)
+        self._planner.reset(self.env.unwrapped, kwargs.get("seed"))
+        return {"belief": observation, "plan": plan_features(self._planner)}, info
+
+    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        observation = {"belief": observation, "plan": plan_features(self._planner)}
+        return observation, reward, terminated, truncated, info
+
+
+class PlannedPolicy:
+    """A ``ppo:`` policy trained on :class:`PlanObservation`: the same planner beside it."""
+
+    def __init__(self, policy: learned.PolicyController) -> None:
+        self._policy = policy
+        self._planner = make(PLAN_PLANNER)
+        self.control = policy.control
+        self.observation = policy.observation
+
+    def reset(self, env: AiboActiveEnv, seed: int | None) -> None:
+        self._planner.reset(env, seed)
+        self._policy.reset(env, seed)
+
+    def __call__(self, observation: Any, info: Mapping[str, Any]) -> Any:
+        return self._policy({"belief": observation, "plan": plan_features(self._planner)}, info)
+
+
 FACTORIES: dict[str, Callable[..., Controller]] = {
     "sweep": Sweep,
     "fixed": Fixed,
@@ -309,7 +376,8 @@ def make(spec: str) -> Controller:
         raise EnvArgumentError(f"controller: expected a controller spec, got {spec!r}")
     text = spec.strip()
     if text.startswith("ppo:"):
-        return learned.PolicyController(text[4:])
+        policy = learned.PolicyController(text[4:])
+        return PlannedPolicy(policy) if policy.takes_plan else policy
     name, _, rest = text.partition("(")
     name = name.strip()
     if name not in FACTORIES:

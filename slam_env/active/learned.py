@@ -33,6 +33,10 @@ class PolicyController:
                 "ppo: controllers need Stable-Baselines3: pip install 'slam-env[rl]'"
             ) from None
         self._model = PPO.load(self.path, device="cpu")
+        observations = self._model.observation_space
+        # a policy of controllers.PlanObservation: the belief beside the planner's features
+        self.takes_plan = isinstance(observations, spaces.Dict) and "plan" in observations.spaces
+        self._belief_space = observations["belief"] if self.takes_plan else observations
         action_space = self._model.action_space
         if isinstance(action_space, spaces.Discrete):
             self.control = "head_grid"
@@ -45,7 +49,7 @@ class PolicyController:
             )
 
     def reset(self, env: AiboActiveEnv, seed: int | None) -> None:
-        expected = self._model.observation_space.shape
+        expected = self._belief_space.shape
         if env.observation_space.shape != expected:
             raise EnvArgumentError(
                 f"ppo:{self.path}: the policy takes observations of shape {expected}, the env "
@@ -53,5 +57,7 @@ class PolicyController:
             )
 
     def __call__(self, observation: Any, info: Mapping[str, Any]) -> Any:
-        action, _ = self._model.predict(np.asarray(observation), deterministic=True)
+        if not self.takes_plan:
+            observation = np.asarray(observation)
+        action, _ = self._model.predict(observation, deterministic=True)
         return action

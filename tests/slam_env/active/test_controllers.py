@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
 
 from slam_env.active import controllers
 from slam_env.active.env import AiboActiveEnv
@@ -120,3 +121,30 @@ def test_bad_specs_raise_clear_errors():
     env.reset(seed=0)
     with pytest.raises(EnvArgumentError, match="pan_deg"):
         controllers.make("fixed(100)").reset(env, 0)
+
+
+@pytest.mark.filterwarnings("ignore:.*is different from the unwrapped version")
+def test_the_plan_observation_holds_the_planners_own_decision_each_step():
+    env = controllers.PlanObservation(
+        AiboActiveEnv("thesis_synthetic", control="head", observation="belief_vector")
+    )
+    check_env(env, skip_render_check=True)
+    twin = controllers.make(controllers.PLAN_PLANNER)  # an independent planner, fed alike
+    observation, _ = env.reset(seed=3)
+    twin.reset(env.unwrapped, 3)
+    active = env.unwrapped
+    explored = scored = 0
+    for _ in range(60):
+        plan = observation["plan"]
+        assert env.observation_space.contains(observation)
+        action = twin(observation, {})  # the planner's own choice from the same state
+        gains = plan[:-2]
+        if plan[-2] == 1.0:
+            explored += 1
+            assert action[0] == pytest.approx(plan[-1], abs=1e-6)
+        elif gains.max() > 0:
+            scored += 1
+            best = active.pan_targets[gains >= gains.max() - 1e-6] / active.pan_limit
+            assert np.min(np.abs(best - action[0])) <= 1e-6
+        observation, *_ = env.step(action)
+    assert explored and scored

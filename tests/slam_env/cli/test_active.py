@@ -100,6 +100,16 @@ def test_the_ppo_example_trains_and_compares_for_a_few_thousand_steps(tmp_path, 
             "active_ppo.py",
             "--timesteps",
             "2048",
+            "--record-episodes",
+            "1",
+            "--dagger",
+            "1",
+            "--dagger-episodes",
+            "1",
+            "--episode-steps",
+            "100",
+            "--clone-epochs",
+            "2",
             "--envs",
             "2",
             "--seeds",
@@ -115,4 +125,9 @@ def test_the_ppo_example_trains_and_compares_for_a_few_thousand_steps(tmp_path, 
     runpy.run_path(str(REPO / "examples" / "active_ppo.py"), run_name="__main__")
     document = json.loads((output / "compare.json").read_text())
     assert document["seeds"] == [1000]
-    assert document["results"][-1]["controller"] == f"ppo:{output / 'ppo.zip'}"
+    assert [row["controller"] for row in document["results"]] == [
+        "sweep",
+        "lookahead",
+        f"ppo:{output / 'cloned.zip'}",
+        f"ppo:{output / 'ppo.zip'}",
+    ]
