@@ -8,18 +8,20 @@ Training, all of it inside the printed wall time (the whole recipe: recording, c
 
 1. **Recording**: ``--expert`` (``lookahead``, the best hand controller) drives
    ``slam_env/AiboActive-v0`` (``control="head"``, a pan target while the autopilot drives the
-   body; ``--control head_grid`` for 19 discrete targets; the ``belief_vector`` observation)
-   for ``--record-episodes`` episodes of ``--episode-steps`` on seeds 0, 1, ...; every
-   (observation, expert action) pair is kept. ``--dagger`` rounds more follow, in which the
-   cloned policy acts and the expert only labels what it would have done (DAgger), so that the
-   policy learns the states its own mistakes lead to.
+   body; ``--control head_grid`` for 19 discrete targets; the ``belief_vector`` observation
+   beside the ``lookahead`` planner's scores of every target, ``controllers.PlanObservation``,
+   without them with ``--no-plan``) for ``--record-episodes`` episodes of
+   ``--episode-steps`` on seeds 0, 1, ...; every (observation, expert action) pair is kept.
+   ``--dagger`` rounds more follow, in which the cloned policy acts and the expert only labels
+   what it would have done (DAgger), so that the policy learns the states its own mistakes
+   lead to.
 2. **Behaviour cloning**: the PPO policy network's mean action (``Box``; ``head_grid``: its
    logits, by cross-entropy) is fitted to the expert's actions by supervised regression, and
    its value network to the recorded discounted returns of the chosen reward.
 3. **PPO fine-tuning**: Stable-Baselines3's PPO for ``--timesteps`` more steps on ``--envs``
    copies (seeded after the recording seeds), with a small learning rate and clip range and a
    narrow action noise, so that it does not unlearn the warm start. ``--no-clone`` gives plain
-   PPO from scratch (the recipe before the warm start).
+   PPO from scratch (``--no-clone --no-plan``: the recipe before the warm start).
 
 Evaluation: ``slam_env.active.compare`` (what ``slam-env active compare`` runs) on whole
 episodes of seeds ``--first-seed`` .. ``--first-seed + --seeds - 1`` (1000 and up by default,
@@ -174,6 +176,7 @@ def main() -> None:
     parser.add_argument("--clip-range", type=float, default=0.05)
     parser.add_argument("--action-std", type=float, default=0.1, help="Box: initial noise")
     parser.add_argument("--gamma", type=float, default=0.99)
+    parser.add_argument("--seed", type=int, default=0, help="torch and PPO seed")
     parser.add_argument("--envs", type=int, default=4)
     parser.add_argument("--episode-steps", type=int, default=1000)
     parser.add_argument("--reward", choices=sorted(REWARDS), default="error")
@@ -189,7 +192,7 @@ def main() -> None:
     recorded = 0 if args.no_clone else args.record_episodes + args.dagger * args.dagger_episodes
     if args.first_seed < recorded + args.envs:
         parser.error("--first-seed: evaluation seeds must not include the training seeds")
-    torch.manual_seed(0)
+    torch.manual_seed(args.seed)
     torch.set_num_threads(1)  # a small MLP: threads cost more than they bring on 2 cores
     args.output.mkdir(parents=True, exist_ok=True)
 
@@ -209,13 +212,13 @@ def main() -> None:
         n_steps=512,
         batch_size=256,
         gamma=args.gamma,
-        seed=0,
+        seed=args.seed,
         device="cpu",
         **fine_tuning,
     )
     started = time.perf_counter()
     if not args.no_clone:
-        generator = torch.Generator().manual_seed(0)
+        generator = torch.Generator().manual_seed(args.seed)
         data = record(args, range(args.record_episodes), None)
         loss = clone(model, *data, args.clone_epochs, generator)
         print(
