@@ -9,7 +9,8 @@ hands it the env (unwrapped) at each episode start, then ``controller(observatio
 returns the action. The planners read the estimator's belief through the env, never the truth.
 :func:`make` builds one from a spec such as ``"greedy(position, 20)"`` or
 ``"lookahead(horizon_s=0.8)"``; ``"ppo:PATH"`` loads a Stable-Baselines3 model
-(:mod:`slam_env.active.learned`, the ``rl`` extra).
+(:mod:`slam_env.active.learned`, the ``rl`` extra). :class:`PlanObservation` exposes what the
+``lookahead`` planner weighs as an observation term, for policies that learn from it.
 """
 
 from __future__ import annotations
