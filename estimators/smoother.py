@@ -113,7 +113,7 @@ class Smoother(GraphParameters):
         self._motion.add(origin_factor())
         self._values = gtsam.Values()
         self._values.insert(pose_key(0), gtsam.Pose2(0.0, 0.0, 0.0))
-        self._guesses: list[np.ndarray] = [np.zeros(3)]  # x_t composed from the last solve
+        self._guesses: list[np.ndarray] = []  # x_t of the steps since, composed from the last solve
         self._in_graph = 0  # the last step whose odometry factor and guess are in the graph
         self._map: SlamEstimate | None = None  # estimate()'s map, until a landmark changes
         self._log = MeasurementLog()
@@ -246,12 +246,14 @@ class Smoother(GraphParameters):
     def _extend_graph(self) -> None:
         """The odometry factors and pose guesses of the steps recorded since the last solve
         (each factor built once)."""
-        for step in range(self._in_graph + 1, self._step + 1):
+        steps = range(self._in_graph + 1, self._step + 1)
+        for step, guess in zip(steps, self._guesses, strict=True):
             self._motion.add(
                 motion_factor(self.motion_config, step, self._odometry[step], self._extra[step])
             )
-            self._values.insert(pose_key(step), gtsam.Pose2(*self._guesses[step]))
+            self._values.insert(pose_key(step), gtsam.Pose2(*guess))
         self._in_graph = self._step
+        self._guesses = []
 
     def _initialise_landmarks(self) -> None:
         """Each landmark not yet in the guess at the median of the positions its measurements
