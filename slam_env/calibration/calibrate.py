@@ -21,12 +21,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
 import estimators
+from estimators.config import MotionParameters
 from slam_env.calibration import measurements as meas
 from slam_env.calibration import odometry as odo
 from slam_env.calibration.robust import covariances
@@ -41,6 +42,7 @@ enough for the robot's lag behind its commands to even out inside a window, shor
 windows of one kind of motion to be common."""
 
 MOTION_TABLE = ("motion_noise", "turn_noise", "drift_noise")
+MEASUREMENT_TABLE = ("range_noise", "range_bias_noise", "min_range_noise", "bearing_noise")
 MEASUREMENT_TABLE = ("range_noise", "range_bias_noise", "min_range_noise", "bearing_noise")
 FIXED_TABLE = {"motion_model": "odometry", "noise_reading": "std"}
 
@@ -89,6 +91,9 @@ class Calibration:
         importer: what the datasets' importer applied (``source.commands`` and
             ``source.range_bias`` of MRCLAM files), None where it records none.
         residuals: the errors behind the fits (:class:`Residuals`).
+        settings: per estimator, the parameters of the datasets' own defaults that no fit
+            here replaces and every dataset sets alike (an association quantile an importer
+            chose): the tables keep them.
     """
 
     names: list[str]
@@ -109,6 +114,7 @@ class Calibration:
     landmarks: list[meas.LandmarkBias]
     importer: dict[str, Any] | None = field(default=None)
     residuals: Residuals | None = field(default=None, repr=False)
+    settings: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def used_motion(self) -> odo.MotionNoise:
@@ -139,12 +145,13 @@ class Calibration:
     def estimator_tables(self) -> dict[str, dict[str, Any]]:
         """``[estimators.<name>]`` tables: for every registered estimator, the calibrated
         parameters it takes (dead reckoning the motion noise, the mapping estimators all),
-        rounded to 4 significant digits."""
+        rounded to 4 significant digits, beside the data's own :attr:`settings`."""
         noise = {key: float(f"{value:.4g}") for key, value in self.noise().items()}
         tables = {}
         for name in estimators.names():
             accepted = estimators.parameters(name)
             table = {key: value for key, value in FIXED_TABLE.items() if key in accepted}
+            table.update(self.settings.get(name, {}))
             table.update({key: value for key, value in noise.items() if key in accepted})
             if any(key in accepted for key in MOTION_TABLE):
                 tables[name] = table
@@ -237,6 +244,7 @@ def calibrate(datasets: Sequence[Dataset]) -> Calibration:
         curve=meas.bearing_curve(found),
         landmarks=meas.landmark_biases(found),
         importer=_importer(datasets),
+        settings=_settings(datasets),
         residuals=Residuals(
             relative_range=found.relative_range_errors,
             bearings=found.bearings,
@@ -288,6 +296,21 @@ def _applied_gap_scale(datasets: Sequence[Dataset]) -> float:
             "calibrate them apart"
         )
     return applied.pop()
+
+
+def _settings(datasets: Sequence[Dataset]) -> dict[str, dict[str, Any]]:
+    """Per estimator, the datasets' default parameters that calibration does not replace (it
+    replaces the whole motion model and the measurement noise) and every dataset sets to one
+    value."""
+    written = {parameter.name for parameter in fields(MotionParameters)} | {*MEASUREMENT_TABLE}
+    tables = [d.estimator_defaults for d in datasets]
+    settings = {}
+    for name in set.intersection(*(set(table) for table in tables)):
+        keys = set.intersection(*(set(table[name]) for table in tables)) - written
+        same = {key for key in keys if all(t[name][key] == tables[0][name][key] for t in tables)}
+        if same:
+            settings[name] = {key: tables[0][name][key] for key in sorted(same)}
+    return settings
 
 
 def _importer(datasets: Sequence[Dataset]) -> dict[str, Any] | None:

@@ -10,10 +10,11 @@ import math
 import pytest
 
 import scenarios
-from slam_env.dataset import record
+from slam_env.dataset import import_mrclam, record
 from slam_env.errors import ExperimentError
 from slam_env.experiments import transfer as experiment
 from slam_env.experiments.transfer import QUANTITIES, Transfer, TransferRow
+from tests.slam_env.dataset.dataset_helpers import MRCLAM_FIXTURE
 
 STEPS = 120
 
@@ -49,6 +50,15 @@ def test_real_and_simulated_runs_share_one_set_of_parameters(tmp_path):
     other = record(scenario, 0).save(tmp_path / "other.npz")
     with pytest.raises(ExperimentError, match="association"):
         experiment.transfer([other], "mrclam", seeds=1, estimators=["ekf"], workers=1)
+
+
+def test_a_fresh_mrclam_import_shares_the_scenarios_parameters(tmp_path):
+    # the importer's EKF table sets jcbb's quantile: the scenario's must set it too
+    imported = import_mrclam(MRCLAM_FIXTURE, 1).save(tmp_path / "r1.npz")
+    result = experiment.transfer(
+        [imported], "mrclam", seeds=1, estimators=["ekf"], workers=1, progress=False
+    )
+    assert [row.estimator for row in result.rows] == ["ekf"]
 
 
 def _row(estimator: str, real: float, simulated: float, spread: float) -> TransferRow:
