@@ -318,6 +318,12 @@ def plan_features(planner: Planner) -> np.ndarray:
     return np.concatenate((scaled, precedence)).astype(np.float32)
 
 
+def with_plan(observation: Any, planner: Planner) -> dict[str, Any]:
+    """The :class:`PlanObservation` of the env's ``observation``: it and ``planner``'s
+    :func:`plan_features`."""
+    return {"belief": observation, "plan": plan_features(planner)}
+
+
 class PlanObservation(gym.Wrapper):
     """``AiboActive-v0`` whose observation is a Dict of the env's own (``belief``) and
     :func:`plan_features` of :data:`PLAN_PLANNER` (``plan``), the planner run beside the agent
@@ -334,12 +340,11 @@ class PlanObservation(gym.Wrapper):
     def reset(self, **kwargs: Any) -> tuple[dict[str, Any], dict[str, Any]]:
         observation, info = self.env.reset(**kwargs)
         self._planner.reset(self.env.unwrapped, kwargs.get("seed"))
-        return {"belief": observation, "plan": plan_features(self._planner)}, info
+        return with_plan(observation, self._planner), info
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         observation, reward, terminated, truncated, info = self.env.step(action)
-        observation = {"belief": observation, "plan": plan_features(self._planner)}
-        return observation, reward, terminated, truncated, info
+        return with_plan(observation, self._planner), reward, terminated, truncated, info
 
 
 class PlannedPolicy:
@@ -356,7 +361,7 @@ class PlannedPolicy:
         self._policy.reset(env, seed)
 
     def __call__(self, observation: Any, info: Mapping[str, Any]) -> Any:
-        return self._policy({"belief": observation, "plan": plan_features(self._planner)}, info)
+        return self._policy(with_plan(observation, self._planner), info)
 
 
 FACTORIES: dict[str, Callable[..., Controller]] = {
