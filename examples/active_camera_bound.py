@@ -1,0 +1,127 @@
+"""A privileged bound on what head control can gain (``docs/active.md``, "What the gutmann
+error stands on"): the sweep's episodes with an all-round camera that sees every pole in range
+in every frame, at the scenario's frame rate and noise, against the sweep's own camera, on
+the same seeds (EKF-SLAM with matched noise, as ``slam-env active compare``).
+
+Every frame of a head camera is a subset of the all-round camera's frame, so its detection
+count per camera-second is at most the all-round one's. The script also prints the most any
+pan could see: the largest number of poles in range inside one field of view within the pan
+limits, frame by frame along the sweep's true route, times the frame rate and the detection
+probability. ``--detection-probability P`` thins the all-round camera to that rate (every pole
+in every direction, but no more detections than the best head could collect).
+
+Not a controller and not shipped as a baseline: it changes the camera, which no scenario can.
+
+    python examples/active_camera_bound.py --scenario gutmann --seeds 8 [--first-seed 0]
+        [--detection-probability 0.1673] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import math
+
+import gymnasium as gym
+import numpy as np
+
+from slam_env import landmark_camera, sensors
+from slam_env._about import ACTIVE_ENV_ID
+from slam_env.active import compare, controllers
+from slam_env.se2 import wrap_angles
+
+SECTORS = 3
+"""The all-round camera: each frame taken along three axes 120 deg apart, 120 deg wide."""
+_HEAD_CAPTURE = (sensors.Camera.capture, landmark_camera.LandmarkCamera.capture)
+"""The package's own frame capture of each camera class, which the all-round one repeats."""
+
+
+def _all_round(capture):
+    def every_direction(self, x, y, theta, pan, time, noise, motion=None):
+        for sector in range(SECTORS):
+            capture(self, x, y, theta, pan + sector * 2.0 * math.pi / SECTORS, time, noise, motion)
+
+    return every_direction
+
+
+def _episode(
+    scenario: str, seed: int, camera: str, probability: float | None
+) -> tuple[float, float, float]:
+    """(mean robot error [m], final landmark error [m], detections per camera-second) of the
+    sweep on ``seed`` with ``camera``: "head" (the scenario's) or "round" (all-round, its
+    detection probability ``probability`` or the scenario's)."""
+    overrides: dict[str, float] = {}
+    if camera == "round":
+        # patched in this worker process only, and put back for a head episode after it
+        sensors.Camera.capture = _all_round(_HEAD_CAPTURE[0])
+        landmark_camera.LandmarkCamera.capture = _all_round(_HEAD_CAPTURE[1])
+        overrides = {"sensor.fov_deg": 360.0 / SECTORS, "sensor.max_detections": 256}
+        if probability is not None:
+            overrides["sensor.detection_probability"] = probability
+    else:
+        sensors.Camera.capture, landmark_camera.LandmarkCamera.capture = _HEAD_CAPTURE
+    result, _ = compare.run_episode(scenario, "sweep", seed, overrides=overrides)
+    return result.robot_error_mean, result.landmark_error_final, result.detections_per_camera_second
+
+
+def most_a_head_could_see(scenario: str, seed: int) -> float:
+    """Detections per camera-second of an ideal pan on the sweep's true route of ``seed``: per
+    step, the most poles in range within one field of view whose axis is within the pan limits,
+    times frame rate and detection probability (slew, occlusion and misses ignored)."""
+    env = gym.make(ACTIVE_ENV_ID, scenario=scenario, control="gait", observation="raw")
+    active = env.unwrapped
+    _, info = env.reset(seed=seed)
+    pilot = controllers.Sweep()
+    pilot.reset(active, seed)
+    sensor = active.scenario.sensor
+    poles = np.asarray(active.world.geometry.pole_positions)
+    pans = np.linspace(-active.pan_limit, active.pan_limit, 181)
+    counts = []
+    while True:
+        x, y, theta = info["pose"]
+        delta = poles - (x, y)
+        bearings = np.arctan2(delta[:, 1], delta[:, 0]) - theta
+        in_range = np.hypot(delta[:, 0], delta[:, 1]) <= sensor.max_range
+        inside = np.abs(wrap_angles(bearings[None, :] - pans[:, None])) <= 0.5 * sensor.fov
+        counts.append(int((inside & in_range[None]).sum(axis=1).max()))
+        _, _, terminated, truncated, info = env.step(pilot(None, info))
+        if terminated or truncated:
+            break
+    env.close()
+    return float(np.mean(counts)) * sensor.frame_rate * sensor.detection_probability
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", default="gutmann")
+    parser.add_argument("--seeds", type=int, default=8)
+    parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--detection-probability", type=float, default=None)
+    parser.add_argument("--workers", type=int, default=1)
+    args = parser.parse_args()
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    cameras = [("head", None), ("round", None)]
+    if args.detection_probability is not None:
+        cameras.append(("round", args.detection_probability))
+    jobs = [(args.scenario, seed, camera, p) for camera, p in cameras for seed in seeds]
+    with concurrent.futures.ProcessPoolExecutor(args.workers) as pool:
+        figures = list(pool.map(_episode, *zip(*jobs, strict=True)))
+        ideal = list(pool.map(most_a_head_could_see, [args.scenario] * len(seeds), seeds))
+    table = np.array(figures).reshape(len(cameras), len(seeds), 3)
+    print(
+        f"{args.scenario}, sweep, ekf, seeds {seeds[0]}-{seeds[-1]}; the most a pan could see: "
+        f"{np.mean(ideal):.1f} detections per camera-second"
+    )
+    print(f"{'camera':34s} robot [mm] landmark [mm] det/cam-s  ratio better")
+    for (camera, p), rows in zip(cameras, table, strict=True):
+        ratio = rows[:, 0] / table[0, :, 0]
+        name = "head (the sweep)" if camera == "head" else "all-round"
+        name += "" if p is None else f", detection p {p:g}"
+        print(
+            f"{name:34s} {1e3 * rows[:, 0].mean():10.2f} {1e3 * rows[:, 1].mean():13.2f} "
+            f"{rows[:, 2].mean():9.1f} {ratio.mean():6.3f} {int((ratio < 1).sum()):3d}/{len(seeds)}"
+        )
+
+
+if __name__ == "__main__":
+    main()
