@@ -8,12 +8,16 @@ count per camera-second is at most the all-round one's. The script also prints t
 pan could see: the largest number of poles in range inside one field of view within the pan
 limits, frame by frame along the sweep's true route, times the frame rate and the detection
 probability. ``--detection-probability P`` thins the all-round camera to that rate (every pole
-in every direction, but no more detections than the best head could collect).
+in every direction, but no more detections than the best head could collect);
+``--round-until S`` keeps it only for the first S seconds, the scenario's camera (and the
+sweep) after them, to show when the extra sight counts. Beside the errors, the estimator's
+own position sd (mean over steps) and landmark sd (final), which need no truth and vary little
+between seeds.
 
 Not a controller and not shipped as a baseline: it changes the camera, which no scenario can.
 
     python examples/active_camera_bound.py --scenario gutmann --seeds 8 [--first-seed 0]
-        [--detection-probability 0.1673] [--workers 2]
+        [--detection-probability 0.1673] [--round-until 42] [--workers 2]
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import math
 import gymnasium as gym
 import numpy as np
 
+import scenarios
 from slam_env import landmark_camera, sensors
 from slam_env._about import ACTIVE_ENV_ID
 from slam_env.active import compare, controllers
@@ -36,8 +41,18 @@ _HEAD_CAPTURE = (sensors.Camera.capture, landmark_camera.LandmarkCamera.capture)
 """The package's own frame capture of each camera class, which the all-round one repeats."""
 
 
-def _all_round(capture):
+def _all_round(capture, until: float, head_fov: float):
+    """``capture`` repeated over SECTORS sectors of 360/SECTORS deg before ``until`` [s], the
+    head's own frame (``head_fov`` [rad] wide) after it."""
+    sector_tan = math.tan(math.pi / SECTORS) ** 2
+    head_tan = math.tan(0.5 * head_fov) ** 2
+
     def every_direction(self, x, y, theta, pan, time, noise, motion=None):
+        if time >= until:
+            self._tan_half_fov_squared = head_tan
+            capture(self, x, y, theta, pan, time, noise, motion)
+            return
+        self._tan_half_fov_squared = sector_tan
         for sector in range(SECTORS):
             capture(self, x, y, theta, pan + sector * 2.0 * math.pi / SECTORS, time, noise, motion)
 
@@ -45,23 +60,31 @@ def _all_round(capture):
 
 
 def _episode(
-    scenario: str, seed: int, camera: str, probability: float | None
-) -> tuple[float, float, float]:
-    """(mean robot error [m], final landmark error [m], detections per camera-second) of the
-    sweep on ``seed`` with ``camera``: "head" (the scenario's) or "round" (all-round, its
-    detection probability ``probability`` or the scenario's)."""
-    overrides: dict[str, float] = {}
+    scenario: str, seed: int, camera: str, probability: float | None, until: float
+) -> tuple[float, ...]:
+    """(mean robot error [m], final landmark error [m], detections per camera-second, own
+    position sd [m], own landmark sd [m]) of the sweep on ``seed`` with ``camera``: "head"
+    (the scenario's) or "round" (all-round until ``until`` [s], at detection probability
+    ``probability`` or the scenario's)."""
+    overrides: dict[str, float | int] = {}
     if camera == "round":
         # patched in this worker process only, and put back for a head episode after it
-        sensors.Camera.capture = _all_round(_HEAD_CAPTURE[0])
-        landmark_camera.LandmarkCamera.capture = _all_round(_HEAD_CAPTURE[1])
-        overrides = {"sensor.fov_deg": 360.0 / SECTORS, "sensor.max_detections": 256}
+        fov = scenarios.load(scenario).sensor.fov
+        sensors.Camera.capture = _all_round(_HEAD_CAPTURE[0], until, fov)
+        landmark_camera.LandmarkCamera.capture = _all_round(_HEAD_CAPTURE[1], until, fov)
+        overrides = {"sensor.max_detections": 256}
         if probability is not None:
             overrides["sensor.detection_probability"] = probability
     else:
         sensors.Camera.capture, landmark_camera.LandmarkCamera.capture = _HEAD_CAPTURE
-    result, _ = compare.run_episode(scenario, "sweep", seed, overrides=overrides)
-    return result.robot_error_mean, result.landmark_error_final, result.detections_per_camera_second
+    r, _ = compare.run_episode(scenario, "sweep", seed, overrides=overrides)
+    return (
+        r.robot_error_mean,
+        r.landmark_error_final,
+        r.detections_per_camera_second,
+        r.position_sd_mean,
+        r.landmark_sd_final,
+    )
 
 
 def most_a_head_could_see(scenario: str, seed: int) -> float:
@@ -97,29 +120,38 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=8)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--detection-probability", type=float, default=None)
+    parser.add_argument("--round-until", type=float, default=math.inf, metavar="S")
     parser.add_argument("--workers", type=int, default=1)
     args = parser.parse_args()
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     cameras = [("head", None), ("round", None)]
     if args.detection_probability is not None:
         cameras.append(("round", args.detection_probability))
-    jobs = [(args.scenario, seed, camera, p) for camera, p in cameras for seed in seeds]
+    jobs = [
+        (args.scenario, seed, camera, p, args.round_until)
+        for camera, p in cameras
+        for seed in seeds
+    ]
     with concurrent.futures.ProcessPoolExecutor(args.workers) as pool:
         figures = list(pool.map(_episode, *zip(*jobs, strict=True)))
         ideal = list(pool.map(most_a_head_could_see, [args.scenario] * len(seeds), seeds))
-    table = np.array(figures).reshape(len(cameras), len(seeds), 3)
+    table = np.array(figures).reshape(len(cameras), len(seeds), 5)
     print(
         f"{args.scenario}, sweep, ekf, seeds {seeds[0]}-{seeds[-1]}; the most a pan could see: "
         f"{np.mean(ideal):.1f} detections per camera-second"
     )
-    print(f"{'camera':34s} robot [mm] landmark [mm] det/cam-s  ratio better")
+    print(f"{'camera':40s} robot [mm] landmark [mm] det/cam-s own sd [mm]  ratio better")
     for (camera, p), rows in zip(cameras, table, strict=True):
         ratio = rows[:, 0] / table[0, :, 0]
         name = "head (the sweep)" if camera == "head" else "all-round"
-        name += "" if p is None else f", detection p {p:g}"
+        name += "" if p is None or camera == "head" else f", detection p {p:g}"
+        if camera == "round" and math.isfinite(args.round_until):
+            name += f", first {args.round_until:g} s"
+        own = f"{1e3 * rows[:, 3].mean():.2f}/{1e3 * rows[:, 4].mean():.2f}"
         print(
-            f"{name:34s} {1e3 * rows[:, 0].mean():10.2f} {1e3 * rows[:, 1].mean():13.2f} "
-            f"{rows[:, 2].mean():9.1f} {ratio.mean():6.3f} {int((ratio < 1).sum()):3d}/{len(seeds)}"
+            f"{name:40s} {1e3 * rows[:, 0].mean():10.2f} {1e3 * rows[:, 1].mean():13.2f} "
+            f"{rows[:, 2].mean():9.1f} {own:>11} {ratio.mean():6.3f} "
+            f"{int((ratio < 1).sum()):3d}/{len(seeds)}"
         )
 
 

@@ -20,6 +20,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from estimators import SlamEstimate
 from slam_env._about import ACTIVE_ENV_ID
 from slam_env.active import controllers
 from slam_env.active.env import AiboActiveEnv
@@ -46,13 +47,19 @@ class Recording:
 
 @dataclasses.dataclass(frozen=True)
 class EpisodeResult:
-    """What one controller did on one seed (errors in metres)."""
+    """What one controller did on one seed (errors in metres). ``position_sd_mean``: the mean
+    over steps of the estimator's own position standard deviation, sqrt(tr P_xy);
+    ``landmark_sd_final``: the mean over its final landmarks of sqrt(tr Sigma_i). They are the
+    errors the estimator expects (needing no truth), far steadier from seed to seed than the
+    errors themselves (``docs/active.md``)."""
 
     controller: str
     seed: int
     steps: int
     robot_error_mean: float
     landmark_error_final: float
+    position_sd_mean: float
+    landmark_sd_final: float
     detections_per_camera_second: float
     nees_mean: float
     episode_return: float
@@ -100,6 +107,7 @@ def run_episode(
         diagnose = getattr(active.estimator, "diagnostics", None)
         recorder.append(active.estimate, diagnostics=diagnose() if diagnose else None)
         poses = [info["pose"]]
+        position_sds = [_position_sd(active.estimate)]
         detections = int(np.count_nonzero(active.world_observation["valid"]))
         recording = _start_recording(record, seed, observation, env_kwargs)
         total_reward = controller_seconds = 0.0
@@ -113,6 +121,7 @@ def run_episode(
             total_reward += reward
             recorder.append(active.estimate, diagnostics=diagnose() if diagnose else None)
             poses.append(info["pose"])
+            position_sds.append(_position_sd(active.estimate))
             detections += int(np.count_nonzero(active.world_observation["valid"]))
             if recording is not None:
                 recording.observations.append(observation)
@@ -126,6 +135,12 @@ def run_episode(
         truth = GroundTruth(np.array(poses), geometry.pole_ids, geometry.pole_positions)
         summary = evaluate(recorder.finish(), truth).summary()
         duration = steps * active.scenario.dt
+        landmark_covs = active.estimate.landmark_covs
+        landmark_sd = (
+            float(np.sqrt(np.trace(landmark_covs, axis1=1, axis2=2)).mean())
+            if landmark_covs.shape[0]
+            else math.nan
+        )
     finally:
         env.close()
     result = EpisodeResult(
@@ -134,6 +149,8 @@ def run_episode(
         steps=steps,
         robot_error_mean=float(summary["robot_error_mean"]),
         landmark_error_final=float(summary["landmark_error_mean"]),
+        position_sd_mean=float(np.mean(position_sds)),
+        landmark_sd_final=landmark_sd,
         detections_per_camera_second=detections / duration if duration else math.nan,
         nees_mean=float(summary["nees_mean"]),
         episode_return=total_reward,
@@ -141,6 +158,11 @@ def run_episode(
         wall_s=time.perf_counter() - started,
     )
     return result, recording
+
+
+def _position_sd(estimate: SlamEstimate) -> float:
+    """sqrt(tr P_xy) [m], the estimate's own position standard deviation."""
+    return math.sqrt(max(float(estimate.pose_cov[0, 0] + estimate.pose_cov[1, 1]), 0.0))
 
 
 def _start_recording(
@@ -181,6 +203,8 @@ class ControllerRow:
             "robot_error_std": self.std("robot_error_mean"),
             "landmark_error_mean": self.mean("landmark_error_final"),
             "landmark_error_std": self.std("landmark_error_final"),
+            "position_sd_mean": self.mean("position_sd_mean"),
+            "landmark_sd_final": self.mean("landmark_sd_final"),
             "detections_per_camera_second": self.mean("detections_per_camera_second"),
             "nees_mean": self.mean("nees_mean"),
             "robot_error_ratio": self.robot_error_ratio,
@@ -217,9 +241,11 @@ class ActiveComparison:
             f"active compare: {self.scenario}, {self.estimator}, {len(self.seeds)} seeds "
             f"({_seed_range(self.seeds)}), {'/'.join(map(str, steps))} steps per episode; "
             f"errors in the map frame, mean +- std over seeds; ratio: mean over seeds of "
-            f"error / {self.baseline}'s",
+            f"error / {self.baseline}'s; own sd: the estimator's own position sd (mean) / "
+            f"landmark sd (final)",
             f"{'controller':<28} {'robot [mm]':>15} {'landmark [mm]':>15} {'det/cam-s':>9} "
-            f"{'NEES':>6} {'robot ratio':>11} {'better':>7} {'lm ratio':>8} {'ctrl ms':>8}",
+            f"{'NEES':>6} {'own sd [mm]':>11} {'robot ratio':>11} {'better':>7} {'lm ratio':>8} "
+            f"{'ctrl ms':>8}",
         ]
         for row in self.rows:
             robot = (
@@ -230,9 +256,14 @@ class ActiveComparison:
                 f"{1e3 * row.mean('landmark_error_final'):.2f} +- "
                 f"{1e3 * row.std('landmark_error_final'):.2f}"
             )
+            own_sd = (
+                f"{1e3 * row.mean('position_sd_mean'):.2f}/"
+                f"{1e3 * row.mean('landmark_sd_final'):.2f}"
+            )
             lines.append(
                 f"{row.controller:<28} {robot:>15} {landmark:>15} "
                 f"{row.mean('detections_per_camera_second'):>9.2f} {row.mean('nees_mean'):>6.2f} "
+                f"{own_sd:>11} "
                 f"{row.robot_error_ratio:>11.3f} {row.seeds_better:>3}/{len(row.episodes):<3} "
                 f"{row.landmark_error_ratio:>8.3f} {row.mean('controller_ms_per_step'):>8.3f}"
             )

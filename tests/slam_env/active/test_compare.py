@@ -36,12 +36,14 @@ def test_an_episodes_errors_are_the_evaluation_of_its_history():
     controller.reset(env.unwrapped, 3)
     recorder, poses, errors = HistoryRecorder(), [info["pose"]], [info["position_error"]]
     recorder.append(env.unwrapped.estimate)
+    variances = [np.trace(env.unwrapped.estimate.pose_cov[:2, :2])]
     for action in recording.actions:
         np.testing.assert_array_equal(controller(observation, info), action)
         observation, _, _, _, info = env.step(action)
         recorder.append(env.unwrapped.estimate)
         poses.append(info["pose"])
         errors.append(info["position_error"])
+        variances.append(np.trace(env.unwrapped.estimate.pose_cov[:2, :2]))
     geometry = env.unwrapped.world.geometry
     evaluation = evaluate(
         recorder.finish(), GroundTruth(np.array(poses), geometry.pole_ids, geometry.pole_positions)
@@ -49,6 +51,12 @@ def test_an_episodes_errors_are_the_evaluation_of_its_history():
     np.testing.assert_allclose(evaluation.position_error, errors, rtol=1e-12)
     assert result.robot_error_mean == pytest.approx(evaluation.robot_error)
     assert result.landmark_error_final == pytest.approx(evaluation.summary()["landmark_error_mean"])
+    # the estimator's own figures: sqrt(tr P_xy) per step, sqrt(tr Sigma_i) per final landmark
+    assert result.position_sd_mean == pytest.approx(np.mean(np.sqrt(variances)))
+    covs = env.unwrapped.estimate.landmark_covs
+    assert covs.shape[0] > 0
+    expected = np.mean([math.sqrt(cov[0, 0] + cov[1, 1]) for cov in covs])
+    assert result.landmark_sd_final == pytest.approx(expected)
 
 
 def test_rows_pair_each_controller_with_the_sweep_seed_by_seed():
@@ -82,7 +90,7 @@ def test_the_mean_ratio_skips_seeds_without_a_figure():
     baseline = np.array([2.0, 1.0, 3.0])
     assert active_compare._mean_ratio(values, baseline) == pytest.approx(0.75)
     assert math.isnan(active_compare._mean_ratio(np.array([np.nan]), np.array([1.0])))
-    assert EpisodeResult("x", 0, 1, *[0.0] * 7).as_dict()["controller"] == "x"
+    assert EpisodeResult("x", 0, 1, *[0.0] * 9).as_dict()["controller"] == "x"
 
 
 def test_episodes_export_to_minari(tmp_path, monkeypatch):
