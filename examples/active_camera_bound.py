@@ -30,8 +30,8 @@ import gymnasium as gym
 import numpy as np
 
 import scenarios
+import slam_env
 from slam_env import landmark_camera, sensors
-from slam_env._about import ACTIVE_ENV_ID
 from slam_env.active import compare, controllers
 from slam_env.se2 import wrap_angles
 
@@ -91,7 +91,7 @@ def most_a_head_could_see(scenario: str, seed: int) -> float:
     """Detections per camera-second of an ideal pan on the sweep's true route of ``seed``: per
     step, the most poles in range within one field of view whose axis is within the pan limits,
     times frame rate and detection probability (slew, occlusion and misses ignored)."""
-    env = gym.make(ACTIVE_ENV_ID, scenario=scenario, control="gait", observation="raw")
+    env = gym.make(slam_env.ACTIVE_ENV_ID, scenario=scenario, control="gait", observation="raw")
     active = env.unwrapped
     _, info = env.reset(seed=seed)
     pilot = controllers.Sweep()
