@@ -8,6 +8,7 @@ prediction.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -47,6 +48,7 @@ def _covariance_index(n: int, capacity: int) -> np.ndarray:
 
 
 @register("ekf")
+@dataclass(kw_only=True, eq=False)
 class EkfSlam(MapParameters):
     """EKF-SLAM over the joint robot-and-map state (thesis 3.1, eqs. 3.15-3.19).
 
@@ -59,13 +61,28 @@ class EkfSlam(MapParameters):
 
     Keyword parameters: those of :class:`~estimators.config.MapParameters` (the motion model,
     the measurement noise, data association); ``docs/estimators.md`` maps them to the thesis'
-    tables.
+    tables. And:
+
+    - ``jacobians``: where G and H are taken. ``"current"`` (default): at the current
+      estimate, the standard EKF. ``"first_estimates"`` (FEJ-EKF, Huang, Mourikis and
+      Roumeliotis 2008): H with every landmark at its first estimate and the robot position at
+      its prediction, G's heading column from consecutive predictions, so that the linearised
+      filter gains no information about the map frame's unobservable translation and
+      rotation. ``"constrained"``: G as under FEJ, H the current estimate's changed least
+      (Frobenius norm) to keep the same rotation unobservable (observability-constrained,
+      after Huang et al. 2010 and Hesch et al. 2014). The innovations always use the current
+      estimate (``docs/estimators.md``, "Jacobians and the unobservable directions").
 
     The filter is deterministic; ``reset(seed=...)`` accepts a seed for the protocol's sake.
     """
 
+    jacobians: str = "current"
+
     def __post_init__(self) -> None:
         super().__post_init__()
+        self._jacobian_mode = _ekf_kernels.JACOBIAN_MODES[
+            validation.choice("jacobians", self.jacobians, tuple(_ekf_kernels.JACOBIAN_MODES))
+        ]
         self._association = self.association_config.rule
         self._joint_gates = joint_gates(self.association_config.probability, 0)
         self.reset()
@@ -83,6 +100,7 @@ class EkfSlam(MapParameters):
         landmarks."""
         capacity = 3 + 2 * INITIAL_LANDMARK_CAPACITY
         self._mu = np.zeros(capacity)
+        self._point = self._mu if self._jacobian_mode == _ekf_kernels.CURRENT else self._mu.copy()
         self._Sigma = np.zeros((capacity, capacity))
         self._n_landmarks = 0
         self._tally = np.zeros((INITIAL_LANDMARK_CAPACITY, 3), dtype=np.int64)
@@ -111,6 +129,12 @@ class EkfSlam(MapParameters):
         Sigma[:dim, :dim] = self._Sigma[:dim, :dim]
         tally = np.zeros(((capacity - 3) // 2, 3), dtype=np.int64)
         tally[: self._n_landmarks] = self._tally[: self._n_landmarks]
+        if self._jacobian_mode == _ekf_kernels.CURRENT:
+            self._point = mu
+        else:
+            point = np.zeros(capacity)
+            point[:dim] = self._point[:dim]
+            self._point = point
         self._mu, self._Sigma, self._tally = mu, Sigma, tally
 
     def predict(self, odometry: np.ndarray, extra_variance: np.ndarray | None = None) -> None:
@@ -118,7 +142,13 @@ class EkfSlam(MapParameters):
         (ignored by the move-forward model); extra_variance: optional (3,) variance of this
         step's odometry beyond the motion model, added to R (``estimators.step``)."""
         _ekf_kernels.predict(
-            self._mu, self._Sigma, self.dim, self.motion_config, odometry, extra_variance
+            self._mu,
+            self._Sigma,
+            self.dim,
+            self.motion_config,
+            odometry,
+            extra_variance,
+            None if self._jacobian_mode == _ekf_kernels.CURRENT else self._point,
         )
 
     def update(self, measurements: Measurements) -> None:
@@ -133,7 +163,8 @@ class EkfSlam(MapParameters):
         targets = self._labels.targets(measurements.signatures)
         self._reserve(self._n_landmarks + k)
         outcomes = Outcomes.empty((k,))
-        state = (self._mu, self._Sigma, self._n_landmarks, self._tally)
+        jacobians = _ekf_kernels.Jacobians(self._jacobian_mode, self._point)
+        state = (self._mu, jacobians, self._Sigma, self._n_landmarks, self._tally)
         observations = Observations(measurements.ranges, measurements.bearings, targets)
         coefficients = self.measurement_config.coefficients
         if self._association.mode == JCBB:

@@ -55,6 +55,7 @@ def jcbb_update(mu, Sigma, n, ranges, bearings, *, ambiguity=4.0, repeated=False
     tally = np.zeros((CAPACITY, 3), dtype=np.int64)
     n = _ekf_jcbb.update(
         mu,
+        _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, mu),
         Sigma,
         n,
         tally,
@@ -77,8 +78,10 @@ def test_nearest_neighbour_is_wrong_joint_compatibility_right():
     mu, Sigma = clustered_state()
     ranges, bearings = observe(truth, mu[3:9].reshape(3, 2))
     outcomes = Outcomes.empty((3,))
+    state = mu.copy()
     _ekf_kernels.update(
-        mu.copy(),
+        state,
+        _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, state),
         Sigma.copy(),
         3,
         np.zeros((CAPACITY, 3), dtype=np.int64),
@@ -150,7 +153,14 @@ def test_incremental_joint_distance_equals_dense(seed):
     n = 4
     mu, Sigma, ranges, bearings = random_map(seed, n)
     d2, nu, H, S, _, _ = _ekf_jcbb._compatibility(
-        mu, Sigma, n, ranges, bearings, COEFFICIENTS, np.inf
+        mu,
+        _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, mu),
+        Sigma,
+        n,
+        ranges,
+        bearings,
+        COEFFICIENTS,
+        np.inf,
     )
     pairs = [(0, 2), (1, 0), (2, 3)]
     k = len(ranges)
@@ -192,6 +202,7 @@ def test_branch_and_bound_finds_the_exhaustive_optimum(seed):
     association = Association(JCBB, GATE, NEW, 3, 0.0, False)
     paired, _ = _ekf_jcbb.associate(
         mu,
+        _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, mu),
         Sigma,
         n,
         Observations(ranges, bearings, np.full(3, -1)),

@@ -51,6 +51,7 @@ def run_update(mu, Sigma, n, ranges, bearings, targets, mode=KNOWN, gate=9.21, n
     tally = np.zeros((mu.shape[0], 3), dtype=np.int64)
     n = _ekf_kernels.update(
         mu,
+        _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, mu),
         Sigma,
         n,
         tally,
@@ -165,15 +166,21 @@ def pose_nees(run_, stream) -> np.ndarray:
     return np.einsum("ti,tij,tj->t", error[1:], np.linalg.inv(run_.pose_covs[1:]), error[1:])
 
 
-def test_pose_nees_inside_chi_square_band():
+@pytest.mark.parametrize("jacobians", ["current", "first_estimates", "constrained"])
+def test_pose_nees_inside_chi_square_band(jacobians):
     """Average NEES over N Monte Carlo runs of a correctly specified stream lies in the 95%
-    band chi2(3N)/N at (nearly) every step, and its grand mean too."""
+    band chi2(3N)/N at (nearly) every step, and its grand mean too, whichever Jacobians."""
     runs, steps = 50, 120
     nees = []
     for seed in range(runs):
         stream = simulate(steps, seed=seed, detection_probability=0.35, steps_per_round=150)
         ekf = estimators.make(
-            "ekf", association="known", range_noise=0.1, bearing_noise=0.035, min_range_noise=1e-4
+            "ekf",
+            association="known",
+            range_noise=0.1,
+            bearing_noise=0.035,
+            min_range_noise=1e-4,
+            jacobians=jacobians,
         )
         nees.append(pose_nees(run(ekf, stream), stream))
     average = np.mean(nees, axis=0)
@@ -212,3 +219,151 @@ def test_joint_mean_and_covariance_are_copies_of_the_state():
     mean[:] = 0.0
     covariance[:] = 0.0
     assert np.allclose(ekf.mean[:3], estimate.pose) and np.any(ekf.covariance != 0.0)
+
+
+def rotation_directions(point: np.ndarray, dim: int) -> np.ndarray:
+    """N (dim, 3): the map frame's translations and its rotation about ``point`` (the robot at
+    point[:2], landmark i at point[3 + 2 i : 5 + 2 i]), the unobservable directions of SLAM."""
+    x_rows = np.r_[0, np.arange(3, dim, 2)]
+    N = np.zeros((dim, 3))
+    N[x_rows, 0] = N[x_rows + 1, 1] = 1.0
+    N[x_rows, 2] = -point[x_rows + 1]
+    N[x_rows + 1, 2] = point[x_rows]
+    N[2, 2] = 1.0
+    return N
+
+
+def dense_jacobian(innovation, landmark: int, dim: int) -> np.ndarray:
+    """H (2, dim) of a ``StateInnovation``: [-H_m | heading, 0, H_m, 0]."""
+    h11, h12, h21, h22 = innovation.measurement.H
+    H = np.zeros((2, dim))
+    H[:, :3] = [[-h11, -h12, innovation.heading[0]], [-h21, -h22, innovation.heading[1]]]
+    H[:, 3 + 2 * landmark : 5 + 2 * landmark] = [[h11, h12], [h21, h22]]
+    return H
+
+
+@pytest.mark.parametrize("landmark", [0, 1])
+def test_constrained_jacobian_is_the_least_change_that_keeps_the_rotation_unobservable(landmark):
+    """H* = H (I - U (U^T U)^-1 U^T) on the five columns of the robot and the landmark, U their
+    rows of N at the first-estimates point (Hesch et al. 2014's rule), H the current
+    estimate's Jacobian; S = H* Sigma H*^T + Q; the first-estimates rule is H at the point."""
+    mu, Sigma = random_state(2)
+    dim = 7
+    point = mu + np.random.default_rng(1).normal(scale=0.2, size=mu.shape)
+    z = np.add(models.measurement(mu[:3], mu[3 + 2 * landmark : 5 + 2 * landmark]), (0.05, -0.02))
+    current = _ekf_kernels._innovation(
+        mu, _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, mu), Sigma, landmark, *z, COEFFICIENTS
+    )
+    constrained = _ekf_kernels._innovation(
+        mu,
+        _ekf_kernels.Jacobians(_ekf_kernels.CONSTRAINED, point),
+        Sigma,
+        landmark,
+        *z,
+        COEFFICIENTS,
+    )
+    columns = [0, 1, 2, 3 + 2 * landmark, 4 + 2 * landmark]
+    H = dense_jacobian(current, landmark, dim)[:, columns]
+    U = rotation_directions(point, dim)[columns]
+    expected = H - H @ U @ np.linalg.solve(U.T @ U, U.T)
+    H_star = dense_jacobian(constrained, landmark, dim)
+    assert np.allclose(H_star[:, columns], expected, atol=1e-12)
+    assert np.allclose(H_star @ rotation_directions(point, dim), 0.0, atol=1e-12)
+    Q = np.diag([current.measurement.var_r, current.measurement.var_phi])
+    S = H_star @ Sigma[:dim, :dim] @ H_star.T + Q
+    assert np.allclose(constrained.S, [S[0, 0], S[0, 1], S[1, 1]], atol=1e-12)
+    assert constrained.measurement.nu_r == current.measurement.nu_r
+    first = _ekf_kernels._innovation(
+        mu,
+        _ekf_kernels.Jacobians(_ekf_kernels.FIRST_ESTIMATES, point),
+        Sigma,
+        landmark,
+        *z,
+        COEFFICIENTS,
+    )
+    _, H_m = models.measurement_jacobians(point[:3], point[3 + 2 * landmark : 5 + 2 * landmark])
+    assert np.allclose(np.reshape(first.measurement.H, (2, 2)), H_m, atol=1e-12)
+
+
+def test_first_estimates_prediction_is_the_motion_jacobian_between_predictions():
+    """Right after a prediction (no update since) G is the motion Jacobian, checked by finite
+    differences of g; in general G N_k = N_{k+1}, N at the point before and after."""
+    mu, Sigma = random_state(2)
+    dim = 7
+    u = np.array([0.04, -0.01, 0.15])
+    zero = np.zeros(8)
+    point = mu.copy()
+    step = 1e-6
+    G_fd = np.column_stack(
+        [
+            (
+                models.odometry_motion(mu[:3] + step * e, u)
+                - models.odometry_motion(mu[:3] - step * e, u)
+            )
+            / (2 * step)
+            for e in np.eye(3)
+        ]
+    )
+    G = np.eye(dim)
+    G[:3, :3] = G_fd
+    before = Sigma[:dim, :dim].copy()
+    _ekf_kernels.predict_odometry_first_estimates(mu, point, Sigma, dim, u, zero)
+    assert np.allclose(Sigma[:dim, :dim], G @ before @ G.T, atol=1e-9)
+    assert np.array_equal(point[:2], mu[:2])
+    mu[:3] += [0.05, -0.03, 0.02]  # an update moves the estimate, not the point
+    N_before = rotation_directions(point, dim)
+    Sigma[:dim, :dim] = N_before @ N_before.T
+    _ekf_kernels.predict_odometry_first_estimates(mu, point, Sigma, dim, u, zero)
+    N_after = rotation_directions(point, dim)
+    assert np.allclose(Sigma[:dim, :dim], N_after @ N_after.T, atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["current", "first_estimates", "constrained"])
+def test_the_map_rotation_gains_no_information(mode):
+    """Noise-free predictions and updates of a landmark map: the information N^T Sigma^-1 N
+    along the unobservable directions N (at the Jacobians' point) stays what it was under the
+    first-estimates and the constrained Jacobians; the standard EKF's grows (the
+    inconsistency of EKF-SLAM, Huang et al. 2008)."""
+    code = _ekf_kernels.JACOBIAN_MODES[mode]
+    rng = np.random.default_rng(3)
+    mu, Sigma = random_state(3, seed=3)
+    dim = 9
+    Sigma[:dim, :dim] = np.eye(dim) * 0.04
+    truth = mu[:dim] + rng.normal(scale=0.1, size=dim)
+    point = mu if code == _ekf_kernels.CURRENT else mu.copy()
+    jacobians = _ekf_kernels.Jacobians(code, point)
+    tally = np.zeros((mu.shape[0], 3), dtype=np.int64)
+
+    def information():
+        N = rotation_directions(point, dim)
+        return N.T @ np.linalg.solve(Sigma[:dim, :dim], N)
+
+    start = information()
+    predict = (
+        _ekf_kernels.predict_odometry
+        if code == _ekf_kernels.CURRENT
+        else lambda *a: _ekf_kernels.predict_odometry_first_estimates(a[0], point, *a[1:])
+    )
+    u = np.array([0.1, 0.0, 0.2])
+    for _ in range(20):
+        predict(mu, Sigma, dim, u, np.zeros(8))
+        truth[:3] = models.odometry_motion(truth[:3], u)
+        z = np.array(
+            [models.measurement(truth[:3], truth[3 + 2 * i : 5 + 2 * i]) for i in range(3)]
+        )
+        _ekf_kernels.update(
+            mu,
+            jacobians,
+            Sigma,
+            3,
+            tally,
+            Observations(z[:, 0] + 0.01, z[:, 1], np.arange(3)),
+            COEFFICIENTS,
+            Association(KNOWN, 9.21, 13.8, 3),
+            Outcomes.empty((3,)),
+        )
+    end = information()
+    if code == _ekf_kernels.CURRENT:
+        assert end[2, 2] > 1.1 * start[2, 2]  # spurious information about the rotation
+    else:
+        assert np.allclose(end, start, rtol=1e-6, atol=1e-9)
