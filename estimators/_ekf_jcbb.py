@@ -35,7 +35,13 @@ import math
 import numpy as np
 from numba import njit
 
-from estimators._ekf_kernels import _initialise_landmark, _innovation, _update_landmark
+from estimators._ekf_kernels import (
+    CURRENT,
+    Jacobians,
+    _initialise_landmark,
+    _innovation,
+    _update_landmark,
+)
 from estimators._linalg import inverse_2x2, quadratic_form
 from estimators.association import (
     NEW_LANDMARK,
@@ -87,7 +93,7 @@ def _cross_covariance(Sigma, landmark_a, H_a, landmark_b, H_b):
 
 
 @njit(cache=True)
-def _compatibility(mu, jacobians, Sigma, n, ranges, bearings, coefficients, gate):
+def _compatibility(mu, Sigma, n, ranges, bearings, coefficients, gate):
     """Individual compatibility of the k measurements with the n landmarks.
 
     Returns d2 (k, n) (inf where a landmark lies on the robot), nu (k, n, 2), H (k, n, 6) (H_m
@@ -103,7 +109,9 @@ def _compatibility(mu, jacobians, Sigma, n, ranges, bearings, coefficients, gate
     counts = np.zeros(k, dtype=np.int64)
     for j in range(k):
         for i in range(n):
-            innovation = _innovation(mu, jacobians, Sigma, i, ranges[j], bearings[j], coefficients)
+            innovation = _innovation(
+                mu, Jacobians(CURRENT, mu), Sigma, i, ranges[j], bearings[j], coefficients
+            )
             measurement = innovation.measurement
             if not measurement.valid:
                 continue
@@ -330,10 +338,10 @@ def _distinct(mu, ranges, bearings, coefficients, gate, repeated):
 
 
 @njit(cache=True)
-def _refresh_distances(mu, jacobians, Sigma, n, r, phi, coefficients, d2):
+def _refresh_distances(mu, Sigma, n, r, phi, coefficients, d2):
     """d2 (n,) of z = (r, phi) to every landmark, recomputed from the current state."""
     for i in range(n):
-        innovation = _innovation(mu, jacobians, Sigma, i, r, phi, coefficients)
+        innovation = _innovation(mu, Jacobians(CURRENT, mu), Sigma, i, r, phi, coefficients)
         if innovation.measurement.valid:
             nu = innovation.measurement
             d2[i] = quadratic_form(inverse_2x2(innovation.S), nu.nu_r, nu.nu_phi)
@@ -357,11 +365,11 @@ def _is_new(j, d2, paired, distinct, new_threshold):
 
 
 @njit(cache=True)
-def _associate(mu, jacobians, Sigma, n, ranges, bearings, coefficients, association, joint_gates):
+def _associate(mu, Sigma, n, ranges, bearings, coefficients, association, joint_gates):
     """The best hypothesis for the k measurements against the n landmarks: (paired (k,) int64,
     margin (k,), as :func:`_search`; d2 (k, n); distinct (k, k))."""
     d2, nu, H, S, candidates, counts = _compatibility(
-        mu, jacobians, Sigma, n, ranges, bearings, coefficients, association.gate
+        mu, Sigma, n, ranges, bearings, coefficients, association.gate
     )
     distinct = _distinct(mu, ranges, bearings, coefficients, association.gate, association.repeated)
     paired, margin, _ = _search(
@@ -371,15 +379,12 @@ def _associate(mu, jacobians, Sigma, n, ranges, bearings, coefficients, associat
 
 
 @njit(cache=True)
-def associate(
-    mu, jacobians, Sigma, n_landmarks, observations, coefficients, association, joint_gates
-):
+def associate(mu, Sigma, n_landmarks, observations, coefficients, association, joint_gates):
     """JCBB's best hypothesis for ``observations`` against the state, changing nothing:
     (paired (k,) int64: the landmark paired with each measurement, -1 none; margin (k,): its
     ambiguity margin, inf where no alternative comes close)."""
     paired, margin, _, _ = _associate(
         mu,
-        jacobians,
         Sigma,
         n_landmarks,
         observations.ranges,
@@ -428,7 +433,6 @@ def update(
     n = n_landmarks
     paired, margin, d2, distinct = _associate(
         mu,
-        jacobians,
         Sigma,
         n,
         ranges,
@@ -474,7 +478,7 @@ def update(
             continue
         if updated:  # "far" is judged from the pose this step's pairings corrected
             _refresh_distances(
-                mu, jacobians, Sigma, n, ranges[j], bearings[j], association_coefficients, d2[j]
+                mu, Sigma, n, ranges[j], bearings[j], association_coefficients, d2[j]
             )
         if _is_new(j, d2, paired, distinct, association.new_threshold):
             action[j] = NEW_LANDMARK

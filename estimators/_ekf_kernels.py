@@ -372,8 +372,9 @@ def update(
     Args:
         mu, Sigma: the state buffers (capacity,), (capacity, capacity); capacity must hold
             n_landmarks + k landmarks.
-        jacobians: the measurement Jacobians' rule, a :class:`Jacobians` (a new landmark's
-            first estimate is written into its point).
+        jacobians: the measurement Jacobians' rule of the updates, a :class:`Jacobians` (a new
+            landmark's first estimate is written into its point); association (the gate, the
+            likelihoods) takes the current estimate's, which describe the prediction best.
         n_landmarks: landmarks in the state before the update.
         tally: (capacity landmarks, 3) int64 per landmark: measurements accepted, rejected by the
             gate, and rejected since the last acceptance (updated in place).
@@ -394,6 +395,7 @@ def update(
     ranges, bearings, targets = observations.ranges, observations.bearings, observations.targets
     action, nis, associated = outcomes.action, outcomes.nis, outcomes.slots
     gate = association.gate
+    judged = Jacobians(CURRENT, mu)  # association judges by the current estimate's Jacobians
     capacity = mu.shape[0]
     P = np.empty((capacity, 2))
     K = np.empty((capacity, 2))
@@ -412,7 +414,7 @@ def update(
             best_log_likelihood = -np.inf
             nearest = np.inf
             for i in range(n):
-                innovation = _innovation(mu, jacobians, Sigma, i, r, phi, coefficients)
+                innovation = _innovation(mu, judged, Sigma, i, r, phi, coefficients)
                 if not innovation.measurement.valid:
                     continue
                 d2, log_det = _mahalanobis(innovation)
@@ -435,7 +437,7 @@ def update(
             n += 1
             continue
         if association.mode == GATED and targets[j] >= 0:
-            innovation = _innovation(mu, jacobians, Sigma, target, r, phi, coefficients)
+            innovation = _innovation(mu, judged, Sigma, target, r, phi, coefficients)
             d2, _ = _mahalanobis(innovation)
             if not (innovation.measurement.valid and d2 <= gate):
                 if count_rejection(tally[target], association.replace_after):

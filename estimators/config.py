@@ -3,7 +3,8 @@
 The estimators take plain keyword parameters, named after the thesis' tables (see
 ``docs/estimators.md``), declared once here in groups that the estimators inherit:
 :class:`MotionParameters` (every estimator), :class:`MapParameters` (adds the measurement noise
-and data association: ``ekf``, ``fastslam1``, ``fastslam2``), :class:`ParticleParameters`
+and data association: ``ekf``, ``fastslam1``, ``fastslam2``), :class:`EkfParameters` (adds the
+linearisation: ``ekf``), :class:`ParticleParameters`
 (adds the particle set: ``fastslam1``, ``fastslam2``), :class:`GraphParameters` (the map
 parameters of the factor-graph estimators, ``smoother``) and :class:`Isam2Parameters` (adds
 the update schedule: ``isam2``). They are keyword-only dataclasses, so an
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from estimators import validation
+from estimators._ekf_kernels import JACOBIAN_MODES
 from estimators.association import (
     LABELLING_MODES,
     MODE_CODES,
@@ -329,6 +331,29 @@ class MapParameters(MotionParameters):
         super().__post_init__()
         self.measurement_config = MeasurementConfig.build(self)
         self.association_config = AssociationConfig.build(self)
+
+
+@dataclass(kw_only=True, eq=False)
+class EkfParameters(MapParameters):
+    """:class:`MapParameters` plus EKF-SLAM's linearisation.
+
+    Attributes:
+        jacobians: where G and H are taken: ``"current"`` (default: the standard EKF, at the
+            current estimate), ``"first_estimates"`` (FEJ-EKF, Huang, Mourikis and Roumeliotis
+            2008) or ``"constrained"`` (the current estimate's H changed least to keep the map
+            frame's rotation unobservable; ``docs/estimators.md``, "Jacobians and the
+            unobservable directions").
+
+    Construction adds ``jacobian_mode``, the rule's kernel code (``_ekf_kernels.Jacobians``).
+    """
+
+    jacobians: str = "current"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.jacobian_mode = JACOBIAN_MODES[
+            validation.choice("jacobians", self.jacobians, tuple(JACOBIAN_MODES))
+        ]
 
 
 @dataclass(kw_only=True, eq=False)

@@ -8,7 +8,6 @@ prediction.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -26,8 +25,8 @@ from estimators.association import (
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
 from estimators.config import (
     INITIAL_LANDMARK_CAPACITY,
+    EkfParameters,
     LandmarkLabels,
-    MapParameters,
     expected_capacity,
 )
 from estimators.registry import register
@@ -48,8 +47,7 @@ def _covariance_index(n: int, capacity: int) -> np.ndarray:
 
 
 @register("ekf")
-@dataclass(kw_only=True, eq=False)
-class EkfSlam(MapParameters):
+class EkfSlam(EkfParameters):
     """EKF-SLAM over the joint robot-and-map state (thesis 3.1, eqs. 3.15-3.19).
 
     Prediction (3.15, 3.16): mu_x <- g(u, mu_x), Sigma <- G Sigma G^T + R with G the motion
@@ -59,30 +57,16 @@ class EkfSlam(MapParameters):
     form Sigma <- (I - K H) Sigma (I - K H)^T + K Q K^T instead of (3.19), with
     H = [H_x, 0, H_m, 0] (4.7, 4.8 corrected).
 
-    Keyword parameters: those of :class:`~estimators.config.MapParameters` (the motion model,
-    the measurement noise, data association); ``docs/estimators.md`` maps them to the thesis'
-    tables. And:
-
-    - ``jacobians``: where G and H are taken. ``"current"`` (default): at the current
-      estimate, the standard EKF. ``"first_estimates"`` (FEJ-EKF, Huang, Mourikis and
-      Roumeliotis 2008): H with every landmark at its first estimate and the robot position at
-      its prediction, G's heading column from consecutive predictions, so that the linearised
-      filter gains no information about the map frame's unobservable translation and
-      rotation. ``"constrained"``: G as under FEJ, H the current estimate's changed least
-      (Frobenius norm) to keep the same rotation unobservable (observability-constrained,
-      after Huang et al. 2010 and Hesch et al. 2014). The innovations always use the current
-      estimate (``docs/estimators.md``, "Jacobians and the unobservable directions").
+    Keyword parameters: those of :class:`~estimators.config.EkfParameters` (the motion model,
+    the measurement noise, data association, and ``jacobians``: where G and H are taken, at the
+    current estimate as above by default); ``docs/estimators.md`` maps them to the thesis'
+    tables and describes the linearisations.
 
     The filter is deterministic; ``reset(seed=...)`` accepts a seed for the protocol's sake.
     """
 
-    jacobians: str = "current"
-
     def __post_init__(self) -> None:
         super().__post_init__()
-        self._jacobian_mode = _ekf_kernels.JACOBIAN_MODES[
-            validation.choice("jacobians", self.jacobians, tuple(_ekf_kernels.JACOBIAN_MODES))
-        ]
         self._association = self.association_config.rule
         self._joint_gates = joint_gates(self.association_config.probability, 0)
         self.reset()
@@ -100,7 +84,7 @@ class EkfSlam(MapParameters):
         landmarks."""
         capacity = 3 + 2 * INITIAL_LANDMARK_CAPACITY
         self._mu = np.zeros(capacity)
-        self._point = self._mu if self._jacobian_mode == _ekf_kernels.CURRENT else self._mu.copy()
+        self._point = self._mu if self.jacobian_mode == _ekf_kernels.CURRENT else self._mu.copy()
         self._Sigma = np.zeros((capacity, capacity))
         self._n_landmarks = 0
         self._tally = np.zeros((INITIAL_LANDMARK_CAPACITY, 3), dtype=np.int64)
@@ -129,7 +113,7 @@ class EkfSlam(MapParameters):
         Sigma[:dim, :dim] = self._Sigma[:dim, :dim]
         tally = np.zeros(((capacity - 3) // 2, 3), dtype=np.int64)
         tally[: self._n_landmarks] = self._tally[: self._n_landmarks]
-        if self._jacobian_mode == _ekf_kernels.CURRENT:
+        if self.jacobian_mode == _ekf_kernels.CURRENT:
             self._point = mu
         else:
             point = np.zeros(capacity)
@@ -148,7 +132,7 @@ class EkfSlam(MapParameters):
             self.motion_config,
             odometry,
             extra_variance,
-            None if self._jacobian_mode == _ekf_kernels.CURRENT else self._point,
+            None if self.jacobian_mode == _ekf_kernels.CURRENT else self._point,
         )
 
     def update(self, measurements: Measurements) -> None:
@@ -163,7 +147,7 @@ class EkfSlam(MapParameters):
         targets = self._labels.targets(measurements.signatures)
         self._reserve(self._n_landmarks + k)
         outcomes = Outcomes.empty((k,))
-        jacobians = _ekf_kernels.Jacobians(self._jacobian_mode, self._point)
+        jacobians = _ekf_kernels.Jacobians(self.jacobian_mode, self._point)
         state = (self._mu, jacobians, self._Sigma, self._n_landmarks, self._tally)
         observations = Observations(measurements.ranges, measurements.bearings, targets)
         coefficients = self.measurement_config.coefficients

@@ -153,14 +153,7 @@ def test_incremental_joint_distance_equals_dense(seed):
     n = 4
     mu, Sigma, ranges, bearings = random_map(seed, n)
     d2, nu, H, S, _, _ = _ekf_jcbb._compatibility(
-        mu,
-        _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, mu),
-        Sigma,
-        n,
-        ranges,
-        bearings,
-        COEFFICIENTS,
-        np.inf,
+        mu, Sigma, n, ranges, bearings, COEFFICIENTS, np.inf
     )
     pairs = [(0, 2), (1, 0), (2, 3)]
     k = len(ranges)
@@ -202,7 +195,6 @@ def test_branch_and_bound_finds_the_exhaustive_optimum(seed):
     association = Association(JCBB, GATE, NEW, 3, 0.0, False)
     paired, _ = _ekf_jcbb.associate(
         mu,
-        _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, mu),
         Sigma,
         n,
         Observations(ranges, bearings, np.full(3, -1)),

@@ -404,11 +404,13 @@ def test_estimate_keeps_its_map_until_an_update_changes_it(name):
 
 def test_the_estimators_share_one_parameter_list():
     """Each parameter is declared once (estimators.config): fastslam1 and fastslam2 take ekf's
-    parameters plus the particle set's, dead reckoning the motion model's, all with the same
-    defaults."""
+    map parameters plus the particle set's, ekf its linearisation too, dead reckoning the
+    motion model's, all with the same defaults."""
     motion = estimators.parameters("dead_reckoning")
-    mapping = estimators.parameters("ekf")
+    ekf = estimators.parameters("ekf")
     particles = estimators.parameters("fastslam1")
+    mapping = {name: value for name, value in ekf.items() if name != "jacobians"}
+    assert set(ekf) - set(mapping) == {"jacobians"}
     assert motion.items() <= mapping.items() <= particles.items()
     assert set(particles) - set(mapping) == {"n_particles", "resample_threshold", "resampling"}
     assert estimators.parameters("fastslam2") == particles
