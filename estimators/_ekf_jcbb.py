@@ -35,13 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
-from estimators._ekf_kernels import (
-    CURRENT,
-    Jacobians,
-    _initialise_landmark,
-    _innovation,
-    _update_landmark,
-)
+from estimators._ekf_kernels import _initialise_landmark, _innovation, _update_landmark
 from estimators._linalg import inverse_2x2, quadratic_form
 from estimators.association import (
     NEW_LANDMARK,
@@ -66,17 +60,16 @@ is exponential in the worst case; on MRCLAM 6 and a gutmann recording it expands
 @njit(cache=True, inline="always")
 def _cross_covariance(Sigma, landmark_a, H_a, landmark_b, H_b):
     """H_a Sigma H_b^T (2x2, as (c00, c01, c10, c11)) of the five-column Jacobians
-    H = [-H_m | t, 0, H_m, 0] (4.7, 4.8 corrected) of two measurements of landmarks a and b,
-    with (h11, h12, h21, h22, t_r, t_phi) = H_a, H_b (H_m and the heading column t,
-    ``_ekf_kernels.StateInnovation``)."""
-    a11, a12, a21, a22, at_r, at_phi = H_a
-    b11, b12, b21, b22, bt_r, bt_phi = H_b
+    H = [H_x, 0, H_m, 0] (4.7, 4.8 corrected) of two measurements of landmarks a and b, with
+    H_m = H_a, H_b (``LandmarkJacobian``)."""
+    a11, a12, a21, a22 = H_a
+    b11, b12, b21, b22 = H_b
     offset_a = 3 + 2 * landmark_a
     offset_b = 3 + 2 * landmark_b
     index_a = (0, 1, 2, offset_a, offset_a + 1)
     index_b = (0, 1, 2, offset_b, offset_b + 1)
-    rows_a = ((-a11, -a12, at_r, a11, a12), (-a21, -a22, at_phi, a21, a22))
-    rows_b = ((-b11, -b12, bt_r, b11, b12), (-b21, -b22, bt_phi, b21, b22))
+    rows_a = ((-a11, -a12, 0.0, a11, a12), (-a21, -a22, -1.0, a21, a22))
+    rows_b = ((-b11, -b12, 0.0, b11, b12), (-b21, -b22, -1.0, b21, b22))
     c00 = c01 = c10 = c11 = 0.0
     for q in range(5):
         t0 = 0.0
@@ -96,22 +89,19 @@ def _cross_covariance(Sigma, landmark_a, H_a, landmark_b, H_b):
 def _compatibility(mu, Sigma, n, ranges, bearings, coefficients, gate):
     """Individual compatibility of the k measurements with the n landmarks.
 
-    Returns d2 (k, n) (inf where a landmark lies on the robot), nu (k, n, 2), H (k, n, 6) (H_m
-    and the heading column, as ``_cross_covariance`` takes them), S (k, n, 3) (s00, s01, s11),
-    and per measurement its candidates (k, n) int64, the landmarks with d2 <= gate by
-    increasing d2, and their count (k,)."""
+    Returns d2 (k, n) (inf where a landmark lies on the robot), nu (k, n, 2), H_m (k, n, 4),
+    S (k, n, 3) (s00, s01, s11), and per measurement its candidates (k, n) int64, the
+    landmarks with d2 <= gate by increasing d2, and their count (k,)."""
     k = ranges.shape[0]
     d2 = np.full((k, n), np.inf)
     nu = np.zeros((k, n, 2))
-    H = np.zeros((k, n, 6))
+    H = np.zeros((k, n, 4))
     S = np.ones((k, n, 3))
     candidates = np.empty((k, n), dtype=np.int64)
     counts = np.zeros(k, dtype=np.int64)
     for j in range(k):
         for i in range(n):
-            innovation = _innovation(
-                mu, Jacobians(CURRENT, mu), Sigma, i, ranges[j], bearings[j], coefficients
-            )
+            innovation = _innovation(mu, Sigma, i, ranges[j], bearings[j], coefficients)
             measurement = innovation.measurement
             if not measurement.valid:
                 continue
@@ -122,7 +112,6 @@ def _compatibility(mu, Sigma, n, ranges, bearings, coefficients, gate):
             nu[j, i, 1] = measurement.nu_phi
             for e in range(4):
                 H[j, i, e] = measurement.H[e]
-            H[j, i, 4], H[j, i, 5] = innovation.heading
             S[j, i, 0], S[j, i, 1], S[j, i, 2] = innovation.S
         order = np.argsort(d2[j], kind="mergesort")
         for i in order:
@@ -142,11 +131,11 @@ def _extend(Sigma, nu, H, S, pair_j, pair_i, p, j, i, L, w, X):
     and returns the increase of D^2, or inf where the Schur complement is not positive
     definite. X: (2k, 2) scratch for L^-1 B, B the cross-covariances with the new pairing."""
     size = 2 * p
-    H_new = (H[j, i, 0], H[j, i, 1], H[j, i, 2], H[j, i, 3], H[j, i, 4], H[j, i, 5])
+    H_new = (H[j, i, 0], H[j, i, 1], H[j, i, 2], H[j, i, 3])
     for a in range(p):
         ja = pair_j[a]
         ia = pair_i[a]
-        H_a = (H[ja, ia, 0], H[ja, ia, 1], H[ja, ia, 2], H[ja, ia, 3], H[ja, ia, 4], H[ja, ia, 5])
+        H_a = (H[ja, ia, 0], H[ja, ia, 1], H[ja, ia, 2], H[ja, ia, 3])
         c00, c01, c10, c11 = _cross_covariance(Sigma, ia, H_a, i, H_new)
         X[2 * a, 0] = c00
         X[2 * a, 1] = c01
@@ -341,7 +330,7 @@ def _distinct(mu, ranges, bearings, coefficients, gate, repeated):
 def _refresh_distances(mu, Sigma, n, r, phi, coefficients, d2):
     """d2 (n,) of z = (r, phi) to every landmark, recomputed from the current state."""
     for i in range(n):
-        innovation = _innovation(mu, Jacobians(CURRENT, mu), Sigma, i, r, phi, coefficients)
+        innovation = _innovation(mu, Sigma, i, r, phi, coefficients)
         if innovation.measurement.valid:
             nu = innovation.measurement
             d2[i] = quadratic_form(inverse_2x2(innovation.S), nu.nu_r, nu.nu_phi)
@@ -416,7 +405,7 @@ def update(
 
     Args:
         mu, jacobians, Sigma, n_landmarks, tally, coefficients, outcomes: as
-            ``_ekf_kernels.update``
+            ``_ekf_kernels.update`` (association judges by the current estimate's Jacobians)
             (capacity for n_landmarks + k landmarks); ``observations.targets`` is ignored.
         association_coefficients: (4,) of the Q that association uses (joint compatibility,
             new landmarks, distinct detections): ``MeasurementConfig.white_coefficients``, the
@@ -432,14 +421,7 @@ def update(
     k = ranges.shape[0]
     n = n_landmarks
     paired, margin, d2, distinct = _associate(
-        mu,
-        Sigma,
-        n,
-        ranges,
-        bearings,
-        association_coefficients,
-        association,
-        joint_gates,
+        mu, Sigma, n, ranges, bearings, association_coefficients, association, joint_gates
     )
     for j in range(k):
         nis[j] = np.nan

@@ -250,27 +250,11 @@ def _constrained_jacobian(point, offset, H):
     return X, (-2.0 * e_r * w, -1.0 - 2.0 * e_phi * w)
 
 
-@njit(cache=True)
-def _innovation(mu, jacobians, Sigma, landmark, r, phi, coefficients):
-    """The :class:`StateInnovation` of z = (r, phi) against landmark ``landmark``, S from the 5x5
-    block of Sigma; nu and Q at the current estimate (Q at the predicted range), H by the
-    rule ``jacobians`` (a :class:`Jacobians`). Not ``valid`` for a landmark on the robot."""
-    offset = 3 + 2 * landmark
-    innovation = innovation_kernel(
-        mu[0], mu[1], mu[2], mu[offset], mu[offset + 1], r, phi, coefficients
-    )
-    if not innovation.valid:
-        return _NO_INNOVATION
-    heading = STANDARD_HEADING
-    if jacobians.mode != CURRENT:
-        if jacobians.mode == FIRST_ESTIMATES:
-            H = _first_estimates_jacobian(jacobians.point, offset, innovation.H)
-        else:
-            H, heading = _constrained_jacobian(jacobians.point, offset, innovation.H)
-        innovation = Innovation(
-            innovation.nu_r, innovation.nu_phi, H, innovation.var_r, innovation.var_phi, True
-        )
-    h11, h12, h21, h22 = innovation.H
+@njit(cache=True, inline="always")
+def _innovation_covariance(Sigma, offset, H, heading, var_r, var_phi):
+    """S = H Sigma H^T + Q (3.17) from the 5x5 block of Sigma of the robot and the landmark at
+    (offset, offset + 1), H = [-H_m | heading, 0, H_m, 0], Q = diag(var_r, var_phi)."""
+    h11, h12, h21, h22 = H
     t_r, t_phi = heading
     index = (0, 1, 2, offset, offset + 1)
     rows = ((-h11, -h12, t_r, h11, h12), (-h21, -h22, t_phi, h21, h22))
@@ -281,7 +265,47 @@ def _innovation(mu, jacobians, Sigma, landmark, r, phi, coefficients):
             S00 += rows[0][i] * sigma * rows[0][j]
             S01 += rows[0][i] * sigma * rows[1][j]
             S11 += rows[1][i] * sigma * rows[1][j]
-    S = Symmetric2x2(S00 + innovation.var_r, S01, S11 + innovation.var_phi)
+    return Symmetric2x2(S00 + var_r, S01, S11 + var_phi)
+
+
+@njit(cache=True)
+def _innovation(mu, Sigma, landmark, r, phi, coefficients):
+    """The :class:`StateInnovation` of z = (r, phi) against landmark ``landmark``, S from the 5x5
+    block of Sigma; nu, H and Q at the current estimate (Q at the predicted range), as
+    association judges a measurement. Not ``valid`` for a landmark on the robot."""
+    offset = 3 + 2 * landmark
+    innovation = innovation_kernel(
+        mu[0], mu[1], mu[2], mu[offset], mu[offset + 1], r, phi, coefficients
+    )
+    if not innovation.valid:
+        return _NO_INNOVATION
+    S = _innovation_covariance(
+        Sigma, offset, innovation.H, STANDARD_HEADING, innovation.var_r, innovation.var_phi
+    )
+    return StateInnovation(innovation, S, STANDARD_HEADING)
+
+
+@njit(cache=True)
+def _update_innovation(mu, jacobians, Sigma, landmark, r, phi, coefficients):
+    """:func:`_innovation` with H by the rule ``jacobians`` (a :class:`Jacobians`), as the
+    update uses it; nu and Q stay the current estimate's."""
+    if jacobians.mode == CURRENT:
+        return _innovation(mu, Sigma, landmark, r, phi, coefficients)
+    offset = 3 + 2 * landmark
+    innovation = innovation_kernel(
+        mu[0], mu[1], mu[2], mu[offset], mu[offset + 1], r, phi, coefficients
+    )
+    if not innovation.valid:
+        return _NO_INNOVATION
+    heading = STANDARD_HEADING
+    if jacobians.mode == FIRST_ESTIMATES:
+        H = _first_estimates_jacobian(jacobians.point, offset, innovation.H)
+    else:
+        H, heading = _constrained_jacobian(jacobians.point, offset, innovation.H)
+    innovation = Innovation(
+        innovation.nu_r, innovation.nu_phi, H, innovation.var_r, innovation.var_phi, True
+    )
+    S = _innovation_covariance(Sigma, offset, H, heading, innovation.var_r, innovation.var_phi)
     return StateInnovation(innovation, S, heading)
 
 
@@ -293,7 +317,7 @@ def _update_landmark(mu, jacobians, Sigma, dim, landmark, r, phi, coefficients, 
     B = Sigma - K P^T, Sigma <- B - (B H^T) K^T + K Q K^T, then symmetrised.
     P, K: (capacity, 2) scratch. Returns the NIS d^2, NaN if the landmark is on the robot."""
     offset = 3 + 2 * landmark
-    innovation = _innovation(mu, jacobians, Sigma, landmark, r, phi, coefficients)
+    innovation = _update_innovation(mu, jacobians, Sigma, landmark, r, phi, coefficients)
     nu = innovation.measurement
     if not nu.valid:
         return np.nan
@@ -395,7 +419,6 @@ def update(
     ranges, bearings, targets = observations.ranges, observations.bearings, observations.targets
     action, nis, associated = outcomes.action, outcomes.nis, outcomes.slots
     gate = association.gate
-    judged = Jacobians(CURRENT, mu)  # association judges by the current estimate's Jacobians
     capacity = mu.shape[0]
     P = np.empty((capacity, 2))
     K = np.empty((capacity, 2))
@@ -414,7 +437,7 @@ def update(
             best_log_likelihood = -np.inf
             nearest = np.inf
             for i in range(n):
-                innovation = _innovation(mu, judged, Sigma, i, r, phi, coefficients)
+                innovation = _innovation(mu, Sigma, i, r, phi, coefficients)
                 if not innovation.measurement.valid:
                     continue
                 d2, log_det = _mahalanobis(innovation)
@@ -437,7 +460,7 @@ def update(
             n += 1
             continue
         if association.mode == GATED and targets[j] >= 0:
-            innovation = _innovation(mu, judged, Sigma, target, r, phi, coefficients)
+            innovation = _innovation(mu, Sigma, target, r, phi, coefficients)
             d2, _ = _mahalanobis(innovation)
             if not (innovation.measurement.valid and d2 <= gate):
                 if count_rejection(tally[target], association.replace_after):

@@ -251,10 +251,8 @@ def test_constrained_jacobian_is_the_least_change_that_keeps_the_rotation_unobse
     dim = 7
     point = mu + np.random.default_rng(1).normal(scale=0.2, size=mu.shape)
     z = np.add(models.measurement(mu[:3], mu[3 + 2 * landmark : 5 + 2 * landmark]), (0.05, -0.02))
-    current = _ekf_kernels._innovation(
-        mu, _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, mu), Sigma, landmark, *z, COEFFICIENTS
-    )
-    constrained = _ekf_kernels._innovation(
+    current = _ekf_kernels._innovation(mu, Sigma, landmark, *z, COEFFICIENTS)
+    constrained = _ekf_kernels._update_innovation(
         mu,
         _ekf_kernels.Jacobians(_ekf_kernels.CONSTRAINED, point),
         Sigma,
@@ -273,7 +271,7 @@ def test_constrained_jacobian_is_the_least_change_that_keeps_the_rotation_unobse
     S = H_star @ Sigma[:dim, :dim] @ H_star.T + Q
     assert np.allclose(constrained.S, [S[0, 0], S[0, 1], S[1, 1]], atol=1e-12)
     assert constrained.measurement.nu_r == current.measurement.nu_r
-    first = _ekf_kernels._innovation(
+    first = _ekf_kernels._update_innovation(
         mu,
         _ekf_kernels.Jacobians(_ekf_kernels.FIRST_ESTIMATES, point),
         Sigma,
