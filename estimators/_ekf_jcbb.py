@@ -35,7 +35,13 @@ import math
 import numpy as np
 from numba import njit
 
-from estimators._ekf_kernels import _initialise_landmark, _innovation, _update_landmark
+from estimators._ekf_kernels import (
+    CURRENT,
+    _initialise_landmark,
+    _innovation,
+    _jacobians,
+    _update_landmark,
+)
 from estimators._linalg import inverse_2x2, quadratic_form
 from estimators.association import (
     NEW_LANDMARK,
@@ -388,7 +394,6 @@ def associate(mu, Sigma, n_landmarks, observations, coefficients, association, j
 @njit(cache=True)
 def update(
     mu,
-    jacobians,
     Sigma,
     n_landmarks,
     tally,
@@ -398,13 +403,15 @@ def update(
     association,
     joint_gates,
     outcomes,
+    jacobian_mode=CURRENT,
+    point=None,
 ):
     """EKF-SLAM's update (``_ekf_kernels.update``) with ``jcbb`` association: the step's
     measurements associated jointly (module docstring), then sequential EKF updates (3.17-3.19,
     Joseph form) with the pairings in measurement order, then the new landmarks.
 
     Args:
-        mu, jacobians, Sigma, n_landmarks, tally, coefficients, outcomes: as
+        mu, Sigma, n_landmarks, tally, coefficients, outcomes, jacobian_mode, point: as
             ``_ekf_kernels.update`` (association judges by the current estimate's Jacobians)
             (capacity for n_landmarks + k landmarks); ``observations.targets`` is ignored.
         association_coefficients: (4,) of the Q that association uses (joint compatibility,
@@ -416,6 +423,7 @@ def update(
 
     Returns the number of landmarks after the update.
     """
+    jacobians = _jacobians(mu, jacobian_mode, point)
     ranges, bearings = observations.ranges, observations.bearings
     action, nis, slots = outcomes.action, outcomes.nis, outcomes.slots
     k = ranges.shape[0]

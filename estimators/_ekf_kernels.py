@@ -68,6 +68,16 @@ class Jacobians(NamedTuple):
     point: np.ndarray
 
 
+@njit(cache=True, inline="always")
+def _jacobians(mu, mode, point):
+    """The :class:`Jacobians` of an update's ``mode`` and ``point``: the current estimate's where
+    ``point`` is None. (The compiled updates take the two apart: a named tuple costs more to
+    pass from Python than an integer and an array.)"""
+    if point is None:
+        return Jacobians(CURRENT, mu)
+    return Jacobians(mode, point)
+
+
 @njit(cache=True)
 def _propagate(Sigma, dim, g02, g12, R00, R01, R11, R22):
     """Sigma <- G Sigma G^T + R (3.16) for G = I + g02 e_0 e_2^T + g12 e_1 e_2^T (robot block
@@ -389,16 +399,26 @@ def _initialise_landmark(mu, jacobians, Sigma, dim, offset, r, phi, var_r, var_p
 
 @njit(cache=True)
 def update(
-    mu, jacobians, Sigma, n_landmarks, tally, observations, coefficients, association, outcomes
+    mu,
+    Sigma,
+    n_landmarks,
+    tally,
+    observations,
+    coefficients,
+    association,
+    outcomes,
+    jacobian_mode=CURRENT,
+    point=None,
 ):
     """Process the k measurements in turn (sequential EKF updates, relinearised each time).
 
     Args:
         mu, Sigma: the state buffers (capacity,), (capacity, capacity); capacity must hold
             n_landmarks + k landmarks.
-        jacobians: the measurement Jacobians' rule of the updates, a :class:`Jacobians` (a new
-            landmark's first estimate is written into its point); association (the gate, the
-            likelihoods) takes the current estimate's, which describe the prediction best.
+        jacobian_mode, point: the updates' measurement Jacobians, a :class:`Jacobians` rule
+            and its point (a new landmark's first estimate is written into it; None: mu, with
+            ``CURRENT``); association (the gate, the likelihoods) takes the current estimate's,
+            which describe the prediction best.
         n_landmarks: landmarks in the state before the update.
         tally: (capacity landmarks, 3) int64 per landmark: measurements accepted, rejected by the
             gate, and rejected since the last acceptance (updated in place).
@@ -416,6 +436,7 @@ def update(
 
     Returns the number of landmarks after the update.
     """
+    jacobians = _jacobians(mu, jacobian_mode, point)
     ranges, bearings, targets = observations.ranges, observations.bearings, observations.targets
     action, nis, associated = outcomes.action, outcomes.nis, outcomes.slots
     gate = association.gate

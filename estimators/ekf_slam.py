@@ -147,8 +147,8 @@ class EkfSlam(EkfParameters):
         targets = self._labels.targets(measurements.signatures)
         self._reserve(self._n_landmarks + k)
         outcomes = Outcomes.empty((k,))
-        jacobians = _ekf_kernels.Jacobians(self.jacobian_mode, self._point)
-        state = (self._mu, jacobians, self._Sigma, self._n_landmarks, self._tally)
+        state = (self._mu, self._Sigma, self._n_landmarks, self._tally)
+        linearisation = (self.jacobian_mode, self._point)
         observations = Observations(measurements.ranges, measurements.bearings, targets)
         coefficients = self.measurement_config.coefficients
         if self._association.mode == JCBB:
@@ -162,10 +162,11 @@ class EkfSlam(EkfParameters):
                 self._association,
                 self._joint_gates,
                 outcomes,
+                *linearisation,
             )
         else:
             self._n_landmarks = _ekf_kernels.update(
-                *state, observations, coefficients, self._association, outcomes
+                *state, observations, coefficients, self._association, outcomes, *linearisation
             )
         self._outcomes = outcomes
         self._diagnostics = None

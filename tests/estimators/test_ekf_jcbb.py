@@ -55,7 +55,6 @@ def jcbb_update(mu, Sigma, n, ranges, bearings, *, ambiguity=4.0, repeated=False
     tally = np.zeros((CAPACITY, 3), dtype=np.int64)
     n = _ekf_jcbb.update(
         mu,
-        _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, mu),
         Sigma,
         n,
         tally,
@@ -78,10 +77,8 @@ def test_nearest_neighbour_is_wrong_joint_compatibility_right():
     mu, Sigma = clustered_state()
     ranges, bearings = observe(truth, mu[3:9].reshape(3, 2))
     outcomes = Outcomes.empty((3,))
-    state = mu.copy()
     _ekf_kernels.update(
-        state,
-        _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, state),
+        mu.copy(),
         Sigma.copy(),
         3,
         np.zeros((CAPACITY, 3), dtype=np.int64),

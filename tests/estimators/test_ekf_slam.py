@@ -51,7 +51,6 @@ def run_update(mu, Sigma, n, ranges, bearings, targets, mode=KNOWN, gate=9.21, n
     tally = np.zeros((mu.shape[0], 3), dtype=np.int64)
     n = _ekf_kernels.update(
         mu,
-        _ekf_kernels.Jacobians(_ekf_kernels.CURRENT, mu),
         Sigma,
         n,
         tally,
@@ -329,7 +328,6 @@ def test_the_map_rotation_gains_no_information(mode):
     Sigma[:dim, :dim] = np.eye(dim) * 0.04
     truth = mu[:dim] + rng.normal(scale=0.1, size=dim)
     point = mu if code == _ekf_kernels.CURRENT else mu.copy()
-    jacobians = _ekf_kernels.Jacobians(code, point)
     tally = np.zeros((mu.shape[0], 3), dtype=np.int64)
 
     def information():
@@ -351,7 +349,6 @@ def test_the_map_rotation_gains_no_information(mode):
         )
         _ekf_kernels.update(
             mu,
-            jacobians,
             Sigma,
             3,
             tally,
@@ -359,6 +356,8 @@ def test_the_map_rotation_gains_no_information(mode):
             COEFFICIENTS,
             Association(KNOWN, 9.21, 13.8, 3),
             Outcomes.empty((3,)),
+            code,
+            point,
         )
     end = information()
     if code == _ekf_kernels.CURRENT:
