@@ -1,6 +1,6 @@
 """Runs with the label-free association modes: ``--matching auto`` evaluates ``unknown`` and
 ``jcbb`` by assignment, jcbb maps thesis_synthetic with signatures ignored, and the MRCLAM 6
-jcbb table (skipped where the shared recording is absent)."""
+jcbb table and the EKF's Jacobian rules there (skipped where the shared recording is absent)."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from slam_env.experiments.runs import (
 from tests.slam_env.dataset.dataset_helpers import SHARED_MRCLAM
 
 ALIGNED = RunOptions(alignment="trajectory", series=False)
+MAP_FRAME = RunOptions(alignment="none", series=False)
 
 
 @pytest.mark.parametrize(
@@ -75,3 +76,27 @@ def test_mrclam6_jcbb_table():
         assert gated["landmarks_spurious"] == gated["landmarks_missing"] == 0
         clean += jcbb["landmarks_spurious"] <= 1 and jcbb["landmarks_missing"] <= 1
     assert clean == 5
+
+
+@needs_mrclam6
+def test_mrclam6_ekf_jacobians():
+    """The EKF's map-frame consistency on robots 1-5 with the importer's defaults and each
+    Jacobian rule (``docs/estimators.md``, "Jacobians and the unobservable directions"): the
+    observability-constrained H brings the map-frame pose NEES into [1.5, 6] on at least four
+    robots (the standard EKF: three) and lowers the map-frame error on every robot; the table
+    is printed."""
+    in_band = {"current": 0, "constrained": 0}
+    for robot in range(1, 6):
+        data = import_mrclam(SHARED_MRCLAM, robot)
+        errors = {}
+        for jacobians in in_band:
+            params = {**data.estimator_defaults["ekf"], "jacobians": jacobians}
+            result, _, _ = run_on_dataset(EstimatorSpec("ekf"), params, data, 0, MAP_FRAME)
+            nees, errors[jacobians] = (
+                result.metrics["nees_mean"],
+                result.metrics["robot_error_mean"],
+            )
+            print(f"robot {robot} {jacobians}: NEES {nees:.2f} error {errors[jacobians]:.3f} m")
+            in_band[jacobians] += 1.5 <= nees <= 6.0
+        assert errors["constrained"] < errors["current"]
+    assert in_band == {"current": 3, "constrained": 4}
