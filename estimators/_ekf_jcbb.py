@@ -35,7 +35,13 @@ import math
 import numpy as np
 from numba import njit
 
-from estimators._ekf_kernels import _initialise_landmark, _innovation, _update_landmark
+from estimators._ekf_kernels import (
+    CURRENT,
+    _initialise_landmark,
+    _innovation,
+    _jacobians,
+    _update_landmark,
+)
 from estimators._linalg import inverse_2x2, quadratic_form
 from estimators.association import (
     NEW_LANDMARK,
@@ -397,13 +403,16 @@ def update(
     association,
     joint_gates,
     outcomes,
+    jacobian_mode=CURRENT,
+    point=None,
 ):
     """EKF-SLAM's update (``_ekf_kernels.update``) with ``jcbb`` association: the step's
     measurements associated jointly (module docstring), then sequential EKF updates (3.17-3.19,
     Joseph form) with the pairings in measurement order, then the new landmarks.
 
     Args:
-        mu, Sigma, n_landmarks, tally, coefficients, outcomes: as ``_ekf_kernels.update``
+        mu, Sigma, n_landmarks, tally, coefficients, outcomes, jacobian_mode, point: as
+            ``_ekf_kernels.update`` (association judges by the current estimate's Jacobians)
             (capacity for n_landmarks + k landmarks); ``observations.targets`` is ignored.
         association_coefficients: (4,) of the Q that association uses (joint compatibility,
             new landmarks, distinct detections): ``MeasurementConfig.white_coefficients``, the
@@ -414,6 +423,7 @@ def update(
 
     Returns the number of landmarks after the update.
     """
+    jacobians = _jacobians(mu, jacobian_mode, point)
     ranges, bearings = observations.ranges, observations.bearings
     action, nis, slots = outcomes.action, outcomes.nis, outcomes.slots
     k = ranges.shape[0]
@@ -435,7 +445,16 @@ def update(
         if action[j] == UPDATE:
             landmark = slots[j]
             d2_now = _update_landmark(
-                mu, Sigma, 3 + 2 * n, landmark, ranges[j], bearings[j], coefficients, P, K
+                mu,
+                jacobians,
+                Sigma,
+                3 + 2 * n,
+                landmark,
+                ranges[j],
+                bearings[j],
+                coefficients,
+                P,
+                K,
             )
             updated = True
             if np.isfinite(d2_now):
@@ -461,7 +480,7 @@ def update(
         if action[j] == NEW_LANDMARK:
             var_r, var_phi = measurement_variances_kernel(ranges[j], coefficients)
             _initialise_landmark(
-                mu, Sigma, 5 + 2 * n, 3 + 2 * n, ranges[j], bearings[j], var_r, var_phi
+                mu, jacobians, Sigma, 5 + 2 * n, 3 + 2 * n, ranges[j], bearings[j], var_r, var_phi
             )
             start_tally(tally[n])
             slots[j] = n

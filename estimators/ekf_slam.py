@@ -25,8 +25,8 @@ from estimators.association import (
 from estimators.base import Measurements, SlamEstimate, UpdateDiagnostics
 from estimators.config import (
     INITIAL_LANDMARK_CAPACITY,
+    EkfParameters,
     LandmarkLabels,
-    MapParameters,
     expected_capacity,
 )
 from estimators.registry import register
@@ -47,7 +47,7 @@ def _covariance_index(n: int, capacity: int) -> np.ndarray:
 
 
 @register("ekf")
-class EkfSlam(MapParameters):
+class EkfSlam(EkfParameters):
     """EKF-SLAM over the joint robot-and-map state (thesis 3.1, eqs. 3.15-3.19).
 
     Prediction (3.15, 3.16): mu_x <- g(u, mu_x), Sigma <- G Sigma G^T + R with G the motion
@@ -57,9 +57,10 @@ class EkfSlam(MapParameters):
     form Sigma <- (I - K H) Sigma (I - K H)^T + K Q K^T instead of (3.19), with
     H = [H_x, 0, H_m, 0] (4.7, 4.8 corrected).
 
-    Keyword parameters: those of :class:`~estimators.config.MapParameters` (the motion model,
-    the measurement noise, data association); ``docs/estimators.md`` maps them to the thesis'
-    tables.
+    Keyword parameters: those of :class:`~estimators.config.EkfParameters` (the motion model,
+    the measurement noise, data association, and ``jacobians``: where G and H are taken, at the
+    current estimate as above by default); ``docs/estimators.md`` maps them to the thesis'
+    tables and describes the linearisations.
 
     The filter is deterministic; ``reset(seed=...)`` accepts a seed for the protocol's sake.
     """
@@ -83,6 +84,7 @@ class EkfSlam(MapParameters):
         landmarks."""
         capacity = 3 + 2 * INITIAL_LANDMARK_CAPACITY
         self._mu = np.zeros(capacity)
+        self._point = self._mu if self.jacobian_mode == _ekf_kernels.CURRENT else self._mu.copy()
         self._Sigma = np.zeros((capacity, capacity))
         self._n_landmarks = 0
         self._tally = np.zeros((INITIAL_LANDMARK_CAPACITY, 3), dtype=np.int64)
@@ -111,6 +113,12 @@ class EkfSlam(MapParameters):
         Sigma[:dim, :dim] = self._Sigma[:dim, :dim]
         tally = np.zeros(((capacity - 3) // 2, 3), dtype=np.int64)
         tally[: self._n_landmarks] = self._tally[: self._n_landmarks]
+        if self.jacobian_mode == _ekf_kernels.CURRENT:
+            self._point = mu
+        else:
+            point = np.zeros(capacity)
+            point[:dim] = self._point[:dim]
+            self._point = point
         self._mu, self._Sigma, self._tally = mu, Sigma, tally
 
     def predict(self, odometry: np.ndarray, extra_variance: np.ndarray | None = None) -> None:
@@ -118,7 +126,13 @@ class EkfSlam(MapParameters):
         (ignored by the move-forward model); extra_variance: optional (3,) variance of this
         step's odometry beyond the motion model, added to R (``estimators.step``)."""
         _ekf_kernels.predict(
-            self._mu, self._Sigma, self.dim, self.motion_config, odometry, extra_variance
+            self._mu,
+            self._Sigma,
+            self.dim,
+            self.motion_config,
+            odometry,
+            extra_variance,
+            None if self.jacobian_mode == _ekf_kernels.CURRENT else self._point,
         )
 
     def update(self, measurements: Measurements) -> None:
@@ -134,6 +148,7 @@ class EkfSlam(MapParameters):
         self._reserve(self._n_landmarks + k)
         outcomes = Outcomes.empty((k,))
         state = (self._mu, self._Sigma, self._n_landmarks, self._tally)
+        linearisation = (self.jacobian_mode, self._point)
         observations = Observations(measurements.ranges, measurements.bearings, targets)
         coefficients = self.measurement_config.coefficients
         if self._association.mode == JCBB:
@@ -147,10 +162,11 @@ class EkfSlam(MapParameters):
                 self._association,
                 self._joint_gates,
                 outcomes,
+                *linearisation,
             )
         else:
             self._n_landmarks = _ekf_kernels.update(
-                *state, observations, coefficients, self._association, outcomes
+                *state, observations, coefficients, self._association, outcomes, *linearisation
             )
         self._outcomes = outcomes
         self._diagnostics = None
