@@ -31,30 +31,53 @@ from slam_env.experiments.sources import DatasetSource, ReplaySource
 
 DEFAULT_ESTIMATORS = ("ekf", "fastslam1", "fastslam2", "dead_reckoning")
 QUANTITIES = ("robot_error", "landmark_error", "nees_median", "nis_mean")
-PROFILE = "thesis"  # the scenario's tables, for the real and the simulated runs alike
 """What is compared: mean robot position error over the run [m] and final landmark error [m]
 (both trajectory-aligned), the median of the pose NEES over the steps, the mean NIS."""
+AGREEMENT_FACTOR = 1.3
+"""The transfer targets' bound on simulated over real (and on real over simulated)."""
+PROFILE = "thesis"  # the scenario's tables, for the real and the simulated runs alike
 ERROR_MODELS = ERROR_MODEL_TABLES
 """The error models that :func:`without_model` can switch off, by table name."""
 
 
 @dataclasses.dataclass(frozen=True)
 class TransferRow:
-    """One estimator on one log: the real figures, the simulations' mean and standard
-    deviation over the seeds, keyed by :data:`QUANTITIES`."""
+    """One estimator on one log: the real figures and each simulation's (``draws``, one value
+    per seed), keyed by :data:`QUANTITIES`."""
 
     log: str
     estimator: str
     real: dict[str, float]
-    simulated: dict[str, float]
-    spread: dict[str, float]
+    draws: dict[str, tuple[float, ...]]
+
+    @property
+    def simulated(self) -> dict[str, float]:
+        """The simulations' mean over the seeds (of the finite values)."""
+        return {q: finite_mean(np.asarray(v, dtype=np.float64)) for q, v in self.draws.items()}
+
+    @property
+    def spread(self) -> dict[str, float]:
+        """The simulations' sample standard deviation over the seeds (NaN below two finite)."""
+        return {q: _spread(np.asarray(v, dtype=np.float64)) for q, v in self.draws.items()}
 
     def ratio(self, quantity: str) -> float:
         """Simulated over real (NaN where either is undefined or the real one is 0)."""
-        real, simulated = self.real[quantity], self.simulated[quantity]
-        if not (math.isfinite(real) and math.isfinite(simulated)) or real == 0.0:
+        return _ratio(self.simulated[quantity], self.real[quantity])
+
+    def self_agreement(self, quantity: str, factor: float) -> float:
+        """The share of the simulations whose ``quantity`` lies within ``factor`` of the mean
+        of the other simulations (simulated over real as in :meth:`ratio`, each simulation in
+        turn in the real log's place); NaN below three finite draws.
+
+        What a simulator that reproduced the real robot exactly would score on this row: the
+        real log is one draw of its own, so the 1.3x test is as noisy as one draw is."""
+        draws = np.asarray(self.draws[quantity], dtype=np.float64)
+        draws = draws[np.isfinite(draws)]
+        if draws.size < 3:
             return math.nan
-        return simulated / real
+        others = (draws.sum() - draws) / (draws.size - 1)
+        inside = [1 / factor <= _ratio(o, d) <= factor for o, d in zip(others, draws, strict=True)]
+        return float(np.mean(inside))
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -64,6 +87,7 @@ class TransferRow:
             "simulated": {k: json_number(v) for k, v in self.simulated.items()},
             "spread": {k: json_number(v) for k, v in self.spread.items()},
             "ratio": {k: json_number(self.ratio(k)) for k in QUANTITIES},
+            "draws": {k: [json_number(x) for x in v] for k, v in self.draws.items()},
         }
 
 
@@ -94,12 +118,26 @@ class Transfer:
         defined = [r for r in ratios if math.isfinite(r)]
         return sum(1 / factor <= r <= factor for r in defined), len(defined)
 
+    def expected_within(self, quantity: str, factor: float) -> tuple[float, int]:
+        """How many rows a simulator identical to the real robot would be expected to have
+        within ``factor`` (the sum of :meth:`TransferRow.self_agreement`), of those rows with
+        a ratio and at least three simulations."""
+        shares = [row.self_agreement(quantity, factor) for row in self.rows]
+        shares = [
+            share
+            for share, row in zip(shares, self.rows, strict=True)
+            if math.isfinite(share) and math.isfinite(row.ratio(quantity))
+        ]
+        return float(sum(shares)), len(shares)
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "scenario": self.scenario,
             "seeds": self.seeds,
             "rows": [row.to_dict() for row in self.rows],
             "rankings": [dataclasses.asdict(r) for r in self.rankings],
+            "expected_within": {"factor": AGREEMENT_FACTOR}
+            | {q: json_number(self.expected_within(q, AGREEMENT_FACTOR)[0]) for q in QUANTITIES},
         }
 
 
@@ -154,16 +192,16 @@ def transfer(
         for spec in specs:
             real_runs = [r for r in real.runs if r.estimator == spec.title]
             sim_runs = [r for r in simulated.runs if r.estimator == spec.title]
-            values = np.array([_figures(r) for r in sim_runs])
+            values = np.array([_figures(r) for r in sim_runs]).reshape(-1, len(QUANTITIES))
             log_rows.append(
                 TransferRow(
                     log=name,
                     estimator=spec.title,
                     real=dict(zip(QUANTITIES, _figures(real_runs[0]), strict=True)),
-                    simulated=dict(
-                        zip(QUANTITIES, [finite_mean(c) for c in values.T], strict=True)
-                    ),
-                    spread=dict(zip(QUANTITIES, _spreads(values), strict=True)),
+                    draws={
+                        q: tuple(column.tolist())
+                        for q, column in zip(QUANTITIES, values.T, strict=True)
+                    },
                 )
             )
         rows += log_rows
@@ -204,13 +242,17 @@ def _figures(run: RunResult) -> list[float]:
     ]
 
 
-def _spreads(values: np.ndarray) -> list[float]:
-    """The sample standard deviation of each column over its finite values (NaN below two)."""
-    spreads = []
-    for column in values.T:
-        finite = column[np.isfinite(column)]
-        spreads.append(float(np.std(finite, ddof=1)) if finite.size >= 2 else math.nan)
-    return spreads
+def _spread(values: np.ndarray) -> float:
+    """The sample standard deviation of the finite ``values`` (NaN below two)."""
+    finite = values[np.isfinite(values)]
+    return float(np.std(finite, ddof=1)) if finite.size >= 2 else math.nan
+
+
+def _ratio(simulated: float, real: float) -> float:
+    """Simulated over real (NaN where either is undefined or the real one is 0)."""
+    if not (math.isfinite(real) and math.isfinite(simulated)) or real == 0.0:
+        return math.nan
+    return simulated / real
 
 
 def _rankings(rows: Sequence[TransferRow]) -> list[Ranking]:
@@ -229,7 +271,7 @@ def _rankings(rows: Sequence[TransferRow]) -> list[Ranking]:
     return found
 
 
-def format_transfer(result: Transfer, factor: float = 1.3) -> str:
+def format_transfer(result: Transfer, factor: float = AGREEMENT_FACTOR) -> str:
     """The printed table: per log and estimator, real / simulated (± spread) / ratio of each
     quantity; then the rankings and how many ratios lie within ``factor``."""
     header = f"{'log':<10} {'estimator':<15}" + "".join(
@@ -248,8 +290,15 @@ def format_transfer(result: Transfer, factor: float = 1.3) -> str:
         lines.append(f"{Path(row.log).stem:<10} {row.estimator:<15}{cells}")
     for quantity in ("robot_error", "nees_median"):
         inside, total = result.within(quantity, factor)
+        expected, rows = result.expected_within(quantity, factor)
+        reference = (
+            f"; a simulation in the real log's place: {expected:.1f} of {rows} expected"
+            if rows
+            else ""
+        )
         lines.append(
             f"{quantity} within {factor}x of the real log's: {inside} of {total} (target: all)"
+            + reference
         )
     if result.rankings:
         agree = sum(r.agrees for r in result.rankings)

@@ -4,6 +4,7 @@ the error models switched off one at a time, the printed table."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -62,13 +63,14 @@ def test_a_fresh_mrclam_import_shares_the_scenarios_parameters(tmp_path):
 
 
 def _row(estimator: str, real: float, simulated: float, spread: float) -> TransferRow:
-    values = dict.fromkeys(QUANTITIES, math.nan)
+    """A row whose two simulations have mean ``simulated`` and sample deviation ``spread``."""
+    half = spread / math.sqrt(2.0)
     return TransferRow(
         log="r.npz",
         estimator=estimator,
-        real=values | {"robot_error": real},
-        simulated=values | {"robot_error": simulated},
-        spread=values | {"robot_error": spread},
+        real=dict.fromkeys(QUANTITIES, math.nan) | {"robot_error": real},
+        draws=dict.fromkeys(QUANTITIES, (math.nan,))
+        | {"robot_error": (simulated - half, simulated + half)},
     )
 
 
@@ -79,8 +81,30 @@ def test_rankings_count_only_differences_beyond_the_seed_spread():
     # a and c differ by less than the spread: no ranking. b is worse than a and c on the log,
     # but the simulations put b below both: two rankings, both disagreeing.
     assert pairs == {("a", "b"): False, ("c", "b"): False}
+    assert rows[1].simulated["robot_error"] == pytest.approx(0.11)
+    assert rows[1].spread["robot_error"] == pytest.approx(0.01)
     result = Transfer("mrclam", 2, tuple(rows), tuple(rankings))
     assert result.within("robot_error", 1.3) == (1, 3)
+    assert result.expected_within("robot_error", 1.3) == (0.0, 0)  # two draws: no reference
+
+
+def test_a_simulation_in_the_real_logs_place_is_scored_against_the_others():
+    # draws 1, 1, 1, 2: leaving each out, the others' means are 4/3, 4/3, 4/3 and 1, so the
+    # ratios to the left-out draw are 1.33, 1.33, 1.33 (outside 1.3) and 0.5 (outside)
+    row = TransferRow(
+        log="r.npz",
+        estimator="ekf",
+        real=dict.fromkeys(QUANTITIES, 1.0),
+        draws=dict.fromkeys(QUANTITIES, (1.0, 1.0, 1.0, 2.0)),
+    )
+    assert row.self_agreement("robot_error", 1.3) == 0.0
+    assert row.self_agreement("robot_error", 1.4) == 0.75
+    assert row.self_agreement("robot_error", 2.0) == 1.0
+    close = dataclasses.replace(row, draws=dict.fromkeys(QUANTITIES, (1.0, 1.1, 0.9, math.nan)))
+    assert close.self_agreement("nees_median", 1.3) == 1.0  # NaN draws are left out
+    result = Transfer("mrclam", 4, (row, close), ())
+    assert result.expected_within("robot_error", 1.4) == (1.75, 2)
+    assert result.to_dict()["expected_within"]["robot_error"] == 1.0  # at 1.3: 0 + 1
 
 
 def test_error_models_switch_off_one_at_a_time():
