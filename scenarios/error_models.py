@@ -1,5 +1,6 @@
 """The schema tables of the simulator's optional error models, the error phenomena real robots
-show beyond white noise: ``[odometry.scale]``, ``[odometry.correlated]``, ``[odometry.gaps]``,
+show beyond white noise: ``[odometry.scale]``, ``[odometry.correlated]``,
+``[odometry.heading_bias]``, ``[odometry.gaps]``,
 ``[sensor.range_bias]``, ``[sensor.outliers]``, ``[sensor.clutter]`` and
 ``[sensor.detection_falloff]``. A table left out turns its model off (the shipped scenarios
 have none); each key is a plain number or a short array, so that a calibration from a real
@@ -39,6 +40,7 @@ MAX_CLUTTER_RATE = 100.0
 ERROR_MODEL_TABLES = (
     "odometry.scale",
     "odometry.correlated",
+    "odometry.heading_bias",
     "odometry.gaps",
     "sensor.range_bias",
     "sensor.correlated_bearing",
@@ -101,6 +103,23 @@ class CorrelatedOdometryNoise:
         Array(_NON_NEGATIVE, length=3),
         doc="stationary standard deviation of the velocity error (forward [m/s], sideways "
         "[m/s], turn [rad/s])",
+    )
+
+
+@_frozen
+class OdometryHeadingBias:
+    """A heading error per metre driven, constant over a run: a differential drive whose wheels
+    differ curves at a constant rate per metre against its odometry (on MRCLAM 6 the odometry
+    turns 0.02-0.06 rad per metre more than the robot, docs/transfer.md). Drawn once per
+    episode, ``b ~ N(per_meter_mean, per_meter_std^2)`` clipped to the odometer's bounds
+    (``slam_env.sensors.BOUND_SIGMAS`` standard deviations); the odometry reports ``dtheta +
+    b d``, ``d`` [m] the step's executed translation."""
+
+    per_meter_mean: float = option(
+        Real(), 0.0, doc="mean over runs of the heading error per metre driven [rad/m]"
+    )
+    per_meter_std: float = option(
+        _NON_NEGATIVE, 0.0, doc="standard deviation over runs of that constant [rad/m]"
     )
 
 

@@ -14,8 +14,9 @@ form; ``matched`` adds their white-noise equivalent at the scenario's nominal st
 pilot's cruise step, :func:`nominal_step`) in quadrature, as docs/simulator.md ("The matched
 noise of the error models") derives: a scale error ``s`` as the fraction ``|s - 1|``; the
 Gauss-Markov error by its variance over one step, ``(std dt)^2``, as a fraction of the
-nominal step; lost gaps by the fraction of steps in gaps; command gaps by that fraction times
-``|recorded_scale - covered_scale|`` (their spread is reported per step as
+nominal step; a heading bias per metre by its root mean square over runs on the drift per
+metre, ``sqrt(mean^2 + std^2)``; lost gaps by the fraction of steps in gaps; command gaps by
+that fraction times ``|recorded_scale - covered_scale|`` (their spread is reported per step as
 ``odometry_extra_variance``, as held gaps' is); a range bias by its mean square on the range
 floor; a correlated bearing error by its stationary variance on the bearing noise; outliers
 by the mixture's variance (a robust equivalent where the Student-t has none). Clutter and the
@@ -69,6 +70,9 @@ def matched_noise(scenario: Scenario) -> dict[str, float | str]:
         translation, rotation = _correlated_fractions(odometry.correlated, scenario)
         _add(extra, "motion_noise", translation)
         _add(extra, "drift_noise", rotation)
+    if odometry.heading_bias is not None:
+        bias = odometry.heading_bias
+        _add(extra, "drift_noise", math.hypot(bias.per_meter_mean, bias.per_meter_std))
     if odometry.gaps is not None and odometry.gaps.mode == "lost":
         share = math.sqrt(gap_share(odometry.gaps, scenario.dt))
         _add(extra, "motion_noise", share)

@@ -21,6 +21,7 @@ from scenarios.error_models import (
     CorrelatedOdometryNoise,
     DetectionFalloff,
     OdometryGaps,
+    OdometryHeadingBias,
     OdometryScale,
     Outliers,
     RangeBias,
@@ -258,6 +259,9 @@ class Odometry:
     )
     correlated: CorrelatedOdometryNoise | None = option(
         OptionalTable(CorrelatedOdometryNoise), None, doc="Gauss-Markov velocity error"
+    )
+    heading_bias: OdometryHeadingBias | None = option(
+        OptionalTable(OdometryHeadingBias), None, doc="heading error per metre, fixed per run"
     )
     gaps: OdometryGaps | None = option(
         OptionalTable(OdometryGaps), None, doc="steps whose odometry record is missing"

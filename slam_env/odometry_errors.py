@@ -1,11 +1,12 @@
 """The odometry's optional error models (``[odometry.scale]``, ``[odometry.correlated]``,
-``[odometry.gaps]``; docs/simulator.md, "Error models") and :func:`make_odometer`, which
-gives a scenario the plain :class:`~slam_env.sensors.Odometer` or the
-:class:`ModelledOdometer` that applies them.
+``[odometry.heading_bias]``, ``[odometry.gaps]``; docs/simulator.md, "Error models") and
+:func:`make_odometer`, which gives a scenario the plain :class:`~slam_env.sensors.Odometer` or
+the :class:`ModelledOdometer` that applies them.
 
 One step's reading, with every model on: the executed gait motion ``m`` (the plain odometer's),
 scaled per component by its motion kind's scale, plus the slip noise of ``m``, plus the
-Gauss-Markov velocity error times ``dt``, clipped to the bounds; then a gap may replace it.
+Gauss-Markov velocity error times ``dt``, plus the run's heading bias per metre times the
+distance of ``m``, clipped to the bounds; then a gap may replace it.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from scenarios.error_models import (
     MOTION_KINDS,
     CorrelatedOdometryNoise,
     OdometryGaps,
+    OdometryHeadingBias,
     OdometryScale,
     gap_extra_variance,
 )
@@ -35,6 +37,7 @@ from slam_env.sensors import (
 TRUTH_KEYS = (
     "odometry_motion_kind",
     "odometry_correlated",
+    "odometry_heading_bias",
     "odometry_gap",
     "odometry_ungapped",
     "odometry_gap_fraction",
@@ -53,7 +56,8 @@ def make_odometer(scenario: Scenario) -> Odometer:
     """The odometer of ``scenario``: the plain :class:`~slam_env.sensors.Odometer` without
     odometry error models (the shipped scenarios), else a :class:`ModelledOdometer`."""
     odometry = scenario.odometry
-    if odometry.scale is None and odometry.correlated is None and odometry.gaps is None:
+    models = (odometry.scale, odometry.correlated, odometry.heading_bias, odometry.gaps)
+    if all(model is None for model in models):
         return Odometer(scenario)
     return ModelledOdometer(scenario)
 
@@ -120,6 +124,30 @@ class GaussMarkovError:
         ]
         forward, sideways, turn = self.state
         return forward * self._dt, sideways * self._dt, turn * self._dt
+
+
+class HeadingBias:
+    """The run's heading error per metre driven (``scenarios.error_models.OdometryHeadingBias``):
+    one normal drawn at the episode's start, clipped to ``BOUND_SIGMAS`` standard deviations."""
+
+    def __init__(self, model: OdometryHeadingBias) -> None:
+        self._mean = model.per_meter_mean
+        self._std = model.per_meter_std
+        self.per_meter = self._mean
+        """[rad/m] the current run's constant."""
+
+    @property
+    def largest(self) -> float:
+        """[rad/m] the largest |constant| a run can draw."""
+        return abs(self._mean) + BOUND_SIGMAS * self._std
+
+    def start(self, noise: NoiseSource) -> None:
+        spread = BOUND_SIGMAS * self._std
+        self.per_meter = self._mean + min(max(self._std * noise.normal(), -spread), spread)
+
+    def error(self, motion: Motion) -> Motion:
+        """The heading error of a step of executed ``motion``: (0, 0, b d) [m, m, rad]."""
+        return 0.0, 0.0, self.per_meter * math.hypot(motion[0], motion[1])
 
 
 class GapProcess:
@@ -233,6 +261,8 @@ class ModelledOdometer(Odometer):
     their ground truth goes to the info (keys only for the models that are on):
     ``odometry_motion_kind`` (int: 0 stopped, 1 driving, 2 turning), ``odometry_correlated``
     (3,) the Gauss-Markov error added this step (``e_k dt``: dx [m], dy [m], dtheta [rad]),
+    ``odometry_heading_bias`` (float) the heading error [rad] the run's bias per metre added
+    this step (``b d``),
     ``odometry_gap`` (bool, the step's record is missing), ``odometry_ungapped`` (3,) the
     reading the gap replaced (the reported one outside gaps; ``command`` mode: the reading of
     the executed motion with the same noise) and, in ``command`` mode,
@@ -240,8 +270,9 @@ class ModelledOdometer(Odometer):
     robot executed (1 outside gaps). With the gap model on, the observation carries each
     step's ``odometry_extra_variance`` (:meth:`extra_variance`).
 
-    The bounds (:attr:`limits`) grow by the largest scale and by ``BOUND_SIGMAS`` stationary
-    standard deviations of the Gauss-Markov error over a step; :attr:`extra_variance_limit`
+    The bounds (:attr:`limits`) grow by the largest scale, by ``BOUND_SIGMAS`` stationary
+    standard deviations of the Gauss-Markov error over a step and by the largest heading bias
+    over the longest step; :attr:`extra_variance_limit`
     is the gap variance of a last reading at the bounds."""
 
     def __init__(self, scenario: Scenario) -> None:
@@ -250,6 +281,9 @@ class ModelledOdometer(Odometer):
         self._scale = None if odometry.scale is None else MotionKindScale(odometry.scale, dt)
         self._correlated = (
             None if odometry.correlated is None else GaussMarkovError(odometry.correlated, dt)
+        )
+        self._heading_bias = (
+            None if odometry.heading_bias is None else HeadingBias(odometry.heading_bias)
         )
         self._gaps = None if odometry.gaps is None else GapProcess(odometry.gaps, dt)
         self._action_limits = tuple(scenario.action_limits)
@@ -262,6 +296,8 @@ class ModelledOdometer(Odometer):
             std_forward, std_sideways, std_turn = odometry.correlated.std
             limit_xy += BOUND_SIGMAS * max(std_forward, std_sideways) * dt
             limit_theta += BOUND_SIGMAS * std_turn * dt
+        if self._heading_bias is not None:
+            limit_theta += self._heading_bias.largest * math.hypot(limit_xy, limit_xy)
         self.limits = (limit_xy, limit_xy, min(limit_theta, math.pi))
         if odometry.gaps is not None:
             # the last reading lies within the bounds, and so does the variance it gives
@@ -275,9 +311,12 @@ class ModelledOdometer(Odometer):
         self._extra_variance = _NO_EXTRA_VARIANCE
 
     def start_episode(self, noise: NoiseSource) -> None:
-        """Start the Gauss-Markov process (stationary) and leave any gap."""
+        """Start the Gauss-Markov process (stationary), draw the run's heading bias and leave
+        any gap."""
         if self._correlated is not None:
             self._correlated.start(noise)
+        if self._heading_bias is not None:
+            self._heading_bias.start(noise)
         if self._gaps is not None:
             self._gaps.reset()
         self._info = {}
@@ -313,6 +352,10 @@ class ModelledOdometer(Odometer):
             error = self._correlated.advance(noise)
             reported, ungapped = _plus(reported, error), _plus(ungapped, error)
             info["odometry_correlated"] = np.array(error)
+        if self._heading_bias is not None:
+            drift = self._heading_bias.error(executed)
+            reported, ungapped = _plus(reported, drift), _plus(ungapped, drift)
+            info["odometry_heading_bias"] = drift[2]
         reading = self.clip(reported)
         if gaps is not None:
             info["odometry_ungapped"] = np.array(
@@ -355,6 +398,8 @@ class ModelledOdometer(Odometer):
             info["odometry_motion_kind"] = _STOPPED
         if self._correlated is not None:
             info["odometry_correlated"] = np.zeros(3)
+        if self._heading_bias is not None:
+            info["odometry_heading_bias"] = 0.0
         if self._gaps is not None:
             info["odometry_ungapped"] = np.zeros(3)
             info["odometry_gap"] = False

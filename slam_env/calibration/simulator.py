@@ -2,10 +2,11 @@
 (``slam-env calibrate --scenario-tables``, docs/calibration.md, "The simulator's tables"): the
 camera's field of view, range limits and frame rate, the detection probability against range,
 the range bias per landmark, the outliers and the clutter, the odometry's scale per motion kind,
-its time-correlated (Gauss-Markov) part and its gaps. Written as the scenario tables
-``[sensor]``, ``[sensor.range_bias]``, ``[sensor.outliers]``, ``[sensor.clutter]``,
-``[sensor.detection_falloff]``, ``[odometry]``, ``[odometry.scale]``, ``[odometry.correlated]``
-and ``[odometry.gaps]`` (``scenarios/mrclam.toml`` is this on MRCLAM 6 robots 1-3).
+its time-correlated (Gauss-Markov) part, its heading bias per metre and its gaps. Written as
+the scenario tables ``[sensor]``, ``[sensor.range_bias]``, ``[sensor.outliers]``,
+``[sensor.clutter]``, ``[sensor.detection_falloff]``, ``[odometry]``, ``[odometry.scale]``,
+``[odometry.correlated]``, ``[odometry.heading_bias]`` and ``[odometry.gaps]``
+(``scenarios/mrclam.toml`` is this on MRCLAM 6 robots 1-3).
 
 Every fit is a fixed rule on pooled data; nothing is chosen per dataset.
 """
@@ -42,6 +43,12 @@ RANGE_BINS = 12
 """Bins of the true range between the range limits for the detection probability."""
 MIN_BIN_VIEWS = 50
 """Fewest steps with a landmark in view a range bin is fitted from."""
+HEADING_BIAS_WINDOW = 100
+"""[steps] the windows the heading bias per metre is fitted over: long against the robot's lag
+behind its commands (a turn's error within a window then evens out), short enough for a run to
+hold about a hundred of them."""
+MIN_BIAS_WINDOWS = 20
+"""Fewest windows a dataset's heading bias is fitted from."""
 
 
 @dataclass(frozen=True)
@@ -67,6 +74,9 @@ class SimulatorFit:
         gap_rate: [1/s] gaps per recorded second; gap_length: their mean length [steps].
         shared_bearing_std: [rad] the bearing error shared by the detections of a step
             (:func:`_shared_bearing`); shared_bearing_time: [s] its correlation time.
+        heading_bias: (D, 2) per dataset the heading error per metre driven [rad/m] and its
+            standard error (:func:`_heading_bias`); heading_bias_mean, heading_bias_std:
+            [rad/m] their mean and the spread of the true constants across the datasets.
     """
 
     fov: float
@@ -89,6 +99,9 @@ class SimulatorFit:
     gap_length: float
     shared_bearing_std: float
     shared_bearing_time: float
+    heading_bias: np.ndarray
+    heading_bias_mean: float
+    heading_bias_std: float
 
 
 SHARED_BEARING_LAGS = 30
@@ -120,6 +133,8 @@ def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> Simu
     )
     beyond = normalised > OUTLIER_SIGMAS
     median_range = float(np.median(found.true_ranges[real]))
+    biases = np.array([_heading_bias(dataset) for dataset in datasets])
+    bias_mean, bias_std = _between_datasets(biases)
     growth, tau, stds = _correlated(calibration.dt, datasets)
     gap_rate, gap_length = _gaps(datasets)
     shared_std, shared_time = _shared_bearing(found, real & ~_beyond(real, beyond), dt)
@@ -144,7 +159,45 @@ def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> Simu
         gap_length=gap_length,
         shared_bearing_std=shared_std,
         shared_bearing_time=shared_time,
+        heading_bias=biases,
+        heading_bias_mean=bias_mean,
+        heading_bias_std=bias_std,
     )
+
+
+def _heading_bias(dataset: Dataset) -> tuple[float, float]:
+    """(constant [rad/m], its standard error) the heading error per metre driven of one
+    dataset, constant over its run: the least-squares fit of each window's heading error
+    (odometry minus truth over ``HEADING_BIAS_WINDOW`` steps) to ``b d + c theta``, d [m] its
+    distance and theta [rad] its odometry's turn (a turn scale error beside the bias), the
+    standard error from the residuals. Windows with gaps in the records count too: on MRCLAM
+    most 10 s windows hold one, and a gap adds spread, not a heading error per metre."""
+    windows = odo.windows([dataset], HEADING_BIAS_WINDOW)
+    if len(windows) < MIN_BIAS_WINDOWS:
+        raise CalibrationError(
+            f"{dataset.name}: {len(windows)} odometry windows of {HEADING_BIAS_WINDOW} steps "
+            f"with a true pose at both ends; at least {MIN_BIAS_WINDOWS} needed to fit the "
+            "heading bias"
+        )
+    design = np.column_stack((windows.distance, windows.odometry[:, 2]))
+    error = -windows.errors[:, 2]
+    coefficients, *_ = np.linalg.lstsq(design, error, rcond=None)
+    residual = error - design @ coefficients
+    variance = float(residual @ residual) / max(residual.size - design.shape[1], 1)
+    covariance = variance * np.linalg.pinv(design.T @ design)
+    return float(coefficients[0]), math.sqrt(float(covariance[0, 0]))
+
+
+def _between_datasets(biases: np.ndarray) -> tuple[float, float]:
+    """The mean over the datasets of their constants (D, 2: value, standard error) and the
+    spread of the true constants across them: the variance of the values less the mean of
+    their squared standard errors (the method of moments), 0 where that is negative or there
+    is one dataset."""
+    values, errors = biases[:, 0], biases[:, 1]
+    if values.size < 2:
+        return float(values.mean()), 0.0
+    spread = float(np.var(values, ddof=1) - np.mean(errors**2))
+    return float(values.mean()), math.sqrt(max(spread, 0.0))
 
 
 def _beyond(real: np.ndarray, beyond: np.ndarray) -> np.ndarray:
@@ -273,6 +326,10 @@ def scenario_tables(fit: SimulatorFit, calibration: Calibration) -> dict[str, di
             "correlation_time": rounded(fit.correlation_time),
             "std": [rounded(v) for v in fit.correlated_std],
         },
+        "odometry.heading_bias": {
+            "per_meter_mean": rounded(fit.heading_bias_mean),
+            "per_meter_std": rounded(fit.heading_bias_std),
+        },
         "odometry.gaps": {"rate": rounded(fit.gap_rate), "mean_length": rounded(fit.gap_length)}
         | gap_model,
     }
@@ -356,7 +413,10 @@ def _correlated(
     ``2 s^2 tau^2 (x - 1 + exp(-x))``, x = n dt / tau; the windows' robust heading-error
     variance is fitted with both (white variance per step, s, tau), and the forward error with
     the same tau, on the windows without gaps in the records. tau is at most the longest
-    window: a longer correlation cannot be told from a constant error per run there."""
+    window: a longer correlation cannot be told from a constant error per run there. The
+    robust spreads are about each window length's median, which takes out most of a heading
+    bias per metre (its error in a window grows with the window's distance, which varies
+    little at a steady speed): that is :func:`_heading_bias`'s to fit."""
     rows = []
     for n in odo.WINDOWS:
         windows = odo.windows(datasets, n)
@@ -454,6 +514,12 @@ def format_fit(fit: SimulatorFit) -> str:
     ]
     lines += [f"  {int(n):10d}  {h:11.3e}  {f:11.3e}  {m:18.3e}" for n, h, f, m in fit.growth]
     lines += [
+        f"  odometry heading bias per metre (windows of {HEADING_BIAS_WINDOW} steps): "
+        + ", ".join(f"{b:+.4f} +- {e:.4f}" for b, e in fit.heading_bias)
+        + f" rad/m; mean {fit.heading_bias_mean:+.4f}, spread across datasets "
+        f"{fit.heading_bias_std:.4f} (theirs less their errors: "
+        f"{np.std(fit.heading_bias[:, 0], ddof=min(1, len(fit.heading_bias) - 1)):.4f} less "
+        f"{math.sqrt(np.mean(fit.heading_bias[:, 1] ** 2)):.4f})",
         "  odometry / truth per motion kind: "
         + ", ".join(f"{k} {v[0]:.3f} / {v[2]:.3f}" for k, v in fit.scales.items()),
         f"  gaps: {fit.gap_rate:.4f} per second, mean {fit.gap_length:.2f} steps",

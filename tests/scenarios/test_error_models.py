@@ -12,6 +12,7 @@ from scenarios.error_models import (
     CorrelatedOdometryNoise,
     DetectionFalloff,
     OdometryGaps,
+    OdometryHeadingBias,
     OdometryScale,
     Outliers,
     RangeBias,
@@ -22,6 +23,7 @@ GUTMANN = scenarios.load("gutmann")
 TABLES = {
     "odometry.scale": {"turning": [1.0, 1.0, 1.3], "turn_rate": 0.2},
     "odometry.correlated": {"correlation_time": 4.0, "std": [0.01, 0.0, 0.02]},
+    "odometry.heading_bias": {"per_meter_mean": 0.04, "per_meter_std": 0.01},
     "odometry.gaps": {"rate": 0.1, "mode": "lost", "length_weights": [1.0, 2.0]},
     "sensor.range_bias": {"mean": 0.01, "std": 0.05, "ids": [2], "values": [-0.1]},
     "sensor.outliers": {"rate": 0.05, "range_std_fraction": 1.0, "bearing_std_deg": 30.0},
@@ -31,6 +33,7 @@ TABLES = {
 CLASSES = {
     "odometry.scale": OdometryScale,
     "odometry.correlated": CorrelatedOdometryNoise,
+    "odometry.heading_bias": OdometryHeadingBias,
     "odometry.gaps": OdometryGaps,
     "sensor.range_bias": RangeBias,
     "sensor.outliers": Outliers,
@@ -87,6 +90,10 @@ BAD = {
     "negative correlated std": (
         {"odometry.correlated": {"correlation_time": 1.0, "std": [0.1, -0.1, 0.1]}},
         r"odometry\.correlated\.std\.1: expected a number >= 0",
+    ),
+    "negative heading bias spread": (
+        {"odometry.heading_bias": {"per_meter_std": -0.01}},
+        r"odometry\.heading_bias\.per_meter_std: expected a number >= 0",
     ),
     "gaps without a length law": (
         {"odometry.gaps": {"rate": 0.1, "mode": "held"}},

@@ -58,6 +58,14 @@ def test_matched_noise_adds_the_white_equivalent_of_the_odometry_models():
     assert noise["range_noise"] == base.sensor.range_std_fraction
 
 
+def test_matched_noise_of_a_heading_bias_is_its_rms_per_metre_on_the_drift():
+    base = scenarios.load("thesis_synthetic")
+    bias = {"per_meter_mean": -0.03, "per_meter_std": 0.04}
+    noise = matched_noise(base.with_overrides({"odometry.heading_bias": bias}))
+    assert noise["drift_noise"] == pytest.approx(_quadrature(0.1, 0.05))
+    assert noise["motion_noise"] == matched_noise(base)["motion_noise"]
+
+
 def test_matched_noise_of_lost_gaps_is_their_share_of_the_steps():
     gaps = {"rate": 1.0, "mode": "lost", "mean_length": 3.0}
     scenario = scenarios.load("thesis_synthetic").with_overrides(

@@ -268,6 +268,7 @@ ALL_ERROR_MODELS = {
     "sensor.detection_falloff": {"shape": "linear", "start": 1.0, "end": 3.0},
     "odometry.scale": {"turning": [1.0, 1.0, 1.3]},
     "odometry.correlated": {"correlation_time": 5.0, "std": [0.002, 0.001, 0.01]},
+    "odometry.heading_bias": {"per_meter_mean": 0.05, "per_meter_std": 0.01},
     "odometry.gaps": {"rate": 0.05, "mode": "command", "mean_length": 3.0},
 }
 ERROR_MODEL_INFO = {
@@ -276,6 +277,7 @@ ERROR_MODEL_INFO = {
     "detection_bearing_drift": ((8,), np.float64),
     "odometry_motion_kind": ((), int),
     "odometry_correlated": ((3,), np.float64),
+    "odometry_heading_bias": ((), float),
     "odometry_gap": ((), bool),
     "odometry_ungapped": ((3,), np.float64),
     "odometry_gap_fraction": ((2,), np.float64),

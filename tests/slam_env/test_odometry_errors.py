@@ -121,6 +121,41 @@ def test_gauss_markov_noise_has_its_correlation_time_and_std():
         assert math.sqrt(lag0) == pytest.approx(std[component], rel=5 / math.sqrt(2 * effective))
 
 
+def test_heading_bias_is_one_constant_per_run_drawn_from_its_setting():
+    mean, std = 0.05, 0.02
+    model = {"odometry.heading_bias": {"per_meter_mean": mean, "per_meter_std": std}}
+    constants = []
+    for seed in range(12):
+        steps = _run("thesis_synthetic", model, seed=seed, steps=300)
+        truth = _true_motion(steps["info/pose"])
+        residual = steps["obs/odometry"][1:] - truth
+        np.testing.assert_allclose(residual[:, :2], 0.0, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(
+            residual[:, 2], steps["info/odometry_heading_bias"][1:], rtol=0, atol=1e-7
+        )
+        distance = np.hypot(truth[:, 0], truth[:, 1])
+        moving = distance > 1e-3
+        per_meter = residual[moving, 2] / distance[moving]
+        # one constant over the run: every moving step's heading error per metre is the same
+        np.testing.assert_allclose(per_meter, per_meter[0], rtol=0, atol=1e-4)
+        constants.append(per_meter[0])
+    constants = np.array(constants)
+    assert len(set(constants.round(6))) == len(constants)  # drawn anew per run
+    assert constants.mean() == pytest.approx(mean, abs=4 * std / math.sqrt(len(constants)))
+    assert constants.std(ddof=1) == pytest.approx(std, rel=0.6)
+
+
+def test_heading_bias_without_spread_is_the_mean_on_every_run():
+    model = {"odometry.heading_bias": {"per_meter_mean": -0.03}}
+    for seed in range(2):
+        steps = _run("thesis_synthetic", model, seed=seed, steps=200)
+        truth = _true_motion(steps["info/pose"])
+        distance = np.hypot(truth[:, 0], truth[:, 1])
+        np.testing.assert_allclose(
+            steps["info/odometry_heading_bias"][1:], -0.03 * distance, rtol=0, atol=1e-7
+        )
+
+
 @pytest.mark.parametrize("mode", ["lost", "held"])
 def test_gaps_have_their_rate_length_and_mode(mode):
     rate, mean_length = 0.5, 4.0

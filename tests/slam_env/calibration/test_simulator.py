@@ -1,8 +1,9 @@
 """The simulator's tables fitted back from simulations of ``mrclam`` with known settings: the
 camera's field of view, range limits and frame rate, the detection probability against range,
-the clutter and outlier rates, the range bias, the Gauss-Markov odometry error and the gaps come
-out near the scenario's; the tables load as a scenario; and on the shared MRCLAM 6 recording
-(where present) the shipped ``mrclam.toml`` is exactly what the documented procedure writes."""
+the clutter and outlier rates, the range bias, the Gauss-Markov odometry error, the heading bias
+per metre and the gaps come out near the scenario's; the tables load as a scenario; and on the
+shared MRCLAM 6 recording (where present) the shipped ``mrclam.toml`` is exactly what the
+documented procedure writes."""
 
 from __future__ import annotations
 
@@ -34,7 +35,13 @@ SETTINGS = {
 
 @pytest.fixture(scope="module")
 def fitted():
-    scenario = scenarios.load("mrclam").with_overrides(SETTINGS)
+    # without the heading bias, whose draw would move every later one (the correlated error's
+    # fit on two runs varies by a factor 2 over seeds; the bias is fitted on runs of its own)
+    scenario = (
+        scenarios.load("mrclam")
+        .with_overrides(SETTINGS)
+        .without_error_models("odometry.heading_bias")
+    )
     datasets = [record(scenario, seed) for seed in range(2)]
     result = calibrate(datasets)
     return scenario, result, fit_simulator(datasets, result)
@@ -91,6 +98,31 @@ def test_correlated_odometry_error_and_gaps(fitted):
     assert 1.0 <= fit.correlation_time <= 30.0  # at most the longest window, 30 s
     assert fit.gap_rate == pytest.approx(SETTINGS["odometry.gaps.rate"], rel=0.3)
     assert fit.gap_length == pytest.approx(scenario.odometry.gaps.mean_length, rel=0.3)
+
+
+def test_heading_bias_per_metre():
+    mean, std = 0.1, 0.03
+    scenario = scenarios.load("mrclam").with_overrides(
+        {
+            **SETTINGS,
+            "odometry.heading_bias.per_meter_mean": mean,
+            "odometry.heading_bias.per_meter_std": std,
+        }
+    )
+    datasets = [record(scenario, seed) for seed in range(3)]
+    fit = fit_simulator(datasets, calibrate(datasets))
+    values, errors = fit.heading_bias.T
+    for dataset, value, error in zip(datasets, values, errors, strict=True):
+        poses = np.asarray(dataset.infos["pose"])
+        driven = np.hypot(*np.diff(poses[:, :2], axis=0).T).sum()
+        drawn = np.asarray(dataset.infos["odometry_heading_bias"]).sum() / driven
+        # each run's own constant within 4 of its standard errors (0.005-0.03 rad/m)
+        assert abs(value - drawn) < 4 * error, (value, drawn, error)
+        assert 0.005 < error < 0.03
+    assert fit.heading_bias_mean == pytest.approx(values.mean())
+    spread = math.sqrt(max(np.var(values, ddof=1) - np.mean(errors**2), 0.0))
+    assert fit.heading_bias_std == pytest.approx(spread)
+    assert "heading bias per metre" in format_fit(fit)
 
 
 def test_tables_are_a_valid_scenario_and_the_report_prints(fitted):
