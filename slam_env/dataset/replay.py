@@ -149,6 +149,29 @@ def replay(
     )
 
 
+def with_log_truth(simulation: Dataset, log: Dataset) -> Dataset:
+    """``simulation`` (a :func:`replay` of ``log``) with its true poses left out (NaN) at the
+    steps where ``log`` has none (a real log loses its truth where the motion capture lost the
+    robot: MRCLAM 6 robot 1 its last 1,281 steps), so that a figure over the steps with a true
+    pose covers the same stretch of the run on both (the transfer test)."""
+    poses = np.array(simulation.infos["pose"], dtype=np.float64)
+    logged = np.asarray(log.infos["pose"], dtype=np.float64)
+    steps = min(poses.shape[0], logged.shape[0])
+    missing = np.zeros(poses.shape[0], dtype=bool)
+    missing[:steps] = ~np.isfinite(logged[:steps]).all(axis=1)
+    if not missing.any():
+        return simulation
+    poses[missing] = np.nan
+    arrays = dict(simulation.arrays())
+    arrays["infos/pose"] = poses
+    return Dataset(
+        arrays,
+        simulation.metadata,
+        origin=f"{simulation.name} on the steps with truth in {log.name}",
+        scenario=simulation.scenario,
+    )
+
+
 def _start_pose(log: Dataset, poses: np.ndarray) -> np.ndarray:
     """The log's first true pose (3,), where the replay starts."""
     known = np.flatnonzero(np.isfinite(poses).all(axis=1))

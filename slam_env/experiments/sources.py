@@ -20,7 +20,7 @@ import scenarios
 from slam_env.dataset import Dataset, load, record
 from slam_env.dataset.archive import READ_COPIES
 from slam_env.dataset.recording import recording_bytes
-from slam_env.dataset.replay import replay
+from slam_env.dataset.replay import replay, with_log_truth
 from slam_env.errors import ExperimentError
 
 
@@ -208,7 +208,9 @@ def _generating_scenario(dataset: Dataset) -> scenarios.Scenario | None:
 @dataclasses.dataclass(frozen=True)
 class ReplaySource(_Simulations):
     """Simulations of a real log: ``slam_env.dataset.replay.replay(scenario, log, seed)`` per
-    seed (the scenario in the log's arena with its landmarks, driven by its commands).
+    seed (the scenario in the log's arena with its landmarks, driven by its commands), their
+    true poses left out where the log has none (``with_log_truth``: both scored on the same
+    steps).
 
     Attributes:
         text: the scenario's full TOML text; origin: where it came from, for messages.
@@ -232,7 +234,7 @@ class ReplaySource(_Simulations):
     def _build(self, seed: int) -> Dataset:
         log = _cached_dataset(DatasetSource(self.log), None)
         steps = {"max_episode_steps": self.max_steps} if self.max_steps else None
-        return replay(self.scenario, log, seed, overrides=steps)
+        return with_log_truth(replay(self.scenario, log, seed, overrides=steps), log)
 
 
 Source = ScenarioSource | DatasetSource | InMemorySource | ReplaySource

@@ -12,7 +12,7 @@ import pytest
 
 import scenarios
 from slam_env.dataset import Dataset, import_mrclam
-from slam_env.dataset.replay import log_frame, log_scenario, replay
+from slam_env.dataset.replay import log_frame, log_scenario, replay, with_log_truth
 from slam_env.errors import DatasetError
 from slam_env.pilot import CommandPilot
 from slam_env.se2 import integrate_odometry, wrap_angles
@@ -28,7 +28,9 @@ STEPS = 300
 
 def without_error_models(name: str = "mrclam") -> scenarios.Scenario:
     scenario = scenarios.load(name)
-    odometry = dataclasses.replace(scenario.odometry, scale=None, correlated=None, gaps=None)
+    odometry = dataclasses.replace(
+        scenario.odometry, scale=None, correlated=None, heading_bias=None, gaps=None
+    )
     return scenarios.loads(scenarios.dumps(dataclasses.replace(scenario, odometry=odometry)))
 
 
@@ -90,6 +92,25 @@ def test_replay_is_deterministic_and_uses_the_log_arena():
     np.testing.assert_allclose(
         first.landmark_positions + centre, log.landmark_positions, atol=1e-12
     )
+
+
+def test_a_replay_scored_on_the_log_steps_with_truth_loses_its_truth_where_the_log_has_none():
+    log = command_log(60)
+    simulated = replay("mrclam", log, 0)
+    assert with_log_truth(simulated, log) is simulated  # the log's truth is whole
+    arrays = dict(log.arrays())
+    poses = np.array(arrays["infos/pose"])
+    poses[40:52] = np.nan
+    arrays["infos/pose"] = poses
+    gappy = Dataset(arrays, log.metadata)
+    masked = with_log_truth(simulated, gappy)
+    lost = ~np.isfinite(np.asarray(masked.infos["pose"])).all(axis=1)
+    np.testing.assert_array_equal(np.flatnonzero(lost), np.arange(40, 52))
+    kept = np.asarray(masked.infos["pose"])[~lost]
+    np.testing.assert_array_equal(kept, np.asarray(simulated.infos["pose"])[~lost])
+    for key, value in simulated.arrays().items():
+        if key != "infos/pose":
+            np.testing.assert_array_equal(masked.arrays()[key], value, err_msg=key)
 
 
 def test_replay_refuses_a_legged_scenario_and_logs_without_commands():
