@@ -75,7 +75,7 @@ class SimulatorFit:
         shared_bearing_std: [rad] the bearing error shared by the detections of a step
             (:func:`_shared_bearing`); shared_bearing_time: [s] its correlation time.
         heading_bias: (D, 2) per dataset the heading error per metre driven [rad/m] and its
-            standard error (:func:`_heading_bias`); heading_bias_mean, heading_bias_std:
+            standard error (:func:`fit_heading_bias`); heading_bias_mean, heading_bias_std:
             [rad/m] their mean and the spread of the true constants across the datasets.
     """
 
@@ -133,7 +133,7 @@ def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> Simu
     )
     beyond = normalised > OUTLIER_SIGMAS
     median_range = float(np.median(found.true_ranges[real]))
-    biases = np.array([_heading_bias(dataset) for dataset in datasets])
+    biases = np.array([fit_heading_bias(dataset) for dataset in datasets])
     bias_mean, bias_std = _between_datasets(biases)
     growth, tau, stds = _correlated(calibration.dt, datasets)
     gap_rate, gap_length = _gaps(datasets)
@@ -165,7 +165,7 @@ def fit_simulator(datasets: Sequence[Dataset], calibration: Calibration) -> Simu
     )
 
 
-def _heading_bias(dataset: Dataset) -> tuple[float, float]:
+def fit_heading_bias(dataset: Dataset) -> tuple[float, float]:
     """(constant [rad/m], its standard error) the heading error per metre driven of one
     dataset, constant over its run: the least-squares fit of each window's heading error
     (odometry minus truth over ``HEADING_BIAS_WINDOW`` steps) to ``b d + c theta``, d [m] its
@@ -416,7 +416,7 @@ def _correlated(
     window: a longer correlation cannot be told from a constant error per run there. The
     robust spreads are about each window length's median, which takes out most of a heading
     bias per metre (its error in a window grows with the window's distance, which varies
-    little at a steady speed): that is :func:`_heading_bias`'s to fit."""
+    little at a steady speed): that is :func:`fit_heading_bias`'s to fit."""
     rows = []
     for n in odo.WINDOWS:
         windows = odo.windows(datasets, n)
