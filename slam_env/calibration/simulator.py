@@ -169,7 +169,8 @@ def fit_heading_bias(dataset: Dataset) -> tuple[float, float]:
     """(constant [rad/m], its standard error) the heading error per metre driven of one
     dataset, constant over its run: the least-squares fit of each window's heading error
     (odometry minus truth over ``HEADING_BIAS_WINDOW`` steps) to ``b d + c theta``, d [m] its
-    distance and theta [rad] its odometry's turn (a turn scale error beside the bias), the
+    distance and theta [rad] its turn (a turn scale error beside the bias; both of the
+    noise-free motion, :func:`~slam_env.calibration.odometry.noise_free_truth`), the
     standard error from the residuals. Windows with gaps in the records count too: on MRCLAM
     most 10 s windows hold one, and a gap adds spread, not a heading error per metre."""
     windows = odo.windows([dataset], HEADING_BIAS_WINDOW)
@@ -179,7 +180,13 @@ def fit_heading_bias(dataset: Dataset) -> tuple[float, float]:
             f"with a true pose at both ends; at least {MIN_BIAS_WINDOWS} needed to fit the "
             "heading bias"
         )
-    design = np.column_stack((windows.distance, windows.odometry[:, 2]))
+    # theta of the noise-free motion, as d (odo.noise_free_truth): regressed on a turn that
+    # holds the heading error's own noise, the turn term takes part of it and b, correlated
+    # with it where the robot turns one way more, comes out 0.011 rad/m low on replays
+    turn = windows.odometry[:, 2]
+    if odo.noise_free_truth(dataset):
+        turn = turn + windows.errors[:, 2]
+    design = np.column_stack((windows.distance, turn))
     error = -windows.errors[:, 2]
     coefficients, *_ = np.linalg.lstsq(design, error, rcond=None)
     residual = error - design @ coefficients
