@@ -1000,6 +1000,15 @@ def landmark_mixture_parallel(mu, Sigma, n, w, bounds):
     return means, _symmetric(spreads)
 
 
+# the landmarks from which a map's placement is a rigid displacement (a rotation to fit)
+MIN_PLACED_LANDMARKS = 2
+
+# the standard errors of a shown placement covariance's Monte Carlo estimate that the kept
+# cover leaves out (``place_map``): the calibration of docs/estimators.md ("The map's placement":
+# 0 keeps the largest estimate's noise, 1 leaves too little on gutmann)
+COVER_STANDARD_ERRORS = 0.5
+
+
 @njit(cache=True)
 def map_placement(mu, n, w, means):
     """Where each particle's map lies as a whole, for landmarks that correspond across particles
@@ -1076,13 +1085,26 @@ def _positive_part(S):
 @njit(cache=True)
 def place_map(mu, n, w, means, anchor):
     """One step of ``FastSlam``'s placement tracking, one compiled call: the centroid (2,) and
-    covariance P (3, 3) of :func:`map_placement`; the kept covariance A' = A + (P - A)_+
-    (``anchor`` A; (.)_+ the positive semidefinite part), the covariance that covers every
-    placement shown so far (A' >= A and A' >= P); and the part of it the particles no longer
-    show, (A' - P)_+."""
+    covariance P (3, 3) of :func:`map_placement`; the kept covariance A' (``anchor`` A); and
+    the part of it the particles no longer show, (A' - P)_+ ((.)_+ the positive semidefinite
+    part).
+
+    A' = A + (P_s - A)_+ is the smallest growth of A that covers every placement shown, each
+    taken at P_s = (1 - z sqrt(2 / N_eff)) P (N_eff = 1 / sum_k w_k^2, z =
+    ``COVER_STANDARD_ERRORS``): P less z standard errors of a covariance estimated from N_eff
+    samples, so that the cover does not keep the Monte Carlo noise of its largest
+    estimates. A map of one landmark has no rotation to fit
+    (d_theta = 0) and its translation is that landmark's, not a map's: the cover starts at two
+    (A' = A = 0 before)."""
     centroid, placement = map_placement(mu, n, w, means)
-    if not _is_positive_semidefinite(anchor - placement):
-        anchor = anchor + _positive_part(placement - anchor)
+    if n < MIN_PLACED_LANDMARKS:
+        return centroid, placement, anchor, np.zeros((3, 3))
+    square_sum = 0.0
+    for k in range(w.shape[0]):
+        square_sum += w[k] * w[k]
+    shown = placement * max(0.0, 1.0 - COVER_STANDARD_ERRORS * math.sqrt(2.0 * square_sum))
+    if not _is_positive_semidefinite(anchor - shown):
+        anchor = anchor + _positive_part(shown - anchor)
     return centroid, placement, anchor, _positive_part(anchor - placement)
 
 

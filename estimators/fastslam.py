@@ -262,8 +262,9 @@ class ParticleSlam(ParticleParameters):
         placement covariance stays at what the poses that laid it gave (the EKF's lower bound
         on the map covariance, Dissanayake et al. 2001). The particles' spread of it shrinks
         nonetheless, as resampling makes their paths share one ancestor (path degeneracy,
-        Bailey, Nieto & Nebot 2006); the smallest growth of the kept covariance that covers every
-        placement shown (``_fastslam_kernels.place_map``) is kept as its estimate."""
+        Bailey, Nieto & Nebot 2006); the smallest growth of the kept covariance that covers
+        every placement shown, less part of its Monte Carlo noise, from the second landmark
+        on (``_fastslam_kernels.place_map``), is kept as its estimate."""
         n = len(self._labels.ids)
         if n == 0:
             return

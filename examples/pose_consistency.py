@@ -5,8 +5,12 @@ Over N runs the pose NEES averaged per step of a consistent filter is chi-square
 N = 100 inside [2.54, 3.50] with 95% probability at each step. Target: inside on at least 90%
 of the 400 motion steps, for EKF-SLAM and the particle filters at M = 100.
 
-    python examples/pose_consistency.py [--seeds 100] [--steps 400] [--particles 100]
-        [--estimators ekf,fastslam1,fastslam2] [--scenarios thesis_synthetic,gutmann]
+    python examples/pose_consistency.py [--seeds 100] [--first-seed 0] [--steps 400]
+        [--particles 100] [--estimators ekf,fastslam1,fastslam2]
+        [--scenarios thesis_synthetic,gutmann]
+
+``--first-seed 100`` runs seeds 100-199: a check on seeds apart from those the placement
+cover's ``COVER_STANDARD_ERRORS`` was chosen on (docs/estimators.md).
 """
 
 from __future__ import annotations
@@ -21,10 +25,15 @@ TARGET_INSIDE = 0.9
 
 
 def main(
-    scenarios: list[str], estimators: list[str], seeds: int, steps: int, particles: int
+    scenarios: list[str],
+    estimators: list[str],
+    seeds: range,
+    steps: int,
+    particles: int,
 ) -> None:
     print(
-        f"pose NEES, noise matched, M = {particles}, {seeds} seeds x {steps} motion steps; "
+        f"pose NEES, noise matched, M = {particles}, seeds {seeds.start}-{seeds.stop - 1} x "
+        f"{steps} motion steps; "
         f"target: the average over the seeds inside its 95% band on >= {TARGET_INSIDE:.0%} of "
         "the steps"
     )
@@ -49,13 +58,14 @@ if __name__ == "__main__":
     parser.add_argument("--scenarios", default="thesis_synthetic,gutmann")
     parser.add_argument("--estimators", default="ekf,fastslam1,fastslam2")
     parser.add_argument("--seeds", type=int, default=100)
+    parser.add_argument("--first-seed", type=int, default=0, help="the first seed run")
     parser.add_argument("--steps", type=int, default=400, help="motion steps per run")
     parser.add_argument("--particles", type=int, default=100, help="M of the particle filters")
     arguments = parser.parse_args()
     main(
         arguments.scenarios.split(","),
         arguments.estimators.split(","),
-        arguments.seeds,
+        range(arguments.first_seed, arguments.first_seed + arguments.seeds),
         arguments.steps,
         arguments.particles,
     )

@@ -64,7 +64,7 @@ class PoseConsistency:
 def pose_consistency(
     source: Source | str,
     estimators: Sequence[str | EstimatorSpec],
-    seeds: int = 100,
+    seeds: int | Sequence[int] = 100,
     steps: int = 400,
     *,
     params: Mapping[str, Any] | None = None,
@@ -72,7 +72,8 @@ def pose_consistency(
     workers: int | None = None,
     progress: bool | None = None,
 ) -> list[PoseConsistency]:
-    """Each estimator's :class:`PoseConsistency` over ``seeds`` runs of ``steps`` motion steps
+    """Each estimator's :class:`PoseConsistency` over ``seeds`` runs (a count from seed 0, or
+    the seeds) of ``steps`` motion steps
     on ``source`` (a scenario name or a source), with the parameter layers of
     :func:`~slam_env.experiments.monte_carlo` (``params``, ``noise``: default ``matched`` on
     simulated data)."""

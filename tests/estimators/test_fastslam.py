@@ -455,33 +455,76 @@ def test_map_placement_recovers_the_particles_rigid_displacements():
     assert cov == pytest.approx(expected, rel=0.02, abs=1e-8)
 
 
+def placed_slam(name: str, displacements: np.ndarray, base: np.ndarray):
+    """A filter whose particles hold ``base`` (n, 2) each moved rigidly by its row of
+    ``displacements`` (M, 3), never resampling, after one update that saw landmark 0."""
+    slam = estimators.make(
+        name, n_particles=len(displacements), association="known", resample_threshold=0.0,
+        range_noise=0.1, bearing_noise=0.05,
+    )  # fmt: skip
+    slam.reset(seed=5)
+    n = len(base)
+    slam._labels.targets(np.arange(n))
+    slam.landmark_means[:, :n] = [rigid(base, d, base.mean(0)) for d in displacements]
+    slam.landmark_covariances[:, :n] = LANDMARK_COV
+    slam.landmark_counts[:] = n
+    slam.update(estimators.Measurements(np.array([1.3]), np.array([0.3]), np.array([0])))
+    return slam
+
+
+def collapse(slam) -> None:
+    """Every particle takes particle 0's map (path degeneracy), then one more update."""
+    slam.landmark_means[:] = slam.landmark_means[0]
+    slam.update(estimators.Measurements(np.array([1.3]), np.array([0.3]), np.array([0])))
+
+
 @pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
 def test_a_placement_the_particles_no_longer_show_stays_in_the_pose_covariance(name):
     """Once the particles' maps agree (path degeneracy), the spread of the map's placement
-    they showed before is still carried to the pose: pose_cov = the particles' own + J (P - P_now)
-    J^T."""
+    they showed before, less COVER_STANDARD_ERRORS standard errors of its estimate from N_eff
+    samples, is still carried to the pose: pose_cov = the particles' own + J (A - P_now) J^T."""
     rng = np.random.default_rng(6)
-    m = 40
-    slam = estimators.make(
-        name, n_particles=m, association="known", resample_threshold=0.0, range_noise=0.1,
-        bearing_noise=0.05,
-    )  # fmt: skip
-    slam.reset(seed=5)
-    slam._labels.targets(np.array([0, 1]))
-    base = np.array([[1.2, 0.4], [0.3, 1.5]])
-    displacements = rng.normal(0.0, [0.05, 0.05, 0.02], (m, 3))
-    slam.landmark_means[:, :2] = [rigid(base, d, base.mean(0)) for d in displacements]
-    slam.landmark_covariances[:, :2] = LANDMARK_COV
-    slam.landmark_counts[:] = 2
-    slam.update(estimators.Measurements(np.array([1.3]), np.array([0.3]), np.array([0])))
+    displacements = rng.normal(0.0, [0.05, 0.05, 0.02], (40, 3))
+    slam = placed_slam(name, displacements, np.array([[1.2, 0.4], [0.3, 1.5]]))
     shown = slam._placement.copy()
+    n_eff = 1.0 / np.sum(slam.weights**2)
     assert np.trace(shown[:2, :2]) > 1e-3
-    slam.landmark_means[:] = slam.landmark_means[0]  # every particle now holds one map
-    slam.update(estimators.Measurements(np.array([1.3]), np.array([0.3]), np.array([0])))
+    collapse(slam)
     means = slam.estimate().landmarks
     centroid, now = kernels.map_placement(slam.landmark_means, 2, slam.weights, means)
     assert np.trace(now[:2, :2]) < 1e-3 * np.trace(shown[:2, :2])
     pose, own = slam._pose_estimate()
     J = np.eye(3)
     J[0, 2], J[1, 2] = -(pose[1] - centroid[1]), pose[0] - centroid[0]
-    assert slam.estimate().pose_cov == pytest.approx(own + J @ (shown - now) @ J.T, rel=1e-6)
+    kept = shown * (1.0 - kernels.COVER_STANDARD_ERRORS * np.sqrt(2.0 / n_eff))
+    assert slam.estimate().pose_cov == pytest.approx(own + J @ (kept - now) @ J.T, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["fastslam1", "fastslam2"])
+def test_a_one_landmark_map_has_no_placement_to_keep(name):
+    """A map of one landmark has no rotation to fit: its spread is that landmark's, which later
+    measurements refine, so none of it is kept once the particles agree."""
+    rng = np.random.default_rng(6)
+    slam = placed_slam(name, rng.normal(0.0, [0.05, 0.05, 0.0], (40, 3)), np.array([[1.2, 0.4]]))
+    assert np.trace(slam._placement[:2, :2]) > 1e-4
+    collapse(slam)
+    assert slam.estimate().pose_cov == pytest.approx(slam._pose_estimate()[1], rel=1e-12)
+
+
+def test_the_cover_leaves_out_the_monte_carlo_noise_of_what_it_was_shown():
+    """place_map keeps each shown placement covariance P less z standard errors,
+    (1 - z sqrt(2 / N_eff)) P, and never shrinks what it keeps."""
+    rng = np.random.default_rng(4)
+    base = rng.uniform(-2.0, 2.0, (4, 2))
+    mu = np.stack([rigid(base, d, base.mean(0)) for d in rng.normal(0.0, 0.02, (25, 3))])
+    w = rng.uniform(0.5, 1.5, 25)
+    w /= w.sum()
+    means, _ = kernels.landmark_mixture(mu, np.zeros((25, 4, 2, 2)), 4, w)
+    _c, shown, kept, hidden = kernels.place_map(mu, 4, w, means, np.zeros((3, 3)))
+    factor = 1.0 - kernels.COVER_STANDARD_ERRORS * np.sqrt(2.0 * np.sum(w**2))
+    assert kept == pytest.approx(factor * shown, rel=1e-9)
+    assert hidden == pytest.approx(np.zeros((3, 3)), abs=1e-15)
+    larger = 4.0 * shown
+    _c, _p, again, hidden = kernels.place_map(mu, 4, w, means, larger)
+    assert again == pytest.approx(larger, rel=1e-12)
+    assert hidden == pytest.approx(larger - shown, rel=1e-9)
