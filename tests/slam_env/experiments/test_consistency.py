@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from slam_env.evaluation import chi2_band
+from slam_env.experiments import run
 from slam_env.experiments.consistency import pose_consistency
+from slam_env.experiments.runs import RunOptions
 
 SEEDS, STEPS = 12, 120
 
@@ -42,3 +44,13 @@ def test_matched_noise_keeps_the_pose_nees_inside_its_band(checks, estimator):
     )
     assert inside >= 0.9
     assert low <= check.mean <= high
+
+
+def test_the_check_runs_the_seeds_it_is_given():
+    """Seeds as a list (examples/pose_consistency.py --first-seed): the runs of those seeds."""
+    [check] = pose_consistency(
+        "thesis_synthetic", ["ekf"], [5], 10, workers=1, progress=False
+    )  # fmt: skip
+    alone = run("ekf", "thesis_synthetic", 5, options=RunOptions(max_steps=10))
+    assert check.seeds == 1
+    np.testing.assert_array_equal(check.nees, alone.series["nees"][1:])
