@@ -1092,10 +1092,10 @@ def place_map(mu, n, w, means, anchor):
     A' = A + (P_s - A)_+ is the smallest growth of A that covers every placement shown, each
     taken at P_s = (1 - z sqrt(2 / N_eff)) P (N_eff = 1 / sum_k w_k^2, z =
     ``COVER_STANDARD_ERRORS``): P less z standard errors of a covariance estimated from N_eff
-    samples, so that the cover does not keep the Monte Carlo noise of its largest
-    estimates. A map of one landmark has no rotation to fit
-    (d_theta = 0) and its translation is that landmark's, not a map's: the cover starts at two
-    (A' = A = 0 before)."""
+    samples, so that the cover does not keep the Monte Carlo noise of its largest estimates.
+    A map of one landmark has no rotation to fit (d_theta = 0) and its translation is that
+    landmark's, not a map's: the cover starts at ``MIN_PLACED_LANDMARKS`` (A' = A = 0
+    before)."""
     centroid, placement = map_placement(mu, n, w, means)
     if n < MIN_PLACED_LANDMARKS:
         return centroid, placement, anchor, np.zeros((3, 3))

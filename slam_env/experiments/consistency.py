@@ -73,8 +73,8 @@ def pose_consistency(
     progress: bool | None = None,
 ) -> list[PoseConsistency]:
     """Each estimator's :class:`PoseConsistency` over ``seeds`` runs (a count from seed 0, or
-    the seeds) of ``steps`` motion steps
-    on ``source`` (a scenario name or a source), with the parameter layers of
+    the seeds) of ``steps`` motion steps on ``source`` (a scenario name or a source), with the
+    parameter layers of
     :func:`~slam_env.experiments.monte_carlo` (``params``, ``noise``: default ``matched`` on
     simulated data)."""
     comparison = monte_carlo(
