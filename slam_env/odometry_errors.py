@@ -272,8 +272,8 @@ class ModelledOdometer(Odometer):
 
     The bounds (:attr:`limits`) grow by the largest scale, by ``BOUND_SIGMAS`` stationary
     standard deviations of the Gauss-Markov error over a step and by the largest heading bias
-    over the longest step; :attr:`extra_variance_limit`
-    is the gap variance of a last reading at the bounds."""
+    over the longest step; :attr:`extra_variance_limit` is the gap variance of a last reading
+    at the bounds."""
 
     def __init__(self, scenario: Scenario) -> None:
         super().__init__(scenario)
