@@ -26,12 +26,13 @@ from tests.slam_env.sim_episodes import episode, scenario_episode
 #: Digests of the first 600 steps of seed 3 of each shipped scenario (every observation, info
 #: and action array), taken from the datasets ``slam-env generate`` wrote before the error
 #: models and landmark worlds existed (``mrclam``: when it was added, again when its gap steps
-#: gained ``odometry_extra_variance``, every other array unchanged, and when its gaps came to
-#: hold the command): the shipped scenarios keep their bytes.
+#: gained ``odometry_extra_variance``, every other array unchanged, when its gaps came to
+#: hold the command, and when its odometry gained the heading bias per metre): the shipped
+#: scenarios keep their bytes.
 SHIPPED_DIGESTS = {
     "gutmann": "206b5e0eab10b7cc7000cb3211a08c3ed8f57969ae2545e1cad8f5dd1740c883",
     "thesis_synthetic": "33784dd6d6d02e8ffed5532e79503c89881ebba4bac9a50f70e2886e3e51f2cb",
-    "mrclam": "d77da685c96707b0b6f83e5f3c137704df48536b8c1b41be046136796a881cc2",
+    "mrclam": "cbc406e46feea4eb8db78016af5ea5afd60648dc44f0a3924db8fb81b25d24ca",
 }
 DIGEST_STEPS = 600
 LANDMARKS = 1000
