@@ -86,24 +86,32 @@ class _Landmark:
 
 class _Factor:
     """The measurements of landmark ``slot`` at one step and their factor: the detections
-    (``ranges``, ``bearings`` (k,)), which of them the factor holds (``accepted`` (k,) bool),
-    its sigma_r, and its ``index`` in iSAM2's graph (-1 while it holds none or is pending)."""
+    (``ranges``, ``bearings``, k floats each), which of them the factor holds (``accepted``,
+    k bools, and their ``count``), its sigma_r, and its ``index`` in iSAM2's graph (-1 while it
+    holds none or is pending). A step sees a landmark a few times at most, so these are Python
+    lists: cheaper than numpy arrays of one to three elements."""
 
     def __init__(
-        self, step: int, slot: int, ranges: np.ndarray, bearings: np.ndarray, accepted: np.ndarray
+        self, step: int, slot: int, ranges: list[float], bearings: list[float], accepted: list[bool]
     ) -> None:
         self.step, self.slot = step, slot
-        self.ranges, self.bearings, self.accepted = ranges, bearings, accepted
+        self.ranges, self.bearings = ranges, bearings
+        self.accept(accepted)
         self.sigma_r = math.nan
         self.index = -1
         self.alive = True  # False once its landmark restarted
+
+    def accept(self, accepted: list[bool]) -> None:
+        """The factor holds the measurements where ``accepted`` (k,) is True."""
+        self.accepted = accepted
+        self.count = sum(accepted)
 
     def mean(self) -> tuple[int, float, float]:
         """(n, mean range [m], mean bearing [rad]) of the accepted measurements (bearings
         averaged as deviations from the first, so that a group straddling +-pi averages
         right)."""
-        ranges = self.ranges[self.accepted].tolist()
-        bearings = self.bearings[self.accepted].tolist()
+        ranges = [r for r, ok in zip(self.ranges, self.accepted, strict=True) if ok]
+        bearings = [phi for phi, ok in zip(self.bearings, self.accepted, strict=True) if ok]
         reference = bearings[0]
         deviation = sum((phi - reference + math.pi) % (2.0 * math.pi) - math.pi for phi in bearings)
         return len(ranges), sum(ranges) / len(ranges), reference + deviation / len(ranges)
@@ -161,35 +169,44 @@ class Isam2(Isam2Parameters):
         self._step += 1
         self._pending.append((motion_factor(self.motion_config, self._step, u, extra), None))
         self._belief.predict(u, extra)
-        self._values[pose_key(self._step)] = gtsam.Pose2(*self._belief.pose)
+        self._values[pose_key(self._step)] = gtsam.Pose2(*self._belief.pose.tolist())
 
     def update(self, measurements: Measurements) -> None:
         """Associates the step's detections (gated against the current estimate), adds one
         factor per landmark seen, and solves when B steps have gathered."""
         measurements = validation.measurements(measurements)
         k = len(measurements)
-        slots = self._labels.targets(measurements.signatures)
-        nis = np.full(k, np.nan)
-        rejected = np.zeros(k, dtype=bool)
-        new = np.zeros(k, dtype=bool)
-        used = (slots >= 0) & (measurements.ranges >= MIN_RANGE)
-        for slot in np.unique(slots[used]).tolist():
-            members = np.flatnonzero(used & (slots == slot))
-            members, accepted = self._associate(slot, members, measurements, nis, rejected, new)
+        # A step holds a handful of detections: Python lists and scalar math cost less here
+        # than numpy calls on arrays of two or three elements (about 1 us each).
+        slots = self._labels.targets(measurements.signatures).tolist()
+        ranges, bearings = measurements.ranges.tolist(), measurements.bearings.tolist()
+        nis, rejected, new = [math.nan] * k, [False] * k, [False] * k
+        members_of: dict[int, list[int]] = {}
+        for index, slot in enumerate(slots):
+            if slot >= 0 and ranges[index] >= MIN_RANGE:
+                members_of.setdefault(slot, []).append(index)
+        for slot in sorted(members_of):  # the factors enter the graph in slot order
+            members, accepted = self._associate(
+                slot, members_of[slot], ranges, bearings, nis, rejected, new
+            )
             record = _Factor(
                 self._step,
                 slot,
-                measurements.ranges[members],
-                measurements.bearings[members],
+                [ranges[index] for index in members],
+                [bearings[index] for index in members],
                 accepted,
             )
             self._landmarks[slot].factors.append(record)
-            if accepted.any():
-                record.sigma_r = self._range_sigma(record, self._belief.pose[:2])
+            if record.count:
+                record.sigma_r = self._range_sigma(record, self._belief.pose)
                 self._pending.append((self._factor(record), record))
             else:  # the gate at the solution may take it later
                 self._recent.append(record)
-        self._diagnostics = UpdateDiagnostics(nis, rejected, new)
+        self._diagnostics = UpdateDiagnostics(
+            np.array(nis, dtype=np.float64),
+            np.array(rejected, dtype=bool),
+            np.array(new, dtype=bool),
+        )
         self._pending_steps += 1
         if self._pending_steps >= self.update_every:
             self._solve()
@@ -241,40 +258,48 @@ class Isam2(Isam2Parameters):
     def _associate(
         self,
         slot: int,
-        members: np.ndarray,
-        measurements: Measurements,
-        nis: np.ndarray,
-        rejected: np.ndarray,
-        new: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The step's measurements ``members`` of landmark ``slot`` and which of them pass the
-        gate against the current estimate (bool), filling in their diagnostics; starts (or,
-        after misidentification, restarts) the landmark."""
-        ranges, bearings = measurements.ranges, measurements.bearings
-        everything = np.ones(members.size, dtype=bool)
+        members: list[int],
+        ranges: list[float],
+        bearings: list[float],
+        nis: list[float],
+        rejected: list[bool],
+        new: list[bool],
+    ) -> tuple[list[int], list[bool]]:
+        """The step's measurements ``members`` (indices into ``ranges``, ``bearings``) of
+        landmark ``slot`` and which of them pass the gate against the current estimate,
+        filling in their diagnostics (``nis``, ``rejected``, ``new``, one entry per
+        measurement of the step); starts (or, after misidentification, restarts) the
+        landmark."""
         landmark = self._landmarks.get(slot)
         if landmark is None:
-            self._start(slot, ranges[members[0]], bearings[members[0]])
-            new[members[0]] = True
-            return members, everything
+            first = members[0]
+            self._start(slot, ranges[first], bearings[first])
+            new[first] = True
+            return members, [True] * len(members)
         if not self._gated:
-            return members, everything
-        d2 = np.array(self._squared_distances(landmark, ranges[members], bearings[members]))
-        nis[members] = d2
-        passed = d2 <= self.association_config.gate
-        for index, ok in zip(members.tolist(), passed.tolist(), strict=True):
+            return members, [True] * len(members)
+        d2 = self._squared_distances(
+            landmark, [ranges[index] for index in members], [bearings[index] for index in members]
+        )
+        gate = self.association_config.gate
+        passed = [distance <= gate for distance in d2]
+        for index, distance in zip(members, d2, strict=True):
+            nis[index] = distance
+        for index, ok in zip(members, passed, strict=True):
             if ok:
                 count_acceptance(landmark.tally)
             elif count_rejection(landmark.tally, self.replace_after):
                 self._restart(slot, ranges[index], bearings[index])
                 new[index] = True
-                nis[members] = np.nan
-                return np.array([index]), np.ones(1, dtype=bool)
-        rejected[members[~passed]] = True
+                for member in members:
+                    nis[member] = math.nan
+                return [index], [True]
+        for index, ok in zip(members, passed, strict=True):
+            rejected[index] = not ok
         return members, passed
 
     def _squared_distances(
-        self, landmark: _Landmark, ranges: np.ndarray, bearings: np.ndarray
+        self, landmark: _Landmark, ranges: list[float], bearings: list[float]
     ) -> list[float]:
         """d^2 = nu^T S^-1 nu of each measurement of ``landmark`` from the current pose, with
         S = H_x Sigma_x H_x^T + H_m Sigma_m H_m^T + Q (4.7, 4.8; in scalars, as this runs for
@@ -306,7 +331,7 @@ class Isam2(Isam2Parameters):
         determinant = S[0][0] * S[1][1] - S[0][1] * S[1][0]
         phi_hat = math.atan2(delta_y, delta_x) - theta
         d2 = []
-        for r, phi in zip(ranges.tolist(), bearings.tolist(), strict=True):
+        for r, phi in zip(ranges, bearings, strict=True):
             nu_r = r - r_hat
             nu_phi = (phi - phi_hat + math.pi) % (2.0 * math.pi) - math.pi
             d2.append(
@@ -339,10 +364,12 @@ class Isam2(Isam2Parameters):
         self._values.pop(old.key, None)
         self._start(slot, distance, bearing)
 
-    def _range_sigma(self, record: _Factor, position: np.ndarray) -> float:
-        """sigma_r / sqrt(n) of ``record``'s factor at the range predicted from ``position``."""
-        r_hat = math.hypot(*(self._landmarks[record.slot].mean - position).tolist())
-        return float(range_sigmas(r_hat, self._coefficients)) / math.sqrt(record.accepted.sum())
+    def _range_sigma(self, record: _Factor, pose: np.ndarray) -> float:
+        """sigma_r / sqrt(n) of ``record``'s factor at the range predicted from ``pose`` (3,)."""
+        m_x, m_y = self._landmarks[record.slot].mean.tolist()
+        x, y, _theta = pose.tolist()
+        r_hat = math.hypot(m_x - x, m_y - y)
+        return float(range_sigmas(r_hat, self._coefficients)) / math.sqrt(record.count)
 
     def _factor(self, record: _Factor) -> gtsam.NonlinearFactor:
         """The factor of ``record``'s accepted measurements: their mean, sigma / sqrt(n)."""
@@ -406,32 +433,48 @@ class Isam2(Isam2Parameters):
         ``regate`` the measurements stay as they are; only the factors from step ``since`` on,
         and those of young landmarks (at most :data:`YOUNG_LANDMARK` factors), are looked
         at."""
-        live = [f for f in self._recent if f.alive and f.step > self._step - REWEIGHT_WINDOW]
-
-        def looked_at(record: _Factor) -> bool:
-            if record.step > self._solved_step:  # waits for its pose to be solved
-                return False
+        window_start = self._step - REWEIGHT_WINDOW
+        recent, others = [], []  # looked at now; kept for a later solve
+        for record in self._recent:
+            if not record.alive or record.step <= window_start:
+                continue  # dropped: its landmark restarted, or it left the window for good
+            # a factor whose pose is not solved yet waits for the solve that adds it
             young = self._landmarks[record.slot].in_graph <= YOUNG_LANDMARK
-            return record.step >= since or young
-
-        recent = [f for f in live if looked_at(f)]
-        others = [f for f in live if not looked_at(f)]
+            if record.step <= self._solved_step and (record.step >= since or young):
+                recent.append(record)
+            else:
+                others.append(record)
         if not recent:
-            self._recent = live
+            self._recent = others
             return [], []
-        positions = {}
+        # per record the row of its pose (each step's read once from iSAM2) and its landmark's
+        # slot; per measurement z and whether the factor holds it; rows expanded by ``owner``
+        rows: dict[int, int] = {}
+        positions, pose_rows, record_slots, ranges, bearings, before, sizes = ([] for _ in range(7))
         for record in recent:
-            if record.step not in positions:
+            row = rows.get(record.step)
+            if row is None:
                 pose = self._isam.calculateEstimatePose2(pose_key(record.step))
-                positions[record.step] = (pose.x(), pose.y(), pose.theta())
-        sizes = np.array([f.ranges.size for f in recent])
+                row = rows[record.step] = len(positions)
+                positions.append((pose.x(), pose.y(), pose.theta()))
+            pose_rows.append(row)
+            record_slots.append(record.slot)
+            sizes.append(len(record.ranges))
+            ranges += record.ranges
+            bearings += record.bearings
+            before += record.accepted
+        sizes = np.array(sizes)
         owner = np.repeat(np.arange(len(recent)), sizes)
-        poses = np.array([positions[f.step] for f in recent])[owner]
-        landmarks = np.array([self._landmarks[f.slot].mean for f in recent])[owner]
-        ranges = np.concatenate([f.ranges for f in recent])
-        bearings = np.concatenate([f.bearings for f in recent])
-        r_hat, nu_r, nu_phi = predicted(poses, landmarks, ranges, bearings)
-        before = np.concatenate([f.accepted for f in recent])
+        means = np.zeros((len(self._labels.ids), 2))  # by slot
+        for slot, landmark in self._landmarks.items():
+            means[slot] = landmark.mean
+        r_hat, nu_r, nu_phi = predicted(
+            np.array(positions)[np.array(pose_rows)[owner]],
+            means[np.array(record_slots)[owner]],
+            np.array(ranges),
+            np.array(bearings),
+        )
+        before = np.array(before, dtype=bool)
         accepted = before
         if self._gated and regate:
             d2 = squared_distances(nu_r, nu_phi, r_hat, self._coefficients)
@@ -442,7 +485,9 @@ class Isam2(Isam2Parameters):
         with np.errstate(divide="ignore", invalid="ignore"):
             sigma = range_sigmas(r_hat[first_member], self._coefficients) / np.sqrt(count)
             moved = np.abs(sigma / np.array([f.sigma_r for f in recent]) - 1.0) > tolerance
-        redo = changed | ((count > 0) & moved)
+        redo = (changed | ((count > 0) & moved)).tolist()
+        count, sigma, accepted = count.tolist(), sigma.tolist(), accepted.tolist()
+        first_member, sizes = first_member.tolist(), sizes.tolist()
         entries, removed, kept = [], [], []
         for i, record in enumerate(recent):
             landmark = self._landmarks[record.slot]
@@ -454,9 +499,9 @@ class Isam2(Isam2Parameters):
                 removed.append(record.index)
                 record.index = -1
                 landmark.in_graph -= 1
-            record.accepted = accepted[owner == i]
+            record.accept(accepted[first_member[i] : first_member[i] + sizes[i]])
             if count[i]:
-                record.sigma_r = float(sigma[i])
+                record.sigma_r = sigma[i]
                 entries.append((self._factor(record), record))
             else:
                 kept.append(record)  # no factor now; the gate may take it back
