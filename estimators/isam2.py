@@ -110,8 +110,10 @@ class _Factor:
         """(n, mean range [m], mean bearing [rad]) of the accepted measurements (bearings
         averaged as deviations from the first, so that a group straddling +-pi averages
         right)."""
-        ranges = [r for r, ok in zip(self.ranges, self.accepted, strict=True) if ok]
-        bearings = [phi for phi, ok in zip(self.bearings, self.accepted, strict=True) if ok]
+        ranges, bearings = self.ranges, self.bearings
+        if self.count < len(ranges):
+            ranges = [r for r, ok in zip(ranges, self.accepted, strict=True) if ok]
+            bearings = [phi for phi, ok in zip(bearings, self.accepted, strict=True) if ok]
         reference = bearings[0]
         deviation = sum((phi - reference + math.pi) % (2.0 * math.pi) - math.pi for phi in bearings)
         return len(ranges), sum(ranges) / len(ranges), reference + deviation / len(ranges)
@@ -132,6 +134,7 @@ class Isam2(Isam2Parameters):
     def __post_init__(self) -> None:
         super().__post_init__()
         self._coefficients = self.measurement_config.coefficients
+        self._bearing_sigma = bearing_sigma(self._coefficients)
         self._gated = self.association_config.mode == "gated"
         self.reset()
 
@@ -326,7 +329,7 @@ class Isam2(Isam2Parameters):
             + h12 * p12
         )
         S[1][1] += 2.0 * h21 * p02 + 2.0 * h22 * p12 + p22
-        S[0][0] += range_sigmas(r_hat, self._coefficients) ** 2
+        S[0][0] += float(range_sigmas(r_hat, self._coefficients)) ** 2  # a float: faster math
         S[1][1] += self._coefficients[3]
         determinant = S[0][0] * S[1][1] - S[0][1] * S[1][0]
         phi_hat = math.atan2(delta_y, delta_x) - theta
@@ -379,7 +382,7 @@ class Isam2(Isam2Parameters):
             self._landmarks[record.slot].key,
             bearing,
             distance,
-            bearing_sigma(self._coefficients) / math.sqrt(count),
+            self._bearing_sigma / math.sqrt(count),
             record.sigma_r,
         )
 
@@ -435,23 +438,21 @@ class Isam2(Isam2Parameters):
         at."""
         window_start = self._step - REWEIGHT_WINDOW
         recent, others = [], []  # looked at now; kept for a later solve
+        # per record looked at: the row of its pose (each step's read once from iSAM2), its
+        # landmark's slot, its sigma_r; per measurement z and whether the factor holds it (one
+        # pass over the window: it holds some hundred records and is read at every solve)
+        rows: dict[int, int] = {}
+        positions, pose_rows, record_slots, sigmas = [], [], [], []
+        ranges, bearings, before, sizes = [], [], [], []
         for record in self._recent:
             if not record.alive or record.step <= window_start:
                 continue  # dropped: its landmark restarted, or it left the window for good
-            # a factor whose pose is not solved yet waits for the solve that adds it
             young = self._landmarks[record.slot].in_graph <= YOUNG_LANDMARK
-            if record.step <= self._solved_step and (record.step >= since or young):
-                recent.append(record)
-            else:
+            # a factor whose pose is not solved yet waits for the solve that adds it
+            if record.step > self._solved_step or (record.step < since and not young):
                 others.append(record)
-        if not recent:
-            self._recent = others
-            return [], []
-        # per record the row of its pose (each step's read once from iSAM2) and its landmark's
-        # slot; per measurement z and whether the factor holds it; rows expanded by ``owner``
-        rows: dict[int, int] = {}
-        positions, pose_rows, record_slots, ranges, bearings, before, sizes = ([] for _ in range(7))
-        for record in recent:
+                continue
+            recent.append(record)
             row = rows.get(record.step)
             if row is None:
                 pose = self._isam.calculateEstimatePose2(pose_key(record.step))
@@ -459,12 +460,16 @@ class Isam2(Isam2Parameters):
                 positions.append((pose.x(), pose.y(), pose.theta()))
             pose_rows.append(row)
             record_slots.append(record.slot)
+            sigmas.append(record.sigma_r)
             sizes.append(len(record.ranges))
             ranges += record.ranges
             bearings += record.bearings
             before += record.accepted
+        if not recent:
+            self._recent = others
+            return [], []
         sizes = np.array(sizes)
-        owner = np.repeat(np.arange(len(recent)), sizes)
+        owner = np.repeat(np.arange(len(recent)), sizes)  # the record of each measurement
         means = np.zeros((len(self._labels.ids), 2))  # by slot
         for slot, landmark in self._landmarks.items():
             means[slot] = landmark.mean
@@ -484,16 +489,18 @@ class Isam2(Isam2Parameters):
         first_member = np.cumsum(sizes) - sizes
         with np.errstate(divide="ignore", invalid="ignore"):
             sigma = range_sigmas(r_hat[first_member], self._coefficients) / np.sqrt(count)
-            moved = np.abs(sigma / np.array([f.sigma_r for f in recent]) - 1.0) > tolerance
+            moved = np.abs(sigma / np.array(sigmas) - 1.0) > tolerance
         redo = (changed | ((count > 0) & moved)).tolist()
         count, sigma, accepted = count.tolist(), sigma.tolist(), accepted.tolist()
         first_member, sizes = first_member.tolist(), sizes.tolist()
         entries, removed, kept = [], [], []
         for i, record in enumerate(recent):
-            landmark = self._landmarks[record.slot]
-            last = record.index >= 0 and landmark.in_graph == 1 and not count[i]
-            if not redo[i] or last:  # a landmark keeps its last factor: it stays in the graph
+            if not redo[i]:
                 kept.append(record)
+                continue
+            landmark = self._landmarks[record.slot]
+            if record.index >= 0 and landmark.in_graph == 1 and not count[i]:
+                kept.append(record)  # a landmark keeps its last factor: it stays in the graph
                 continue
             if record.index >= 0:
                 removed.append(record.index)
