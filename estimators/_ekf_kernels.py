@@ -96,6 +96,13 @@ def _propagate(Sigma, dim, g02, g12, R00, R01, R11, R22):
 
 
 @njit(cache=True)
+def _rotated_variances(c, s, var_x, var_y):
+    """The position block of R = V M V^T: the odometry's (var_x, var_y) in the robot frame
+    rotated into the map frame by the heading (c, s) = (cos, sin)."""
+    return c * c * var_x + s * s * var_y, c * s * (var_x - var_y), s * s * var_x + c * c * var_y
+
+
+@njit(cache=True)
 def predict_odometry(mu, Sigma, dim, u, coefficients):
     """EKF prediction (3.15, 3.16) with the odometry model; u (3,), coefficients (8,) of M.
 
@@ -105,9 +112,7 @@ def predict_odometry(mu, Sigma, dim, u, coefficients):
     mu[0], mu[1], mu[2] = x, y, theta
     g02 = -s * u[0] - c * u[1]
     g12 = c * u[0] - s * u[1]
-    R00 = c * c * var_x + s * s * var_y
-    R01 = c * s * (var_x - var_y)
-    R11 = s * s * var_x + c * c * var_y
+    R00, R01, R11 = _rotated_variances(c, s, var_x, var_y)
     _propagate(Sigma, dim, g02, g12, R00, R01, R11, var_theta)
 
 
@@ -123,9 +128,7 @@ def predict_odometry_first_estimates(mu, point, Sigma, dim, u, coefficients):
     g02 = point[1] - y
     g12 = x - point[0]
     point[0], point[1] = x, y
-    R00 = c * c * var_x + s * s * var_y
-    R01 = c * s * (var_x - var_y)
-    R11 = s * s * var_x + c * c * var_y
+    R00, R01, R11 = _rotated_variances(c, s, var_x, var_y)
     _propagate(Sigma, dim, g02, g12, R00, R01, R11, var_theta)
 
 
