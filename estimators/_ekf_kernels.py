@@ -206,13 +206,6 @@ def _times_H_transpose(A, dim, offset, H, heading, out):
     4.8), (t_r, t_phi) = heading, (0, -1) but for observability-constrained Jacobians."""
     h11, h12, h21, h22 = H
     t_r, t_phi = heading
-    if t_r == 0.0 and t_phi == -1.0:
-        for i in range(dim):
-            a = A[i, offset] - A[i, 0]
-            b = A[i, offset + 1] - A[i, 1]
-            out[i, 0] = h11 * a + h12 * b
-            out[i, 1] = h21 * a + h22 * b - A[i, 2]
-        return
     for i in range(dim):
         a = A[i, offset] - A[i, 0]
         b = A[i, offset + 1] - A[i, 1]
